@@ -1,0 +1,1 @@
+"""Baseline policies for octobench, written against octobench's public API only."""
