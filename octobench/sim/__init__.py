@@ -1,0 +1,20 @@
+"""octobench.sim: a batched planar Cosserat-rod simulator of tapered muscular octopus arms.
+
+The bottom layer of octobench (numpy + numba only; imports nothing else of octobench):
+:class:`ArmConfig` (SPEC 1.1-1.2), :class:`ArmBatch` (dynamics, SPEC 1.3) and :func:`static_map`
+(equilibrium, SPEC 1.4).
+"""
+
+from octobench.sim.batch import ArmBatch, RodState
+from octobench.sim.config import AUTHORS_DAMPING, ArmConfig
+from octobench.sim.constants import DEFAULT_DT, REFERENCE_DT, STABILITY_LIMIT_DT
+from octobench.sim.errors import SimulationDivergedError
+from octobench.sim.muscles import LM1, LM2, TM
+from octobench.sim.rod import RodParameters, rod_parameters
+from octobench.sim.statics import StaticShape, static_map
+
+__all__ = [
+    "AUTHORS_DAMPING", "DEFAULT_DT", "LM1", "LM2", "REFERENCE_DT", "STABILITY_LIMIT_DT", "TM",
+    "ArmBatch", "ArmConfig", "RodParameters", "RodState", "SimulationDivergedError",
+    "StaticShape", "rod_parameters", "static_map",
+]

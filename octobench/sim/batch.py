@@ -1,0 +1,235 @@
+"""`ArmBatch`: the Python face of the simulator, B arms advanced together by one compiled call.
+
+Axis convention (everywhere in ``octobench.sim``): batch first, element axis last, float64, SI
+units; positions are in each arm's own plane (x forward along the straight arm, y up).
+
+>>> import numpy as np
+>>> from octobench.sim import ArmBatch, ArmConfig
+>>> arms = ArmBatch(ArmConfig(), n_arms=2)
+>>> alpha = np.zeros((2, 3, 99)); alpha[0, 0] = 0.3      # arm 0: LM1 at 30 %
+>>> arms.set_activations(alpha)
+>>> arms.advance(0.5)                                      # 0.5 s of simulated time
+>>> arms.tip_positions.shape
+(2, 2)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from octobench.sim.config import ArmConfig
+from octobench.sim.constants import STABILITY_LIMIT_DT
+from octobench.sim.errors import SimulationDivergedError
+from octobench.sim.kernels import HEALTH_QUANTITIES
+from octobench.sim.muscles import muscle_loads
+from octobench.sim.rod import rod_parameters
+from octobench.sim.statics import static_map
+from octobench.sim.stepper import advance_batch, energies
+from octobench.sim.validation import as_batch, check_activations, check_finite, check_indices
+
+BASE, TIP = 0, 1
+_CLAMP_CODES = {"base": BASE, "tip": TIP}
+
+
+class RodState(NamedTuple):
+    """Dynamic state of a batch of arms."""
+
+    position: np.ndarray
+    """(B, 2, N+1) node positions (m)."""
+    velocity: np.ndarray
+    """(B, 2, N+1) node velocities (m/s)."""
+    theta: np.ndarray
+    """(B, N) element director angles (rad)."""
+    omega: np.ndarray
+    """(B, N) element angular velocities (rad/s)."""
+
+    def copy(self) -> RodState:
+        return RodState(*(a.copy() for a in self))
+
+
+class ArmBatch:
+    """B planar Cosserat arms (SPEC 1.3) with muscles, a clamped end and an optional tip force.
+
+    Every arm starts straight and at rest, its base at ``base_position`` (m) pointing along
+    ``base_angle`` (rad). Activations, tip forces and the clamped end are held until changed;
+    :meth:`advance` integrates all arms over a duration in one compiled call.
+    """
+
+    def __init__(self, config: ArmConfig | None = None, n_arms: int = 1,
+                 base_position: np.ndarray | None = None,
+                 base_angle: np.ndarray | float | None = None) -> None:
+        if not isinstance(n_arms, (int, np.integer)) or isinstance(n_arms, bool) or n_arms < 1:
+            raise ValueError(f"n_arms = {n_arms!r} is invalid: expected an integer >= 1")
+        self.config = config if config is not None else ArmConfig()
+        if not isinstance(self.config, ArmConfig):
+            raise TypeError(f"config must be an ArmConfig, got {type(self.config).__name__}")
+        self.params = rod_parameters(self.config)
+        self.n_arms = int(n_arms)
+        n = self.config.n_elements
+        self._n = n
+        self._state = RodState(np.zeros((n_arms, 2, n + 1)), np.zeros((n_arms, 2, n + 1)),
+                               np.zeros((n_arms, n)), np.zeros((n_arms, n)))
+        self._director = np.zeros((n_arms, 2, n))
+        self._activations = np.zeros((n_arms, 3, n - 1))
+        self._tension = np.zeros((n_arms, n))
+        self._couple = np.zeros((n_arms, n - 1))
+        self._tip_force = np.zeros((n_arms, 2))
+        self._clamped_end = np.zeros(n_arms, dtype=np.int64)
+        self._time = np.zeros(n_arms)
+        self.reset(base_position=base_position, base_angle=base_angle)
+
+    # ---- set-up -------------------------------------------------------------------------------
+    def reset(self, indices: object = None, base_position: np.ndarray | None = None,
+              base_angle: np.ndarray | float | None = None) -> None:
+        """Make the selected arms straight, at rest, unactivated, base-clamped, at time 0."""
+        idx = check_indices(indices, self.n_arms)
+        k = idx.size
+        pos = np.zeros((k, 2)) if base_position is None else check_finite(
+            np.broadcast_to(np.asarray(base_position, dtype=np.float64), (k, 2)).copy(),
+            "base_position", (k, 2))
+        ang = np.zeros(k) if base_angle is None else check_finite(
+            np.broadcast_to(np.asarray(base_angle, dtype=np.float64), (k,)).copy(),
+            "base_angle", (k,))
+        s = np.concatenate([[0.0], np.cumsum(self.params.rest_length)])
+        direction = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        self._state.position[idx] = pos[:, :, None] + direction[:, :, None] * s[None, None, :]
+        self._state.velocity[idx] = 0.0
+        self._state.theta[idx] = ang[:, None]
+        self._state.omega[idx] = 0.0
+        self._activations[idx] = 0.0
+        self._tension[idx] = 0.0
+        self._couple[idx] = 0.0
+        self._tip_force[idx] = 0.0
+        self._clamped_end[idx] = BASE
+        self._time[idx] = 0.0
+
+    def set_activations(self, activations: np.ndarray, indices: object = None) -> None:
+        """Hold muscle activations (B, 3, N-1) in [0, 1] (rows LM1, LM2, TM) from now on."""
+        idx = check_indices(indices, self.n_arms)
+        alpha = as_batch(activations, "activations", 2)
+        if alpha.shape[0] == 1 and idx.size > 1:  # one profile for every selected arm
+            alpha = np.repeat(alpha, idx.size, axis=0)
+        alpha = check_activations(alpha, self._n - 1, idx.size)
+        for row, b in enumerate(idx):
+            muscle_loads(alpha[row], self.params.lm_force, self.params.tm_force,
+                         self.params.lm_couple, self._tension[b], self._couple[b])
+        self._activations[idx] = alpha
+
+    def set_tip_force(self, force: np.ndarray, indices: object = None) -> None:
+        """Hold an external force (B, 2) in N on each selected arm's tip node."""
+        idx = check_indices(indices, self.n_arms)
+        self._tip_force[idx] = check_finite(as_batch(force, "force", 1), "force", (idx.size, 2))
+
+    def set_clamped_end(self, end: str, indices: object = None) -> None:
+        """Clamp the ``"base"`` (reaching) or the ``"tip"`` (second half of a crawl, SPEC 4.2).
+
+        The newly clamped node and element stop where they are; the other end becomes free."""
+        if end not in _CLAMP_CODES:
+            raise ValueError(f"end = {end!r} is invalid: expected one of {sorted(_CLAMP_CODES)}")
+        idx = check_indices(indices, self.n_arms)
+        code = _CLAMP_CODES[end]
+        self._clamped_end[idx] = code
+        node, element = (0, 0) if code == BASE else (self._n, self._n - 1)
+        self._state.velocity[idx, :, node] = 0.0
+        self._state.omega[idx, element] = 0.0
+
+    def set_state(self, state: RodState, indices: object = None) -> None:
+        """Overwrite the dynamic state of the selected arms (validated, copied)."""
+        idx = check_indices(indices, self.n_arms)
+        k, n = idx.size, self._n
+        shapes = {"position": (k, 2, n + 1), "velocity": (k, 2, n + 1), "theta": (k, n),
+                  "omega": (k, n)}
+        checked = [check_finite(np.asarray(getattr(state, f), dtype=np.float64), f"state.{f}", s)
+                   for f, s in shapes.items()]
+        for target, value in zip(self._state, checked):
+            target[idx] = value
+
+    def set_static_equilibrium(self, indices: object = None) -> None:
+        """Put the selected arms at rest in the static equilibrium of their current activations,
+        keeping each base where it is (SPEC 1.4)."""
+        idx = check_indices(indices, self.n_arms)
+        shape = static_map(self.params, self._activations[idx],
+                           self._state.position[idx, :, 0], self._state.theta[idx, 0])
+        self.set_state(RodState(shape.centreline, np.zeros_like(shape.centreline),
+                                shape.theta, np.zeros_like(shape.theta)), idx)
+
+    # ---- time stepping ------------------------------------------------------------------------
+    def advance(self, duration: float) -> None:
+        """Integrate every arm over ``duration`` seconds in ceil(duration / dt) equal steps
+        (so the step never exceeds ``config.dt``).
+
+        Raises :class:`SimulationDivergedError` naming the first arm that diverged, the time and
+        the quantity; the whole batch is then restored to its state before the call."""
+        if not (isinstance(duration, (int, float, np.floating)) and math.isfinite(duration)
+                and duration >= 0):
+            raise ValueError(f"duration = {duration!r} is invalid: expected a finite number >= 0 s")
+        if duration == 0:
+            return
+        n_steps = max(1, math.ceil(duration / self.config.dt - 1e-9))
+        dt = duration / n_steps
+        backup = self._state.copy()
+        status = np.zeros((self.n_arms, 3))
+        s = self._state
+        advance_batch(self.params, s.position, s.velocity, s.theta, s.omega, self._director,
+                      self._tension, self._couple, self._tip_force, self._clamped_end,
+                      n_steps, dt, status)
+        failed = np.flatnonzero(status[:, 0])
+        if failed.size:
+            arm = int(failed[0])
+            code, step, value = status[arm]
+            t_fail = self._time[arm] + step * dt
+            for target, saved in zip(self._state, backup):
+                target[:] = saved
+            raise SimulationDivergedError(
+                arm, float(t_fail), HEALTH_QUANTITIES[int(code)], float(value),
+                f"dt = {dt:.3g} s; the explicit stability limit of the default arm is about "
+                f"{STABILITY_LIMIT_DT:.2g} s. The batch was restored to its state before advance().")
+        self._time += duration
+
+    # ---- read-out (copies) --------------------------------------------------------------------
+    @property
+    def state(self) -> RodState:
+        return self._state.copy()
+
+    @property
+    def time(self) -> np.ndarray:
+        """(B,) simulated time since each arm's reset (s)."""
+        return self._time.copy()
+
+    @property
+    def activations(self) -> np.ndarray:
+        return self._activations.copy()
+
+    @property
+    def clamped_end(self) -> list[str]:
+        return ["base" if c == BASE else "tip" for c in self._clamped_end]
+
+    @property
+    def centrelines(self) -> np.ndarray:
+        """(B, 2, N+1) node positions (m)."""
+        return self._state.position.copy()
+
+    @property
+    def tip_positions(self) -> np.ndarray:
+        """(B, 2) tip node positions (m)."""
+        return self._state.position[:, :, -1].copy()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(B, 2, N+1) node velocities (m/s)."""
+        return self._state.velocity.copy()
+
+    def energies(self) -> dict[str, np.ndarray]:
+        """Per-arm energies (J): ``kinetic``, ``elastic`` and ``total`` (B,) each, plus the parts
+        ``translational``, ``rotational``, ``stretch_shear`` and ``bending``."""
+        out = np.zeros((self.n_arms, 4))
+        s = self._state
+        energies(self.params, s.position, s.velocity, s.theta, s.omega, out)
+        parts = dict(zip(("translational", "rotational", "stretch_shear", "bending"), out.T))
+        parts["kinetic"] = out[:, 0] + out[:, 1]
+        parts["elastic"] = out[:, 2] + out[:, 3]
+        parts["total"] = parts["kinetic"] + parts["elastic"]
+        return parts

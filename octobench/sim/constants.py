@@ -1,0 +1,38 @@
+"""Numerical constants and tolerances of the simulator, in one place (GUIDE "The simulator core").
+
+Physical defaults live in :class:`octobench.sim.config.ArmConfig`; this module holds the numbers
+that are properties of the *numerics*: the default time step, the stability limit it was chosen
+against, and the bounds that declare a simulation diverged.
+"""
+
+from __future__ import annotations
+
+#: Explicit stability limit of position Verlet for the default arm (s). Measured with
+#: ``octobench validate sim --json`` (field ``measured_stability_limit_dt``): the largest dt, on a
+#: 1e-5 s grid, at which a 2 s full-bend reach from rest stays finite and within the strain bounds.
+STABILITY_LIMIT_DT = 3.3e-4
+
+#: Default time step (s): about 0.6 of the stability limit. The convergence study in
+#: ``octobench validate sim`` compares it with a dt = 1e-5 s reference on the same reach; the
+#: tip trajectories agree within ``DT_CONVERGENCE_TOL_L0`` (max over time and nodes).
+DEFAULT_DT = 2.0e-4
+
+#: Reference time step of the convergence study (s): the authors' PyElastica setting.
+REFERENCE_DT = 1.0e-5
+
+#: Bound on the centreline difference between the default dt and REFERENCE_DT, in arm lengths.
+DT_CONVERGENCE_TOL_L0 = 1.0e-3
+
+#: Divergence bounds, checked every ``HEALTH_CHECK_EVERY`` steps: element dilatation e outside
+#: [MIN_DILATATION, MAX_DILATATION], a shear strain |nu_2| above MAX_SHEAR, a bend angle between
+#: neighbouring elements above MAX_BEND_ANGLE (rad), or any non-finite position.
+MIN_DILATATION = 0.3
+MAX_DILATATION = 3.0
+MAX_SHEAR = 1.0
+MAX_BEND_ANGLE = 2.0
+HEALTH_CHECK_EVERY = 16
+
+#: Bound on the director rotation in one half step, |omega dt / 2| (rad). The drift rotates the
+#: director cache with a 7th-order Taylor series (no trig in the hot loop); its error is below 1e-13
+#: under this bound, and an arm spinning faster than 0.1 rad per half step has diverged anyway.
+MAX_ROTATION_PER_STEP = 0.1

@@ -1,0 +1,121 @@
+"""The stepper: one compiled call advances a batch of arms through a whole control interval.
+
+Position Verlet (PyElastica's ``PositionVerlet``), per substep and per arm:
+
+1. drift half a step: x += dt/2 v, theta += dt/2 omega;
+2. loads at the midpoint: per element the strains, internal force (elastic + muscle tension),
+   shear couple and unsteady-dilatation torque; per Voronoi point the bending + muscle couple;
+   per node the external force (tip force, optional drag);
+3. kick: v += dt F / m, omega += dt e tau / J, then analytic damping and the clamp;
+4. drift half a step; every HEALTH_CHECK_EVERY steps, the divergence check.
+
+``prange`` runs over the batch once, at the top; nothing allocates inside the substep loop.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from octobench.sim.constants import HEALTH_CHECK_EVERY
+from octobench.sim.kernels import (
+    add_fluid_drag,
+    apply_clamp,
+    drift,
+    element_loads,
+    health_check,
+    kick,
+    sync_directors,
+    voronoi_couples,
+)
+
+
+@njit(cache=True, error_model="numpy")
+def advance_arm(p, x, v, theta, omega, director, muscle_tension, muscle_couple, tip_force,
+                clamped_end, n_steps, dt, status):
+    """Advance one arm by ``n_steps`` steps of ``dt``; ``status`` receives (code, step, value).
+
+    On a failed health check the arm stops where it is (the caller restores the batch)."""
+    n = theta.shape[0]
+    stress = np.zeros((2, n))
+    couple = np.zeros(n - 1)
+    element_torque = np.zeros(n)
+    length = np.zeros(n)
+    dilatation = np.zeros(n)
+    external_force = np.zeros((2, n + 1))
+    dt_inv_mass = dt * p.inv_mass
+    dt_inv_inertia = dt * p.inv_inertia
+    node_decay = np.exp(-p.node_damping_rate * dt)
+    element_decay = np.exp(-p.element_damping_rate * dt)
+    drag = p.drag_normal > 0.0 or p.drag_tangential > 0.0
+    h = 0.5 * dt
+    sync_directors(theta, director)
+    status[0] = 0.0
+    for step in range(n_steps):
+        drift(x, v, theta, omega, director, h)
+        element_loads(x, v, omega, director, p.inv_rest_length, p.axial_stiffness,
+                      p.shear_stiffness, p.inertia, muscle_tension, stress, length, dilatation,
+                      element_torque)
+        voronoi_couples(theta, length, p.inv_rest_voronoi_length, p.bend_stiffness,
+                        muscle_couple, couple)
+        if drag or step == 0:
+            external_force[:] = 0.0
+            external_force[0, n] = tip_force[0]
+            external_force[1, n] = tip_force[1]
+        if drag:
+            add_fluid_drag(x, v, length, p.element_radius, p.drag_normal, p.drag_tangential,
+                           external_force)
+        kick(stress, couple, element_torque, external_force, dilatation, dt_inv_mass,
+             dt_inv_inertia, node_decay, element_decay, v, omega)
+        apply_clamp(clamped_end, v, omega)
+        drift(x, v, theta, omega, director, h)
+        if step % HEALTH_CHECK_EVERY == HEALTH_CHECK_EVERY - 1 or step == n_steps - 1:
+            code, value = health_check(x, director, omega, theta, dilatation, p.inv_rest_length, h)
+            if code != 0:
+                status[0] = code
+                status[1] = step + 1
+                status[2] = value
+                return
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def advance_batch(p, x, v, theta, omega, director, muscle_tension, muscle_couple, tip_force,
+                  clamped_end, n_steps, dt, status):
+    """Advance every arm b of the batch (arrays with a leading batch axis) by ``n_steps``."""
+    for b in prange(x.shape[0]):
+        advance_arm(p, x[b], v[b], theta[b], omega[b], director[b], muscle_tension[b],
+                    muscle_couple[b], tip_force[b], clamped_end[b], n_steps, dt, status[b])
+
+
+@njit(cache=True, error_model="numpy")
+def energies(p, x, v, theta, omega, out):
+    """Kinetic and elastic energy (J) of each arm: out[b] = (translational, rotational, stretch
+    and shear, bending). Elastic terms are PyElastica's quadratic forms, 1/2 sigma.S sigma l0 and
+    1/2 B kappa^2 l0_v (no muscle work)."""
+    for b in range(x.shape[0]):
+        kin_t = 0.0
+        for i in range(x.shape[2]):
+            kin_t += 0.5 * (v[b, 0, i] ** 2 + v[b, 1, i] ** 2) / p.inv_mass[i]
+        kin_r = 0.0
+        shear = 0.0
+        n = theta.shape[1]
+        for j in range(n):
+            kin_r += 0.5 * omega[b, j] ** 2 / p.inv_inertia[j]
+            c = math.cos(theta[b, j])
+            s = math.sin(theta[b, j])
+            ex = x[b, 0, j + 1] - x[b, 0, j]
+            ey = x[b, 1, j + 1] - x[b, 1, j]
+            nu1 = (ex * c + ey * s) / p.rest_length[j] - 1.0
+            nu2 = (-ex * s + ey * c) / p.rest_length[j]
+            shear += 0.5 * (p.axial_stiffness[j] * nu1**2 + p.shear_stiffness[j] * nu2**2) \
+                * p.rest_length[j]
+        bend = 0.0
+        for k in range(n - 1):
+            kappa = (theta[b, k + 1] - theta[b, k]) / p.rest_voronoi_length[k]
+            bend += 0.5 * p.bend_stiffness[k] * kappa**2 * p.rest_voronoi_length[k]
+        out[b, 0] = kin_t
+        out[b, 1] = kin_r
+        out[b, 2] = shear
+        out[b, 3] = bend
