@@ -51,7 +51,7 @@ class ArmConfig:
     """Maximum transverse muscle force sigma A at the base (N); scales as (r / r_base)^2."""
     muscle_offset_ratio: float = 2.0 / 3.0
     """Offset phi of the longitudinal muscles from the centreline, as a fraction of the radius."""
-    damping_rate: float = 4.0
+    damping_rate: float = 10.0
     """Internal linear damping rate zeta (1/s) at the base radius: v and omega decay as exp(-zeta t)."""
     damping_radius_exponent: float = 0.0
     """The damping rate scales as (r / r_base)^exponent (0: uniform; the authors used 2)."""

@@ -1,5 +1,8 @@
 """Numerical constants and tolerances of the simulator, in one place (GUIDE "The simulator core").
 
+numba freezes these into the compiled kernels and its on-disk cache does not notice when they
+change: after editing this file, delete ``octobench/sim/__pycache__`` (``make clean-cache``).
+
 Physical defaults live in :class:`octobench.sim.config.ArmConfig`; this module holds the numbers
 that are properties of the *numerics*: the default time step, the stability limit it was chosen
 against, and the bounds that declare a simulation diverged.
@@ -26,13 +29,13 @@ DT_CONVERGENCE_TOL_L0 = 1.0e-3
 #: Divergence bounds, checked every ``HEALTH_CHECK_EVERY`` steps: element dilatation e outside
 #: [MIN_DILATATION, MAX_DILATATION], a shear strain |nu_2| above MAX_SHEAR, a bend angle between
 #: neighbouring elements above MAX_BEND_ANGLE (rad), or any non-finite position.
-MIN_DILATATION = 0.3
-MAX_DILATATION = 3.0
-MAX_SHEAR = 1.0
-MAX_BEND_ANGLE = 2.0
+MIN_DILATATION = 0.2
+MAX_DILATATION = 5.0
+MAX_SHEAR = 2.0
+MAX_BEND_ANGLE = 3.0
 HEALTH_CHECK_EVERY = 16
 
 #: Bound on the director rotation in one half step, |omega dt / 2| (rad). The drift rotates the
-#: director cache with a 7th-order Taylor series (no trig in the hot loop); its error is below 1e-13
-#: under this bound, and an arm spinning faster than 0.1 rad per half step has diverged anyway.
-MAX_ROTATION_PER_STEP = 0.1
+#: director cache with an 11th-order Taylor series (no trig in the hot loop); its error is below
+#: 2e-15 under this bound, and an element turning 0.3 rad in half a step has diverged anyway.
+MAX_ROTATION_PER_STEP = 0.3

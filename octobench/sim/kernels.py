@@ -96,7 +96,7 @@ def sync_directors(theta, director):
 @_jit
 def drift(x, v, theta, omega, director, h):
     """Position-Verlet half step: x += h v, theta += h omega, and the director rotated by h omega
-    with a 7th-order Taylor series (error < 1e-13 up to the MAX_ROTATION_PER_STEP health bound)."""
+    with an 11th-order Taylor series (error < 2e-15 up to the MAX_ROTATION_PER_STEP health bound)."""
     for i in range(x.shape[1]):
         x[0, i] += h * v[0, i]
         x[1, i] += h * v[1, i]
@@ -104,8 +104,10 @@ def drift(x, v, theta, omega, director, h):
         a = h * omega[j]
         theta[j] += a
         a2 = a * a
-        cd = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0 - a2 * (1.0 / 720.0)))
-        sd = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 * (1.0 / 5040.0))))
+        cd = 1.0 - a2 * (1.0 / 2.0 - a2 * (1.0 / 24.0 - a2 * (1.0 / 720.0 - a2 * (
+            1.0 / 40320.0 - a2 * (1.0 / 3628800.0)))))
+        sd = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 * (1.0 / 5040.0 - a2 * (
+            1.0 / 362880.0 - a2 * (1.0 / 39916800.0))))))
         c = director[0, j]
         s = director[1, j]
         director[0, j] = c * cd - s * sd
@@ -171,23 +173,25 @@ def add_fluid_drag(x, v, length, radius, drag_normal, drag_tangential, external_
 def kick(stress, couple, element_torque, external_force, dilatation, dt_inv_mass,
          dt_inv_inertia, node_decay, element_decay, v, omega):
     """Velocity update: v += dt (n_i - n_{i-1} + F_ext) / m and omega += dt e tau / J (PyElastica's
-    e factor), each followed by the analytic linear damping factor exp(-zeta dt)."""
+    e factor), between two half-step analytic damping factors exp(-zeta dt / 2) (``*_decay``):
+    the symmetric split keeps the scheme second order in dt with damping on."""
     n = omega.shape[0]
     for c in range(2):
-        v[c, 0] = (v[c, 0] + dt_inv_mass[0] * (stress[c, 0] + external_force[c, 0])) \
-            * node_decay[0]
+        v[c, 0] = (v[c, 0] * node_decay[0] + dt_inv_mass[0]
+                   * (stress[c, 0] + external_force[c, 0])) * node_decay[0]
         for i in range(1, n):
-            v[c, i] = (v[c, i] + dt_inv_mass[i] * (stress[c, i] - stress[c, i - 1]
-                                                   + external_force[c, i])) * node_decay[i]
-        v[c, n] = (v[c, n] + dt_inv_mass[n] * (external_force[c, n] - stress[c, n - 1])) \
-            * node_decay[n]
-    omega[0] = (omega[0] + dt_inv_inertia[0] * dilatation[0] * (element_torque[0] + couple[0])) \
-        * element_decay[0]
+            v[c, i] = (v[c, i] * node_decay[i] + dt_inv_mass[i] * (
+                stress[c, i] - stress[c, i - 1] + external_force[c, i])) * node_decay[i]
+        v[c, n] = (v[c, n] * node_decay[n] + dt_inv_mass[n]
+                   * (external_force[c, n] - stress[c, n - 1])) * node_decay[n]
+    omega[0] = (omega[0] * element_decay[0] + dt_inv_inertia[0] * dilatation[0]
+                * (element_torque[0] + couple[0])) * element_decay[0]
     for j in range(1, n - 1):
-        omega[j] = (omega[j] + dt_inv_inertia[j] * dilatation[j]
+        omega[j] = (omega[j] * element_decay[j] + dt_inv_inertia[j] * dilatation[j]
                     * (element_torque[j] + couple[j] - couple[j - 1])) * element_decay[j]
-    omega[n - 1] = (omega[n - 1] + dt_inv_inertia[n - 1] * dilatation[n - 1]
-                    * (element_torque[n - 1] - couple[n - 2])) * element_decay[n - 1]
+    omega[n - 1] = (omega[n - 1] * element_decay[n - 1] + dt_inv_inertia[n - 1]
+                    * dilatation[n - 1] * (element_torque[n - 1] - couple[n - 2])) \
+        * element_decay[n - 1]
 
 
 @_jit

@@ -47,8 +47,8 @@ def advance_arm(p, x, v, theta, omega, director, muscle_tension, muscle_couple, 
     external_force = np.zeros((2, n + 1))
     dt_inv_mass = dt * p.inv_mass
     dt_inv_inertia = dt * p.inv_inertia
-    node_decay = np.exp(-p.node_damping_rate * dt)
-    element_decay = np.exp(-p.element_damping_rate * dt)
+    node_decay = np.exp(-0.5 * p.node_damping_rate * dt)
+    element_decay = np.exp(-0.5 * p.element_damping_rate * dt)
     drag = p.drag_normal > 0.0 or p.drag_tangential > 0.0
     h = 0.5 * dt
     sync_directors(theta, director)
