@@ -27,7 +27,7 @@ from octobench.sim.kernels import HEALTH_QUANTITIES
 from octobench.sim.muscles import muscle_loads
 from octobench.sim.rod import rod_parameters
 from octobench.sim.statics import static_map
-from octobench.sim.stepper import advance_batch, energies
+from octobench.sim.stepper import advance_batch, blend, energies, ramp_fraction
 from octobench.sim.validation import as_batch, check_activations, check_finite, check_indices
 
 BASE, TIP = 0, 1
@@ -74,8 +74,12 @@ class ArmBatch:
                                np.zeros((n_arms, n)), np.zeros((n_arms, n)))
         self._director = np.zeros((n_arms, 2, n))
         self._activations = np.zeros((n_arms, 3, n - 1))
+        # Muscle loads ramp from *_start to the target loads of the commanded activations.
+        self._tension_start = np.zeros((n_arms, n))
         self._tension = np.zeros((n_arms, n))
+        self._couple_start = np.zeros((n_arms, n - 1))
         self._couple = np.zeros((n_arms, n - 1))
+        self._ramp_elapsed = np.zeros(n_arms)
         self._tip_force = np.zeros((n_arms, 2))
         self._clamped_end = np.zeros(n_arms, dtype=np.int64)
         self._time = np.zeros(n_arms)
@@ -100,22 +104,33 @@ class ArmBatch:
         self._state.theta[idx] = ang[:, None]
         self._state.omega[idx] = 0.0
         self._activations[idx] = 0.0
-        self._tension[idx] = 0.0
-        self._couple[idx] = 0.0
+        for loads in (self._tension_start, self._tension, self._couple_start, self._couple):
+            loads[idx] = 0.0
+        self._ramp_elapsed[idx] = 0.0
         self._tip_force[idx] = 0.0
         self._clamped_end[idx] = BASE
         self._time[idx] = 0.0
 
     def set_activations(self, activations: np.ndarray, indices: object = None) -> None:
-        """Hold muscle activations (B, 3, N-1) in [0, 1] (rows LM1, LM2, TM) from now on."""
+        """Command muscle activations (B, 3, N-1) in [0, 1] (rows LM1, LM2, TM) from now on.
+
+        The muscles move from their present activation to the commanded one linearly over
+        ``config.activation_ramp_time`` seconds of simulated time (a stand-in for muscle
+        activation dynamics; 0 gives a step). A single (3, N-1) profile is applied to every
+        selected arm."""
         idx = check_indices(indices, self.n_arms)
         alpha = as_batch(activations, "activations", 2)
         if alpha.shape[0] == 1 and idx.size > 1:  # one profile for every selected arm
             alpha = np.repeat(alpha, idx.size, axis=0)
         alpha = check_activations(alpha, self._n - 1, idx.size)
+        ramp_time = self.config.activation_ramp_time
         for row, b in enumerate(idx):
+            fraction = ramp_fraction(self._ramp_elapsed[b], ramp_time)
+            blend(self._tension_start[b], self._tension[b], fraction, self._tension_start[b])
+            blend(self._couple_start[b], self._couple[b], fraction, self._couple_start[b])
             muscle_loads(alpha[row], self.params.lm_force, self.params.tm_force,
                          self.params.lm_couple, self._tension[b], self._couple[b])
+        self._ramp_elapsed[idx] = 0.0
         self._activations[idx] = alpha
 
     def set_tip_force(self, force: np.ndarray, indices: object = None) -> None:
@@ -148,9 +163,11 @@ class ArmBatch:
             target[idx] = value
 
     def set_static_equilibrium(self, indices: object = None) -> None:
-        """Put the selected arms at rest in the static equilibrium of their current activations,
-        keeping each base where it is (SPEC 1.4)."""
+        """Put the selected arms at rest in the static equilibrium of their commanded activations
+        (any activation ramp is completed), keeping each base where it is (SPEC 1.4)."""
         idx = check_indices(indices, self.n_arms)
+        self._tension_start[idx] = self._tension[idx]
+        self._couple_start[idx] = self._couple[idx]
         shape = static_map(self.params, self._activations[idx],
                            self._state.position[idx, :, 0], self._state.theta[idx, 0])
         self.set_state(RodState(shape.centreline, np.zeros_like(shape.centreline),
@@ -161,7 +178,7 @@ class ArmBatch:
         """Integrate every arm over ``duration`` seconds in ceil(duration / dt) equal steps
         (so the step never exceeds ``config.dt``).
 
-        Raises :class:`SimulationDivergedError` naming the first arm that diverged, the time and
+        Raises :class:`SimulationDivergedError` naming the arm that diverged first, the time and
         the quantity; the whole batch is then restored to its state before the call."""
         if not (isinstance(duration, (int, float, np.floating)) and math.isfinite(duration)
                 and duration >= 0):
@@ -174,11 +191,12 @@ class ArmBatch:
         status = np.zeros((self.n_arms, 3))
         s = self._state
         advance_batch(self.params, s.position, s.velocity, s.theta, s.omega, self._director,
-                      self._tension, self._couple, self._tip_force, self._clamped_end,
-                      n_steps, dt, status)
+                      self._tension_start, self._tension, self._couple_start, self._couple,
+                      self._ramp_elapsed, self.config.activation_ramp_time, self._tip_force,
+                      self._clamped_end, n_steps, dt, status)
         failed = np.flatnonzero(status[:, 0])
         if failed.size:
-            arm = int(failed[0])
+            arm = int(failed[np.argmin(status[failed, 1])])  # the earliest to diverge
             code, step, value = status[arm]
             t_fail = self._time[arm] + step * dt
             for target, saved in zip(self._state, backup):
@@ -188,6 +206,7 @@ class ArmBatch:
                 f"dt = {dt:.3g} s; the explicit stability limit of the default arm is about "
                 f"{STABILITY_LIMIT_DT:.2g} s. The batch was restored to its state before advance().")
         self._time += duration
+        self._ramp_elapsed += duration
 
     # ---- read-out (copies) --------------------------------------------------------------------
     @property

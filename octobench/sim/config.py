@@ -25,8 +25,13 @@ class ArmConfig:
 
     The defaults are SPEC 1.1-1.2 (read from the authors' code). Damping deviates on purpose:
     the authors' rate, 0.1 (r/r_base)^2 1/s, leaves the arm ringing for many seconds, so the
-    default is a uniform rate (``damping_radius_exponent = 0``) that settles a full reach in about
-    1.5 s of simulated time (see ``octobench validate sim``); the static map does not depend on it.
+    default is a uniform 10 1/s (``damping_radius_exponent = 0``). Over 25 reaches from rest (5
+    fixed and 20 random smooth profiles, reached through the default 0.1 s activation ramp) the
+    arm comes within 1% L0 of the static map in 1.15 s (median; 2.9 s at most) and within 0.1% L0
+    in 1.6 s (median; 4.65 s at most): ``octobench validate sim`` prints these figures. At 3-6 1/s
+    the fully curled arm under full LM1 (a follower load) flutters until the strain bounds trip
+    within 3-5 s, at any dt; at 8 1/s it holds, with less margin. A rate growing towards the tip
+    (negative exponent) settles slower. The static map does not depend on damping.
     """
 
     length: float = 0.2
@@ -51,6 +56,11 @@ class ArmConfig:
     """Maximum transverse muscle force sigma A at the base (N); scales as (r / r_base)^2."""
     muscle_offset_ratio: float = 2.0 / 3.0
     """Offset phi of the longitudinal muscles from the centreline, as a fraction of the radius."""
+    activation_ramp_time: float = 0.1
+    """Commanded activations are reached linearly over this time (s), a stand-in for muscle
+    activation dynamics; 0 applies steps. Without it, steps between random activation profiles
+    whip the thin tip past the model's strain limits at any dt (64 arms x 10 random transitions:
+    steps and 0.05 s ramps diverge, 0.1 s ramps do not)."""
     damping_rate: float = 10.0
     """Internal linear damping rate zeta (1/s) at the base radius: v and omega decay as exp(-zeta t)."""
     damping_radius_exponent: float = 0.0
@@ -75,8 +85,8 @@ class ArmConfig:
             value = getattr(self, name)
             _require(name, value, _is_finite(value) and value > 0, "a finite number > 0")
         non_negative = (
-            "lm_max_force", "tm_max_force", "damping_rate", "damping_radius_exponent",
-            "drag_normal", "drag_tangential",
+            "lm_max_force", "tm_max_force", "damping_rate", "drag_normal", "drag_tangential",
+            "activation_ramp_time",
         )
         for name in non_negative:
             value = getattr(self, name)
@@ -84,6 +94,9 @@ class ArmConfig:
         _require("n_elements", self.n_elements,
                  isinstance(self.n_elements, int) and not isinstance(self.n_elements, bool)
                  and 3 <= self.n_elements <= 10_000, "an integer in [3, 10000]")
+        _require("damping_radius_exponent", self.damping_radius_exponent,
+                 _is_finite(self.damping_radius_exponent)
+                 and -4 <= self.damping_radius_exponent <= 4, "a number in [-4, 4]")
         _require("poisson_ratio", self.poisson_ratio,
                  _is_finite(self.poisson_ratio) and -1 < self.poisson_ratio <= 0.5,
                  "a number in (-1, 0.5]")

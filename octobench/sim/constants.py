@@ -10,14 +10,16 @@ against, and the bounds that declare a simulation diverged.
 
 from __future__ import annotations
 
-#: Explicit stability limit of position Verlet for the default arm (s). Measured with
-#: ``octobench validate sim --json`` (field ``measured_stability_limit_dt``): the largest dt, on a
-#: 1e-5 s grid, at which a 2 s full-bend reach from rest stays finite and within the strain bounds.
-STABILITY_LIMIT_DT = 3.3e-4
+#: Explicit stability limit of position Verlet for the default arm (s), rounded down. Measured by
+#: :func:`octobench.sim.studies.stability_limit` (``octobench validate sim --json``, field
+#: ``measured_stability_limit_dt``: 3.46e-4 s): the largest dt, bisected to 1e-5 s, at which step
+#: activations of full LM1 and of full TM from rest stay within the divergence bounds for 0.5 s.
+STABILITY_LIMIT_DT = 3.4e-4
 
-#: Default time step (s): about 0.6 of the stability limit. The convergence study in
-#: ``octobench validate sim`` compares it with a dt = 1e-5 s reference on the same reach; the
-#: tip trajectories agree within ``DT_CONVERGENCE_TOL_L0`` (max over time and nodes).
+#: Default time step (s): 0.59 of the stability limit. The convergence study
+#: (:func:`octobench.sim.studies.dt_convergence_error`) runs a 2 s reach at this dt and at
+#: REFERENCE_DT: the centrelines differ by at most 3.4e-4 L0 over time and nodes, within
+#: DT_CONVERGENCE_TOL_L0. (The error is 7.8e-5 L0 at dt = 5e-5 and 1.1e-3 L0 at 3e-4.)
 DEFAULT_DT = 2.0e-4
 
 #: Reference time step of the convergence study (s): the authors' PyElastica setting.

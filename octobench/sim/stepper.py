@@ -33,12 +33,32 @@ from octobench.sim.kernels import (
 
 
 @njit(cache=True, error_model="numpy")
-def advance_arm(p, x, v, theta, omega, director, muscle_tension, muscle_couple, tip_force,
-                clamped_end, n_steps, dt, status):
+def ramp_fraction(elapsed, ramp_time):
+    """How far (0..1) a linear activation ramp of ``ramp_time`` s is after ``elapsed`` s."""
+    if ramp_time <= 0.0 or elapsed >= ramp_time:
+        return 1.0
+    return elapsed / ramp_time
+
+
+@njit(cache=True, error_model="numpy")
+def blend(start, target, fraction, out):
+    """out = start + fraction (target - start): muscle loads are linear in the activations."""
+    for j in range(out.shape[0]):
+        out[j] = start[j] + fraction * (target[j] - start[j])
+
+
+@njit(cache=True, error_model="numpy")
+def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, couple_start,
+                couple_target, ramp_elapsed, ramp_time, tip_force, clamped_end, n_steps, dt,
+                status):
     """Advance one arm by ``n_steps`` steps of ``dt``; ``status`` receives (code, step, value).
 
-    On a failed health check the arm stops where it is (the caller restores the batch)."""
+    Muscle loads ramp linearly from ``*_start`` to ``*_target`` over ``ramp_time`` s, of which
+    ``ramp_elapsed`` have passed (evaluated at each step's midpoint). On a failed health check the
+    arm stops where it is (the caller restores the batch)."""
     n = theta.shape[0]
+    muscle_tension = tension_target.copy()
+    muscle_couple = couple_target.copy()
     stress = np.zeros((2, n))
     couple = np.zeros(n - 1)
     element_torque = np.zeros(n)
@@ -53,7 +73,17 @@ def advance_arm(p, x, v, theta, omega, director, muscle_tension, muscle_couple, 
     h = 0.5 * dt
     sync_directors(theta, director)
     status[0] = 0.0
+    blended = False
     for step in range(n_steps):
+        if ramp_elapsed + step * dt < ramp_time:
+            fraction = ramp_fraction(ramp_elapsed + (step + 0.5) * dt, ramp_time)
+            blend(tension_start, tension_target, fraction, muscle_tension)
+            blend(couple_start, couple_target, fraction, muscle_couple)
+            blended = True
+        elif blended:
+            muscle_tension[:] = tension_target
+            muscle_couple[:] = couple_target
+            blended = False
         drift(x, v, theta, omega, director, h)
         element_loads(x, v, omega, director, p.inv_rest_length, p.axial_stiffness,
                       p.shear_stiffness, p.inertia, muscle_tension, stress, length, dilatation,
@@ -81,12 +111,14 @@ def advance_arm(p, x, v, theta, omega, director, muscle_tension, muscle_couple, 
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def advance_batch(p, x, v, theta, omega, director, muscle_tension, muscle_couple, tip_force,
-                  clamped_end, n_steps, dt, status):
+def advance_batch(p, x, v, theta, omega, director, tension_start, tension_target, couple_start,
+                  couple_target, ramp_elapsed, ramp_time, tip_force, clamped_end, n_steps, dt,
+                  status):
     """Advance every arm b of the batch (arrays with a leading batch axis) by ``n_steps``."""
     for b in prange(x.shape[0]):
-        advance_arm(p, x[b], v[b], theta[b], omega[b], director[b], muscle_tension[b],
-                    muscle_couple[b], tip_force[b], clamped_end[b], n_steps, dt, status[b])
+        advance_arm(p, x[b], v[b], theta[b], omega[b], director[b], tension_start[b],
+                    tension_target[b], couple_start[b], couple_target[b], ramp_elapsed[b],
+                    ramp_time, tip_force[b], clamped_end[b], n_steps, dt, status[b])
 
 
 @njit(cache=True, error_model="numpy")

@@ -1,0 +1,1 @@
+"""octobench.bench: CLI-level commands: speed, validation, demos, (later) the benchmark runner."""
