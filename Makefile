@@ -4,11 +4,10 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint clean
+.PHONY: demo test test-all lint clean clean-cache
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --upgrade pip
 	# torch first, pinned: a plain `torch` requirement would pull a multi-GB CUDA build.
 	$(BIN)/pip install torch==2.13.0
 	$(BIN)/pip install -e '.[dev]'
@@ -20,9 +19,17 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
+# Everything, including the checks marked slow.
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -m ''
+
 lint: $(STAMP)
 	$(BIN)/ruff check octobench baselines tests
 	$(BIN)/lint-imports
 
-clean:
+# numba's on-disk cache does not notice edits to imported constants (octobench/sim/constants.py).
+clean-cache:
+	find octobench -name '__pycache__' -type d -prune -exec rm -rf {} +
+
+clean: clean-cache
 	rm -rf $(VENV)

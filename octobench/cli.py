@@ -93,7 +93,7 @@ def _demo(args: argparse.Namespace) -> None:
         print(json.dumps(result, indent=2))
         return
     print(f"{'t (s)':>7} {'tip x/L0':>9} {'tip y/L0':>9}")
-    for t, (x, y) in zip(result["times_s"], result["tips_L0"]):
+    for t, (x, y) in zip(result["times_s"], result["tips_L0"], strict=True):
         print(f"{t:7.2f} {x:9.4f} {y:9.4f}")
     print(f"final distance to the static map: {result['final_err_vs_static_L0']:.2e} L0")
     print(f"saved {result['png']}")

@@ -183,7 +183,7 @@ def demo_sim(out: Path, config: ArmConfig | None = None, duration: float = 3.0,
     L = config.length
     fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
     cmap = plt.get_cmap("viridis")
-    for t, c in zip(times, shapes):
+    for t, c in zip(times, shapes, strict=True):
         ax.plot(c[0] / L, c[1] / L, color=cmap(t / duration), lw=1.5)
     ax.plot(static[0] / L, static[1] / L, "k--", lw=1.0, label="static map (SPEC 1.4)")
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, duration))

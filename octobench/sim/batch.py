@@ -159,7 +159,7 @@ class ArmBatch:
                   "omega": (k, n)}
         checked = [check_finite(np.asarray(getattr(state, f), dtype=np.float64), f"state.{f}", s)
                    for f, s in shapes.items()]
-        for target, value in zip(self._state, checked):
+        for target, value in zip(self._state, checked, strict=True):
             target[idx] = value
 
     def set_static_equilibrium(self, indices: object = None) -> None:
@@ -199,7 +199,7 @@ class ArmBatch:
             arm = int(failed[np.argmin(status[failed, 1])])  # the earliest to diverge
             code, step, value = status[arm]
             t_fail = self._time[arm] + step * dt
-            for target, saved in zip(self._state, backup):
+            for target, saved in zip(self._state, backup, strict=True):
                 target[:] = saved
             raise SimulationDivergedError(
                 arm, float(t_fail), HEALTH_QUANTITIES[int(code)], float(value),
@@ -247,7 +247,7 @@ class ArmBatch:
         out = np.zeros((self.n_arms, 4))
         s = self._state
         energies(self.params, s.position, s.velocity, s.theta, s.omega, out)
-        parts = dict(zip(("translational", "rotational", "stretch_shear", "bending"), out.T))
+        parts = dict(zip(("translational", "rotational", "stretch_shear", "bending"), out.T, strict=True))
         parts["kinetic"] = out[:, 0] + out[:, 1]
         parts["elastic"] = out[:, 2] + out[:, 3]
         parts["total"] = parts["kinetic"] + parts["elastic"]

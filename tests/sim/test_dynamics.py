@@ -49,7 +49,7 @@ def test_a_dt_far_above_the_limit_raises_a_divergence_error_and_restores_the_bat
     assert err.arm in (0, 1) and 0 < err.time <= 0.3
     assert f"arm {err.arm}" in str(err) and "t = " in str(err) and err.quantity in str(err)
     assert "dt = 0.003 s" in str(err)
-    for saved, now in zip(before, arms.state):
+    for saved, now in zip(before, arms.state, strict=True):
         np.testing.assert_array_equal(saved, now)
     assert np.all(arms.time == 0.0)
 

@@ -46,7 +46,7 @@ def _fresh_batch() -> ArmBatch:
 
 def _assert_unchanged(arms: ArmBatch, before) -> None:
     state, activations = before
-    for saved, now in zip(state, arms.state):
+    for saved, now in zip(state, arms.state, strict=True):
         np.testing.assert_array_equal(saved, now)
     np.testing.assert_array_equal(activations, arms.activations)
 
