@@ -80,6 +80,7 @@ class ArmBatch:
         self._couple_start = np.zeros((n_arms, n - 1))
         self._couple = np.zeros((n_arms, n - 1))
         self._ramp_elapsed = np.zeros(n_arms)
+        self._ramp_time = np.zeros(n_arms)
         self._tip_force = np.zeros((n_arms, 2))
         self._clamped_end = np.zeros(n_arms, dtype=np.int64)
         self._time = np.zeros(n_arms)
@@ -111,26 +112,31 @@ class ArmBatch:
         self._clamped_end[idx] = BASE
         self._time[idx] = 0.0
 
-    def set_activations(self, activations: np.ndarray, indices: object = None) -> None:
+    def set_activations(self, activations: np.ndarray, indices: object = None,
+                        ramp_time: float | None = None) -> None:
         """Command muscle activations (B, 3, N-1) in [0, 1] (rows LM1, LM2, TM) from now on.
 
         The muscles move from their present activation to the commanded one linearly over
-        ``config.activation_ramp_time`` seconds of simulated time (a stand-in for muscle
-        activation dynamics; 0 gives a step). A single (3, N-1) profile is applied to every
-        selected arm."""
+        ``ramp_time`` seconds of simulated time (default ``config.activation_ramp_time``; a
+        stand-in for muscle activation dynamics; 0 gives a step). A single (3, N-1) profile is
+        applied to every selected arm."""
+        if ramp_time is None:
+            ramp_time = self.config.activation_ramp_time
+        if not (isinstance(ramp_time, (int, float)) and math.isfinite(ramp_time) and ramp_time >= 0):
+            raise ValueError(f"ramp_time = {ramp_time!r} is invalid: expected a finite number >= 0 s")
         idx = check_indices(indices, self.n_arms)
         alpha = as_batch(activations, "activations", 2)
         if alpha.shape[0] == 1 and idx.size > 1:  # one profile for every selected arm
             alpha = np.repeat(alpha, idx.size, axis=0)
         alpha = check_activations(alpha, self._n - 1, idx.size)
-        ramp_time = self.config.activation_ramp_time
         for row, b in enumerate(idx):
-            fraction = ramp_fraction(self._ramp_elapsed[b], ramp_time)
+            fraction = ramp_fraction(self._ramp_elapsed[b], self._ramp_time[b])
             blend(self._tension_start[b], self._tension[b], fraction, self._tension_start[b])
             blend(self._couple_start[b], self._couple[b], fraction, self._couple_start[b])
             muscle_loads(alpha[row], self.params.lm_force, self.params.tm_force,
                          self.params.lm_couple, self._tension[b], self._couple[b])
         self._ramp_elapsed[idx] = 0.0
+        self._ramp_time[idx] = ramp_time
         self._activations[idx] = alpha
 
     def set_tip_force(self, force: np.ndarray, indices: object = None) -> None:
@@ -141,7 +147,11 @@ class ArmBatch:
     def set_clamped_end(self, end: str, indices: object = None) -> None:
         """Clamp the ``"base"`` (reaching) or the ``"tip"`` (second half of a crawl, SPEC 4.2).
 
-        The newly clamped node and element stop where they are; the other end becomes free."""
+        The newly clamped node and element stop where they are; the other end becomes free.
+        With the tip clamped, the 1 mm tip element carries the inertia of the whole arm, and
+        PyElastica's stretch force E A (e - 1) / e saturates at E A: relaxing a full TM extension
+        diverges with a 0.1 s ramp at any dt and holds with ``set_activations(..., ramp_time=0.5)``
+        (``tests/sim/test_invariants.py``)."""
         if end not in _CLAMP_CODES:
             raise ValueError(f"end = {end!r} is invalid: expected one of {sorted(_CLAMP_CODES)}")
         idx = check_indices(indices, self.n_arms)
@@ -192,7 +202,7 @@ class ArmBatch:
         s = self._state
         advance_batch(self.params, s.position, s.velocity, s.theta, s.omega, self._director,
                       self._tension_start, self._tension, self._couple_start, self._couple,
-                      self._ramp_elapsed, self.config.activation_ramp_time, self._tip_force,
+                      self._ramp_elapsed, self._ramp_time, self._tip_force,
                       self._clamped_end, n_steps, dt, status)
         failed = np.flatnonzero(status[:, 0])
         if failed.size:

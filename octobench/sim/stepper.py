@@ -118,7 +118,7 @@ def advance_batch(p, x, v, theta, omega, director, tension_start, tension_target
     for b in prange(x.shape[0]):
         advance_arm(p, x[b], v[b], theta[b], omega[b], director[b], tension_start[b],
                     tension_target[b], couple_start[b], couple_target[b], ramp_elapsed[b],
-                    ramp_time, tip_force[b], clamped_end[b], n_steps, dt, status[b])
+                    ramp_time[b], tip_force[b], clamped_end[b], n_steps, dt, status[b])
 
 
 @njit(cache=True, error_model="numpy")

@@ -30,6 +30,11 @@ One time step (position Verlet with a symmetric analytic damping split), h = dt 
    node's v and the clamped element's omega are set to zero;
 4. drift again.
 
+``ArmConfig.activation_ramp_time`` is not modelled here: the activations passed to one step are
+the ones acting during it (muscle loads are linear in the activations, so a caller reproduces a
+ramp by passing the blended activations of each step's midpoint). ``config_or_params`` is an
+``ArmConfig`` or a precomputed :class:`ReferenceRod` (to skip rebuilding it every step).
+
 The static map (SPEC 1.4): e_j = 1 / (1 + f_j / (EA_j)), kappa_k = m_k e_v^(5/2) / B_k, then
 theta and x integrated from the base.
 """

@@ -16,28 +16,11 @@ checked in ``test_comparison_resolves_each_load``), far above the tolerance.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from octobench.sim import ArmBatch, ArmConfig, RodState, static_map
-
-
-def _load_reference():
-    """Import ``reference.py`` next to this file under a unique module name."""
-    name = "octobench_tests_sim_reference"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("reference.py"))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-ref = _load_reference()
+from tests.sim import reference as ref
 
 REL_TOL = 1e-10
 N_CASES = 20
@@ -84,9 +67,9 @@ def random_case(seed: int):
     return config, state, activations, tip_force, clamped_end
 
 
-def kernel_run(config, state, activations, tip_force, clamped_end, n_steps, arms=None):
+def kernel_run(config, state, activations, tip_force, clamped_end, n_steps):
     """Advance one arm through ArmBatch by n_steps steps in one call; returns its state and dt."""
-    arms = ArmBatch(config) if arms is None else arms
+    arms = ArmBatch(config)
     arms.set_state(RodState(*(np.asarray(s)[None] for s in state)))
     arms.set_activations(activations[None])
     arms.set_tip_force(tip_force[None])
@@ -100,7 +83,7 @@ def kernel_run(config, state, activations, tip_force, clamped_end, n_steps, arms
 def relative_errors(kernel_state, reference_state, start_state) -> np.ndarray:
     """Per field (x, v, theta, omega): max |kernel - ref| / max |ref - start|."""
     return np.array([np.abs(k - r).max() / np.abs(r - s).max()
-                     for k, r, s in zip(kernel_state, reference_state, start_state)])
+                     for k, r, s in zip(kernel_state, reference_state, start_state, strict=True)])
 
 
 # ---- dynamics ----------------------------------------------------------------------------------
@@ -184,7 +167,7 @@ def test_batch_equals_arms_advanced_alone(drag):
         if b < 2:
             alone.set_activations(alphas[::-1][b])
         alone.advance(0.01)
-        for name, a, t in zip(RodState._fields, alone.state, together):
+        for name, a, t in zip(RodState._fields, alone.state, together, strict=True):
             assert np.array_equal(a[0], t[b]), f"arm {b}: {name} differs from the batch"
 
 

@@ -114,8 +114,6 @@ def test_undamped_trajectory_matches_pyelastica_step_for_step(ramp):
     including the muscle force-pair couple dx x f a, which vanishes at equilibrium."""
     config = CONFIG.replace(damping_rate=0.0, dt=ELASTICA_DT)
     if ramp == "step":
-        if not hasattr(config, "activation_ramp_time"):
-            pytest.skip("ArmConfig has no activation ramp")
         config = config.replace(activation_ramp_time=0.0)
     alpha = _ramp_lm1_tm()
     tip_force = (0.0, -1e-3)
