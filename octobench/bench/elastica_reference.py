@@ -176,7 +176,7 @@ def build_elastica_arm(config: ArmConfig | None = None, activations: np.ndarray 
     ``config.activation_ramp_time``, as ArmBatch does), a constant ``tip_force`` (N, (2,))."""
     config = config if config is not None else ArmConfig()
     if ramp_time is None:
-        ramp_time = getattr(config, "activation_ramp_time", 0.0)
+        ramp_time = config.activation_ramp_time
     if config.damping_radius_exponent != 0.0:
         raise ValueError("build_elastica_arm supports uniform damping only "
                          "(damping_radius_exponent = 0)")

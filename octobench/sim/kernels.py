@@ -41,7 +41,7 @@ HEALTH_QUANTITIES = (
     "rotation per step (rad)",
 )
 
-_jit = njit(cache=True, error_model="numpy")
+_jit = njit(cache=True, error_model="numpy", inline="always")
 _inline = njit(cache=True, error_model="numpy", inline="always")
 
 
