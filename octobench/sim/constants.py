@@ -18,8 +18,9 @@ STABILITY_LIMIT_DT = 3.4e-4
 
 #: Default time step (s): 0.59 of the stability limit. The convergence study
 #: (:func:`octobench.sim.studies.dt_convergence_error`) runs a 2 s reach at this dt and at
-#: REFERENCE_DT: the centrelines differ by at most 3.4e-4 L0 over time and nodes, within
-#: DT_CONVERGENCE_TOL_L0. (The error is 7.8e-5 L0 at dt = 5e-5 and 1.1e-3 L0 at 3e-4.)
+#: REFERENCE_DT and takes the largest centreline difference over time and nodes: 6.0e-6 L0 with the
+#: default 0.1 s activation ramp (9e-7 at dt = 5e-5, 7.2e-6 at 3e-4), and 3.4e-4 L0 for a step
+#: activation (7.7e-5 at dt = 5e-5, 1.06e-3 at 3e-4): within DT_CONVERGENCE_TOL_L0 either way.
 DEFAULT_DT = 2.0e-4
 
 #: Reference time step of the convergence study (s): the authors' PyElastica setting.
