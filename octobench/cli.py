@@ -3,6 +3,10 @@
     octobench speed sim [--json]        simulator throughput, side by side with PyElastica
     octobench validate sim [--json]     validation figures (static map, dt, PyElastica)
     octobench demo sim [--out FILE]     one arm reaching; saves a PNG of its centreline over time
+    octobench control workspace         rebuild the shipped workspace W (and plot W and V)
+    octobench control basis             rebuild the shipped activation basis from ES solutions
+    octobench control train-nnes        retrain the shipped NN-ES weights (deterministic from --seed)
+    octobench control eval [--json]     NN-ES against iterative ES and L-BFGS-B (SPEC 3.4)
 
 Arm parameters are overridden with ``--set FIELD=VALUE`` (fields of ``ArmConfig``), e.g.
 ``octobench demo sim --set damping_rate=5 --set drag=true``.
@@ -99,6 +103,40 @@ def _demo(args: argparse.Namespace) -> None:
     print(f"saved {result['png']}")
 
 
+def _control(args: argparse.Namespace) -> None:
+    from octobench.bench import control_commands
+
+    result = control_commands.run(args.action, args, _arm_config(args))
+    _print(result, args.json)
+
+
+def _add_control(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("control", help="the arm-level controller: artifacts and evaluation")
+    actions = sub.add_subparsers(dest="action", required=True)
+    for name, help_text in (
+        ("workspace", "rebuild the workspace W (octobench/data/workspace.npz)"),
+        ("basis", "rebuild the activation basis (octobench/data/basis.npz)"),
+        ("train-nnes", "retrain NN-ES (octobench/data/nnes.pt)"),
+        ("eval", "evaluate NN-ES against ES and L-BFGS-B"),
+    ):
+        act = actions.add_parser(name, help=help_text)
+        act.add_argument("--seed", type=int, default=0, help="seed of the build or evaluation")
+        act.add_argument("--json", action="store_true", help="print one JSON object")
+        act.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                         help="override an ArmConfig field (repeatable)")
+        if name in ("workspace", "basis", "train-nnes"):
+            act.add_argument("--out", default=None, help="file to write (default: the shipped one)")
+        if name == "workspace":
+            act.add_argument("--samples", type=int, default=None, help="activation samples")
+            act.add_argument("--plot", default=None, help="PNG of W and V to write")
+        if name == "train-nnes":
+            act.add_argument("--steps", type=int, default=None, help="Adam steps (default: config)")
+        if name == "eval":
+            act.add_argument("--targets", type=int, default=100, help="evaluation targets")
+            act.add_argument("--plots", default=None, help="directory for the paper-style figures")
+        act.set_defaults(handler=_control)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="octobench", description=__doc__.split("\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -117,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "demo":
             sub.add_argument("--out", default="results/demo-sim.png", help="PNG to write")
         sub.set_defaults(handler=handler)
+    _add_control(commands)
     return parser
 
 

@@ -14,7 +14,8 @@ def smooth_random_activations(rng: np.random.Generator, n_arms: int, n_points: i
     coeff = rng.uniform(-0.5, 0.5, size=(n_arms, 3, n_modes)) / k
     phase = rng.uniform(0.0, 2 * np.pi, size=(n_arms, 3, n_modes))
     offset = rng.uniform(0.0, 1.0, size=(n_arms, 3, 1))
-    modes = np.cos(np.pi * k[None, None, :, None] * s + phase[..., None])
-    profile = offset + np.einsum("bmk,bmks->bms", coeff, modes)
+    # sum_k c_k cos(k pi s + phi_k) = (c cos phi) . cos(k pi s) - (c sin phi) . sin(k pi s)
+    ks = np.pi * k[:, None] * s[None, :]
+    profile = offset + (coeff * np.cos(phase)) @ np.cos(ks) - (coeff * np.sin(phase)) @ np.sin(ks)
     amplitude = rng.uniform(0.0, 1.0, size=(n_arms, 3, 1))
     return np.clip(profile, 0.0, 1.0) * amplitude

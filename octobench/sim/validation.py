@@ -33,7 +33,7 @@ def check_activations(alpha: np.ndarray, n_points: int, n_arms: int | None = Non
         raise ValueError(f"activations{list(bad)} = {alpha[bad]}; activations must be finite")
     if alpha.min() < 0.0 or alpha.max() > 1.0:
         bad = tuple(int(i) for i in np.argwhere((alpha < 0.0) | (alpha > 1.0))[0])
-        raise ValueError(f"activations{list(bad)} = {alpha[bad]!r} is outside the allowed range [0, 1]")
+        raise ValueError(f"activations{list(bad)} = {float(alpha[bad])} is outside the allowed range [0, 1]")
     return np.ascontiguousarray(alpha)
 
 
