@@ -55,7 +55,7 @@ def build_basis(workspace: Workspace, arm: ArmConfig | None = None, seed: int = 
     reconstructed = basis.decode(basis.encode(result.alpha))
     summary = {
         "targets": int(n_targets), "es_max_iterations": int(max_iterations),
-        "es_median_tip_error_L0": float(np.median(result.tip_error)),
+        "es_median_tip_error_L0": float(np.median(result.tip_error_L0)),
         "explained_variance": float(basis.explained_variance_ratio.sum()),
         "reconstruction_max_abs_error": float(np.abs(reconstructed - result.alpha).max()),
         "reconstruction_rms_error": float(np.sqrt(np.mean((reconstructed - result.alpha) ** 2))),

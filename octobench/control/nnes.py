@@ -9,7 +9,6 @@ activation. Targets are in the arm's frame in arm lengths L0 (x forward, y up).
 
 from __future__ import annotations
 
-import hashlib
 import io
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -22,16 +21,12 @@ from tqdm import tqdm
 from octobench.control.basis import ActivationBasis
 from octobench.control.cost import activation_energy_weights, cost_torch
 from octobench.control.statics_torch import TorchStaticMap
+from octobench.control.workspace import config_hash
 from octobench.sim import ArmConfig, rod_parameters
 from octobench.sim.profiles import smooth_random_activations
 
 #: Bump when the checkpoint layout changes; loading another version raises.
 FORMAT_VERSION = 1
-
-
-def config_hash(config: ArmConfig) -> str:
-    """A short stable hash of every ArmConfig field (what a checkpoint was trained for)."""
-    return hashlib.sha256(repr(sorted(asdict(config).items())).encode()).hexdigest()[:16]
 
 
 class NNESNetwork(nn.Module):
@@ -57,11 +52,11 @@ class NNESTrainConfig:
 
     seed: int = 0
     """Seeds torch (network initialisation) and numpy (targets and initial activations)."""
-    steps: int = 6000
+    steps: int = 20000
     """Adam steps."""
     batch_size: int = 512
     """(target, alpha0) pairs per step."""
-    learning_rate: float = 1e-3
+    learning_rate: float = 3e-3
     """Initial Adam learning rate; cosine-decayed to ``final_learning_rate``."""
     final_learning_rate: float = 1e-5
     """Learning rate at the last step."""
@@ -142,7 +137,8 @@ class NNESController:
     @classmethod
     def load(cls, path: Path, arm: ArmConfig | None = None) -> NNESController:
         """Load a checkpoint; a corrupt file, another format version or a checkpoint trained for
-        a different ArmConfig raises ``ValueError`` naming the file and the mismatch."""
+        an arm with other static-map fields (workspace.STATIC_FIELDS) raises ``ValueError``
+        naming the file and the mismatch."""
         arm = arm or ArmConfig()
         try:
             payload = torch.load(path, map_location="cpu", weights_only=True)
@@ -154,8 +150,8 @@ class NNESController:
                              f"format {FORMAT_VERSION}")
         if payload["config_hash"] != config_hash(arm):
             raise ValueError(f"{path} was trained for an arm with config hash "
-                             f"{payload['config_hash']}, not {config_hash(arm)} (the ArmConfig "
-                             f"given); retrain with `octobench control train-nnes`")
+                             f"{payload['config_hash'][:12]}, not {config_hash(arm)[:12]} (the "
+                             f"ArmConfig given); retrain with `octobench control train-nnes`")
         basis = ActivationBasis(**{k: v.numpy() for k, v in payload["basis"].items()})
         network = NNESNetwork(3 * basis.n_components, **payload["network_shape"])
         network.load_state_dict(payload["network"])
@@ -167,9 +163,20 @@ def train_nnes(basis: ActivationBasis, sample_targets, config: NNESTrainConfig |
     """Train NN-ES by minimising J(decode(net(q, alpha0))) through the torch static map.
 
     ``sample_targets(rng, n) -> (n, 2)`` draws targets uniform in the workspace (L0). Returns the
-    controller and a history of the loss and the median tip error (L0) per 100 steps."""
+    controller and a history of the loss and the median tip error (L0) per 100 steps. Runs torch on
+    one thread, so the weights depend only on the seed."""
     config = config or NNESTrainConfig()
     arm = arm or ArmConfig()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # deterministic on any machine, and no thread thrashing under load
+    try:
+        return _train(basis, sample_targets, config, arm, progress)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(basis: ActivationBasis, sample_targets, config: NNESTrainConfig, arm: ArmConfig,
+           progress: bool) -> tuple[NNESController, dict]:
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     params = rod_parameters(arm)
@@ -208,5 +215,5 @@ def train_nnes(basis: ActivationBasis, sample_targets, config: NNESTrainConfig |
             history["step"].append(step)
             history["loss"].append(float(loss.detach()))
             history["median_tip_error_L0"].append(err)
-            bar.set_postfix(loss=f"{float(loss):.4f}", median_tip_err_L0=f"{err:.4f}")
+            bar.set_postfix(loss=f"{history['loss'][-1]:.4f}", median_tip_err_L0=f"{err:.4f}")
     return NNESController(network, basis, arm), history

@@ -1,0 +1,427 @@
+"""The workspace W and the attention space V of SPEC 2, in the arm's frame and in arm lengths L0.
+
+x runs forward along the straight arm, y up, the base at the origin. W is the set of static tips
+reachable with admissible activations (every muscle in [0, 1] along the arm); V is W scaled by 2
+about the base (the paper's "twice the workspace distance"): food in W can be reached, food in V
+is observed.
+
+How W is built (:func:`build_workspace`, deterministic from its seed):
+
+1. :func:`sample_reachable_tips` solves the static map for a mixture of activation families
+   (uniform levels, ramps, bends localised at the base / middle / tip with extension (TM) and
+   co-contraction (LM1 + LM2), S-bends, random piecewise-constant and random smooth profiles) that
+   covers the reachable set, its extremes included; every other tip is reflected in y (LM1 <-> LM2
+   mirrors the arm).
+2. The cells of a square grid (side ``cell`` L0) that contain a tip are marked, the grid is made
+   exactly symmetric in y, closed morphologically with a disc of ``closing`` cells (bridging the
+   gaps between sparse samples near the boundary) and its holes are filled.
+
+So W is a union of grid cells, an outer approximation of the true set by at most about one cell.
+The cell indices of a point are ``floor(x / cell)``, ``floor(y / cell)``; V shares the grid with a
+cell twice as large, so ``V.contains(p) == W.contains(p / 2)`` holds bit for bit.
+
+The shipped ``octobench/data/workspace.npz`` is rebuilt by ``build_workspace().save(path)`` (the
+defaults are the shipped parameters). It records a hash of the :class:`ArmConfig` fields the static
+map reads (:data:`STATIC_FIELDS`): changing the damping, the drag or ``dt`` keeps W, changing the
+geometry, the stiffness or the muscles needs a rebuild, and loading then raises.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib.resources
+import json
+import os
+import zipfile
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from octobench.sim import ArmConfig, rod_parameters, static_map
+from octobench.sim.profiles import smooth_random_activations
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+#: The ArmConfig fields the static map depends on; the config hash covers exactly these.
+STATIC_FIELDS = ("length", "n_elements", "base_radius", "tip_radius", "youngs_modulus",
+                 "lm_max_force", "tm_max_force", "muscle_offset_ratio")
+#: Build parameters of the shipped workspace (also the defaults of :func:`build_workspace`).
+DEFAULT_SEED = 0
+DEFAULT_N_SAMPLES = 500_000
+DEFAULT_CELL = 0.01
+DEFAULT_CLOSING = 2
+#: Activation family -> share of the samples (see :func:`sample_reachable_tips`).
+FAMILY_WEIGHTS = {"uniform": 0.05, "ramp": 0.1, "local_bend": 0.2, "extended_bend": 0.25,
+                  "s_bend": 0.1, "piecewise": 0.25, "smooth": 0.05}
+_CHUNK = 1 << 16  # samples per independently seeded chunk: the stream does not depend on n
+_FORMAT_VERSION = 1
+
+
+class WorkspaceFileError(ValueError):
+    """A workspace file is unreadable or was built for another arm."""
+
+
+def config_hash(config: ArmConfig) -> str:
+    """sha256 (hex) of the :data:`STATIC_FIELDS` of ``config``."""
+    return hashlib.sha256(_static_fields_json(config).encode()).hexdigest()
+
+
+def _static_fields_json(config: ArmConfig) -> str:
+    values = dataclasses.asdict(config)
+    return json.dumps({name: repr(values[name]) for name in STATIC_FIELDS}, sort_keys=True)
+
+
+# ---- sampling -------------------------------------------------------------------------------------
+def _levels(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """Activation levels in [0, 1] with extra weight on the extremes: 30% full, 10% off."""
+    u = rng.random(shape)
+    level = rng.random(shape)
+    return np.where(u < 0.3, 1.0, np.where(u < 0.4, 0.0, level))
+
+
+def _windows(rng: np.random.Generator, m: int, s: np.ndarray) -> np.ndarray:
+    """(m, n) indicator of one window per row, at the base, in the middle or at the tip."""
+    kind = rng.integers(0, 3, m)[:, None]
+    a, b = rng.random((2, m, 1))
+    lo = np.where(kind == 0, 0.0, np.where(kind == 1, np.minimum(a, b), a))
+    hi = np.where(kind == 0, a, np.where(kind == 1, np.maximum(a, b), 1.0))
+    return ((s >= lo) & (s <= hi)).astype(np.float64)
+
+
+def _background(rng: np.random.Generator, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Uniform TM (extension) and LM co-contraction (shortening) levels, each on half the rows."""
+    tm = _levels(rng, (m, 1)) * (rng.random((m, 1)) < 0.5)
+    co = _levels(rng, (m, 1)) * (rng.random((m, 1)) < 0.5)
+    return tm, co
+
+
+def _family(name: str, rng: np.random.Generator, m: int, s: np.ndarray) -> np.ndarray:
+    """(m, 3, n) activations of one family; bends are on LM1 (the y-reflection covers LM2)."""
+    n = s.size
+    alpha = np.zeros((m, 3, n))
+    if name == "uniform":
+        alpha[:] = _levels(rng, (m, 3, 1))
+    elif name == "ramp":
+        start, end = _levels(rng, (2, m, 3, 1))
+        alpha[:] = start + (end - start) * s
+    elif name in ("local_bend", "s_bend"):
+        tm, co = _background(rng, m)
+        if name == "s_bend":  # LM1 up to a switch point, LM2 after it (or the reverse)
+            up = (s <= rng.random((m, 1))).astype(np.float64)
+            up = np.where(rng.random((m, 1)) < 0.5, 1.0 - up, up)
+            levels = _levels(rng, (2, m, 1))
+            bend, counter = levels[0] * up, levels[1] * (1.0 - up)
+        else:
+            bend, counter = _levels(rng, (m, 1)) * _windows(rng, m, s), np.zeros((m, n))
+        alpha[:, 0] = np.minimum(bend + co, 1.0)
+        alpha[:, 1] = np.minimum(counter + co, 1.0)
+        alpha[:, 2] = tm
+    elif name == "extended_bend":  # the outer boundary: (nearly) full TM, LM1 bend from the base
+        tm = np.where(rng.random((m, 1)) < 0.6, 1.0, rng.uniform(0.7, 1.0, (m, 1)))
+        plateau, end = np.sort(rng.random((m, 2)), axis=1).T[..., None]  # LM1 a trapezoid:
+        fall = np.clip((end - s) / np.maximum(end - plateau, 1e-9), 0.0, 1.0)  # a up to plateau,
+        level = np.where(rng.random((m, 1)) < 0.5, 1.0, rng.random((m, 1)))  # 0 from end on
+        alpha[:, 0] = level * np.where(s <= plateau, 1.0, fall)
+        alpha[:, 2] = tm
+    elif name == "piecewise":
+        k_max = 6
+        cuts = np.sort(rng.random((m, k_max - 1)), axis=1)
+        n_seg = rng.integers(1, k_max + 1, (m, 1))
+        cuts = np.where(np.arange(k_max - 1) < n_seg - 1, cuts, 2.0)  # unused cuts beyond the tip
+        segment = (s[None, :, None] > cuts[:, None, :]).sum(axis=2)  # (m, n) segment index
+        levels = _levels(rng, (m, 3, k_max))
+        one_sided = rng.random((m, 1, k_max)) < 0.5  # keep only one LM per segment
+        lm1_wins = rng.random((m, 1, k_max)) < 0.5
+        levels[:, 0:1] *= ~one_sided | lm1_wins
+        levels[:, 1:2] *= ~one_sided | ~lm1_wins
+        levels[:, 2:3] *= rng.random((m, 1, 1)) < 0.5
+        alpha[:] = np.take_along_axis(levels, np.broadcast_to(segment[:, None], (m, 3, n)), axis=2)
+    elif name == "smooth":
+        alpha[:] = smooth_random_activations(rng, m, n)
+    else:
+        raise ValueError(f"unknown activation family {name!r}; known: {sorted(FAMILY_WEIGHTS)}")
+    return alpha
+
+
+def sample_activations(config: ArmConfig, n_samples: int, rng: np.random.Generator) -> np.ndarray:
+    """(n_samples, 3, N-1) admissible activations, a mixture of the :data:`FAMILY_WEIGHTS` families
+    in a fixed order (shuffle before taking a subset)."""
+    s = np.linspace(0.0, 1.0, config.n_voronoi)
+    names = list(FAMILY_WEIGHTS)
+    counts = [int(FAMILY_WEIGHTS[f] * n_samples) for f in names[:-1]]
+    counts.append(n_samples - sum(counts))
+    return np.concatenate([_family(f, rng, m, s) for f, m in zip(names, counts, strict=True)])
+
+
+def sample_reachable_tips(config: ArmConfig | None = None, n_samples: int = DEFAULT_N_SAMPLES,
+                          seed: int = DEFAULT_SEED) -> np.ndarray:
+    """(n_samples, 2) static tips in L0 of admissible activations (:func:`sample_activations`),
+    every other one reflected in y. Deterministic from ``seed``; the samples come in chunks of
+    65536, each from its own child of ``SeedSequence(seed)``, so a longer run extends a shorter."""
+    config = config or ArmConfig()
+    if n_samples < 1:
+        raise ValueError(f"n_samples = {n_samples} must be >= 1")
+    params = rod_parameters(config)
+    n_chunks = -(-n_samples // _CHUNK)
+    tips = np.empty((n_samples, 2))
+    for c, child in enumerate(np.random.SeedSequence(seed).spawn(n_chunks)):
+        m = min(_CHUNK, n_samples - c * _CHUNK)
+        alpha = sample_activations(config, m, np.random.default_rng(child))
+        tips[c * _CHUNK:c * _CHUNK + m] = static_map(params, alpha).tip / config.length
+    tips[1::2, 1] *= -1.0
+    return tips
+
+
+# ---- grid morphology (numpy only) -----------------------------------------------------------------
+def _disc(radius: int) -> list[tuple[int, int]]:
+    r = np.arange(-radius, radius + 1)
+    return [(int(i), int(j)) for i in r for j in r if i * i + j * j <= radius * radius]
+
+
+def _dilate(grid: np.ndarray, offsets: list[tuple[int, int]]) -> np.ndarray:
+    """Binary dilation (cells beyond the border count as empty)."""
+    r = max(max(abs(i), abs(j)) for i, j in offsets)
+    padded = np.pad(grid, r)
+    out = np.zeros_like(grid)
+    nx, ny = grid.shape
+    for i, j in offsets:
+        out |= padded[r + i:r + i + nx, r + j:r + j + ny]
+    return out
+
+
+def _close(grid: np.ndarray, radius: int) -> np.ndarray:
+    """Morphological closing (dilation then erosion) with a disc of ``radius`` cells."""
+    if radius == 0:
+        return grid
+    disc = _disc(radius)
+    return ~_dilate(~_dilate(grid, disc), disc)
+
+
+def _fill_holes(grid: np.ndarray) -> np.ndarray:
+    """Mark every empty region not connected (4-neighbours) to the border."""
+    empty = ~grid
+    outside = np.zeros_like(grid)
+    outside[[0, -1], :] = empty[[0, -1], :]
+    outside[:, [0, -1]] |= empty[:, [0, -1]]
+    cross = [(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)]
+    while True:
+        grown = _dilate(outside, cross) & empty
+        if np.array_equal(grown, outside):
+            return ~outside
+        outside = grown
+
+
+def occupancy_grid(tips: np.ndarray, cell: float, closing: int) -> tuple[np.ndarray, np.ndarray]:
+    """(grid (nx, ny) bool, origin_index (2,) int) of the cells holding ``tips`` (L0), mirrored in
+    y (rows j and ny - 1 - j), closed and hole-filled; cell (a, b) spans origin + (a, b) cells."""
+    idx = np.floor(tips / cell).astype(np.int64)
+    pad = closing + 2
+    i0 = int(idx[:, 0].min()) - pad
+    half = int(max(idx[:, 1].max() + 1, -idx[:, 1].min())) + pad
+    nx = int(idx[:, 0].max()) + pad + 1 - i0
+    grid = np.zeros((nx, 2 * half), dtype=bool)
+    grid[idx[:, 0] - i0, idx[:, 1] + half] = True
+    grid |= grid[:, ::-1]
+    grid = _fill_holes(_close(grid, closing))
+    return grid, np.array([i0, -half], dtype=np.int64)
+
+
+# ---- the workspace --------------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class Workspace:
+    """A region of the arm's plane (L0, arm frame) as a union of grid cells: W or V.
+
+    Build with :func:`build_workspace`, load with :meth:`load` or :func:`default_workspace`.
+    """
+
+    grid: np.ndarray
+    """(nx, ny) bool: cell (a, b) is inside; it spans [(i0 + a) cell, (i0 + a + 1) cell) in x and
+    likewise in y, with (i0, j0) = ``origin_index``."""
+    origin_index: np.ndarray
+    """(2,) int64: integer cell coordinates of cell (0, 0)."""
+    cell: float
+    """Cell side (L0)."""
+    config_hash: str
+    """:func:`config_hash` of the arm it was built for."""
+    config_fields: str = ""
+    """JSON of the :data:`STATIC_FIELDS` it was built for (for error messages)."""
+    seed: int = DEFAULT_SEED
+    n_samples: int = DEFAULT_N_SAMPLES
+    closing: int = DEFAULT_CLOSING
+    scale: float = 1.0
+    """1 for W; 2 for the attention space V (the same grid with cells twice as large)."""
+
+    def __post_init__(self) -> None:
+        grid = np.array(self.grid, dtype=bool)
+        origin = np.array(self.origin_index, dtype=np.int64)
+        if grid.ndim != 2 or origin.shape != (2,):
+            raise ValueError(f"grid must be 2-D and origin_index (2,), got {grid.shape}, {origin.shape}")
+        if not (np.isfinite(self.cell) and self.cell > 0):
+            raise ValueError(f"cell = {self.cell!r} must be a finite number > 0")
+        grid.flags.writeable = False
+        origin.flags.writeable = False
+        object.__setattr__(self, "grid", grid)
+        object.__setattr__(self, "origin_index", origin)
+
+    # ---- queries ----
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Bool array of shape (...) for points (..., 2) in L0 (arm frame)."""
+        p = np.asarray(points, dtype=np.float64)
+        if p.shape[-1:] != (2,):
+            raise ValueError(f"points must have shape (..., 2), got {p.shape}")
+        with np.errstate(invalid="ignore"):
+            idx = np.floor(p / self.cell)
+        ok = np.all(np.isfinite(idx), axis=-1)
+        idx = np.clip(np.where(ok[..., None], idx, 0.0), -2.0**52, 2.0**52)  # no int overflow
+        idx = idx.astype(np.int64) - self.origin_index
+        nx, ny = self.grid.shape
+        ok &= (idx[..., 0] >= 0) & (idx[..., 0] < nx) & (idx[..., 1] >= 0) & (idx[..., 1] < ny)
+        a = np.where(ok, idx[..., 0], 0)
+        b = np.where(ok, idx[..., 1], 0)
+        return ok & self.grid[a, b]
+
+    def attention(self) -> Workspace:
+        """V: this region scaled by 2 about the base (``V.contains(p) == self.contains(p / 2)``)."""
+        return dataclasses.replace(self, cell=2.0 * self.cell, scale=2.0 * self.scale)
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max) in L0 of the cells inside."""
+        a, b = np.nonzero(self.grid)
+        x = (self.origin_index[0] + np.array([a.min(), a.max() + 1])) * self.cell
+        y = (self.origin_index[1] + np.array([b.min(), b.max() + 1])) * self.cell
+        return float(x[0]), float(x[1]), float(y[0]), float(y[1])
+
+    @property
+    def area(self) -> float:
+        """Area in L0^2."""
+        return float(self.grid.sum()) * self.cell**2
+
+    def sample_uniform(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """(n, 2) points uniform over the region (L0): a cell uniformly among the inside cells,
+        then a point uniformly in it (kept 1e-6 cell from its edges so it rounds into that cell).
+        Exactly the rejection sampler's distribution, with a fixed number of draws."""
+        cells = np.argwhere(self.grid)
+        pick = cells[rng.integers(0, len(cells), n)] + self.origin_index
+        u = 1e-6 + (1.0 - 2e-6) * rng.random((n, 2))
+        return (pick + u) * self.cell
+
+    def boundary(self) -> list[np.ndarray]:
+        """Closed outlines (k, 2) in L0: the 0.5 contour of the grid sampled at the cell centres
+        (within half a cell of the cell edges); for plotting."""
+        import contourpy  # matplotlib's contouring engine
+
+        z = np.pad(self.grid.astype(np.float64), 1)
+        i = (self.origin_index[0] - 1 + np.arange(z.shape[0]) + 0.5) * self.cell
+        j = (self.origin_index[1] - 1 + np.arange(z.shape[1]) + 0.5) * self.cell
+        return [np.asarray(line) for line in
+                contourpy.contour_generator(i, j, z.T, line_type="Separate").lines(0.5)]
+
+    # ---- persistence ----
+    def save(self, path: str | os.PathLike) -> None:
+        """Write W (``scale`` 1 only) to ``path`` as a compressed .npz with the bits packed."""
+        if self.scale != 1.0:
+            raise ValueError("save the workspace W, not a scaled copy (attention() rebuilds V)")
+        np.savez_compressed(
+            path, format_version=_FORMAT_VERSION, grid_bits=np.packbits(self.grid),
+            grid_shape=np.array(self.grid.shape), origin_index=self.origin_index, cell=self.cell,
+            config_hash=self.config_hash, config_fields=self.config_fields, seed=self.seed,
+            n_samples=self.n_samples, closing=self.closing)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, config: ArmConfig | None = None) -> Workspace:
+        """Read a file written by :meth:`save`, checking it was built for ``config`` (default
+        ``ArmConfig()``); raises :class:`WorkspaceFileError` otherwise or if the file is corrupt."""
+        config = config or ArmConfig()
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                version = int(f["format_version"])
+                if version != _FORMAT_VERSION:
+                    raise ValueError(f"format version {version}, expected {_FORMAT_VERSION}")
+                shape = tuple(int(v) for v in f["grid_shape"])
+                grid = np.unpackbits(f["grid_bits"], count=shape[0] * shape[1]).reshape(shape)
+                ws = cls(grid=grid.astype(bool), origin_index=f["origin_index"],
+                         cell=float(f["cell"]), config_hash=str(f["config_hash"]),
+                         config_fields=str(f["config_fields"]), seed=int(f["seed"]),
+                         n_samples=int(f["n_samples"]), closing=int(f["closing"]))
+        except FileNotFoundError:
+            raise
+        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+            raise WorkspaceFileError(
+                f"workspace file {os.fspath(path)!r} is corrupt or not a workspace file: {exc}; "
+                "rebuild it with build_workspace(...).save(path)") from exc
+        wanted = config_hash(config)
+        if ws.config_hash != wanted:
+            raise WorkspaceFileError(
+                f"workspace file {os.fspath(path)!r} was built for arm config hash "
+                f"{ws.config_hash[:12]} ({ws.config_fields}) but the requested config has hash "
+                f"{wanted[:12]} ({_static_fields_json(config)}); rebuild it with "
+                "build_workspace(config).save(path)")
+        return ws
+
+
+def build_workspace(config: ArmConfig | None = None, seed: int = DEFAULT_SEED,
+                    n_samples: int = DEFAULT_N_SAMPLES, cell: float = DEFAULT_CELL,
+                    closing: int = DEFAULT_CLOSING) -> Workspace:
+    """W of ``config`` (default ``ArmConfig()``), rebuilt deterministically; the defaults are the
+    parameters of the shipped file (about 5 s of CPU: 500,000 static solves)."""
+    config = config or ArmConfig()
+    if not (np.isfinite(cell) and cell > 0):
+        raise ValueError(f"cell = {cell!r} must be a finite number > 0 (L0)")
+    if not (isinstance(closing, int) and closing >= 0):
+        raise ValueError(f"closing = {closing!r} must be an integer >= 0 (cells)")
+    tips = sample_reachable_tips(config, n_samples, seed)
+    grid, origin = occupancy_grid(tips, cell, closing)
+    return Workspace(grid=grid, origin_index=origin, cell=float(cell), config_hash=config_hash(config),
+                     config_fields=_static_fields_json(config), seed=seed, n_samples=n_samples,
+                     closing=closing)
+
+
+def default_workspace_path() -> importlib.resources.abc.Traversable:
+    """The shipped ``octobench/data/workspace.npz``."""
+    return importlib.resources.files("octobench") / "data" / "workspace.npz"
+
+
+@lru_cache(maxsize=1)
+def default_workspace() -> Workspace:
+    """W of the default arm, loaded from the shipped file (cached; the object is immutable)."""
+    with importlib.resources.as_file(default_workspace_path()) as path:
+        return Workspace.load(path)
+
+
+# ---- plotting -------------------------------------------------------------------------------------
+def plot_workspace(workspace: Workspace, ax: Axes | None = None,
+                   samples: np.ndarray | None = None) -> Figure:
+    """W and V outlines in L0 with the arm at rest from (0, 0) to (1, 0); ``samples`` (n, 2) L0
+    (e.g. :func:`sample_reachable_tips`) are drawn as dots under them."""
+    from matplotlib.figure import Figure
+
+    if ax is None:
+        fig = Figure(figsize=(6.0, 5.0), layout="constrained")
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
+    blue, orange, grey = "#0173b2", "#de8f05", "#555555"  # seaborn "colorblind"
+    if samples is not None:
+        ax.scatter(samples[:, 0], samples[:, 1], s=0.2, color=grey, alpha=0.3, linewidths=0,
+                   rasterized=True, label="sampled tips")
+    for region, color, name in ((workspace, blue, "workspace W"),
+                                (workspace.attention(), orange, "attention space V (2 W)")):
+        for k, line in enumerate(region.boundary()):
+            ax.plot(line[:, 0], line[:, 1], color=color, lw=1.5, label=name if k == 0 else None)
+    ax.plot([0.0, 1.0], [0.0, 0.0], color="black", lw=4, solid_capstyle="round", label="arm at rest")
+    ax.plot([0.0], [0.0], "o", color="black", ms=6)
+    ax.set(xlabel="x (L0, forward)", ylabel="y (L0, up)", aspect="equal",
+           title=f"workspace (cell {workspace.cell:g} L0, {workspace.n_samples:,} samples)")
+    ax.grid(True, color="#e5e5e5", lw=0.6)
+    ax.set_axisbelow(True)
+    x_min, x_max, y_min, y_max = workspace.attention().extent
+    pad = 0.05 * (x_max - x_min)
+    ax.set(xlim=(x_min - pad, x_max + pad), ylim=(y_min - pad, y_max + 0.2 * (y_max - y_min)))
+    ax.legend(loc="upper center", ncols=2, fontsize=8, frameon=False, markerscale=15)
+    return fig
