@@ -24,7 +24,7 @@ whole arm, LM2 = TM = 0), so 2 n problems. Every method minimises the same J
   reported: the median gap between the final dynamic tip and the static tip (how far the arm is
   from settling after :data:`DYNAMIC_DURATION_S`; NN-ES's often saturated, strongly curled
   activations settle slowly: for a 5,000-step controller the median gap was 1e-2 L0 at 4 s and
-  1e-4 L0 at 8 s).
+  1e-4 L0 at 8 s, hence the 8 s budget; for the shipped controller 1.7e-5 L0 at 8 s).
 
 **Timing** (wall time of warmed-up compiled calls only; every compiled function is called once on a
 tiny problem first; batched calls use the torch and numba thread counts they find, reported in the
@@ -82,7 +82,7 @@ NNES_BATCH_REPEATS = 10
 #: A reach counts when the tip comes this close to the target (L0, SPEC 4.1).
 CAPTURE_RADIUS_L0 = 0.05
 #: Dynamic execution: simulated time (s) and sampling interval of the tip (s).
-DYNAMIC_DURATION_S = 4.0
+DYNAMIC_DURATION_S = 8.0
 DYNAMIC_CHUNK_S = 0.01
 #: Spacing of the energy-cost map grid over W (L0), and arm shapes drawn.
 MAP_STEP_L0 = 0.02

@@ -56,7 +56,7 @@ class NNESTrainConfig:
     """Adam steps."""
     batch_size: int = 512
     """(target, alpha0) pairs per step."""
-    learning_rate: float = 3e-3
+    learning_rate: float = 1e-3
     """Initial Adam learning rate; cosine-decayed to ``final_learning_rate``."""
     final_learning_rate: float = 1e-5
     """Learning rate at the last step."""
