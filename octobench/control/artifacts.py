@@ -61,3 +61,10 @@ def build_basis(workspace: Workspace, arm: ArmConfig | None = None, seed: int = 
         "reconstruction_rms_error": float(np.sqrt(np.mean((reconstructed - result.alpha) ** 2))),
     }
     return basis, summary
+
+
+def default_controller(arm: ArmConfig | None = None):
+    """The shipped, pretrained NN-ES controller (``octobench/data/nnes.pt``)."""
+    from octobench.control.nnes import NNESController
+
+    return NNESController.load(data_path("nnes.pt"), arm)

@@ -52,7 +52,7 @@ class NNESTrainConfig:
 
     seed: int = 0
     """Seeds torch (network initialisation) and numpy (targets and initial activations)."""
-    steps: int = 20000
+    steps: int = 40000
     """Adam steps."""
     batch_size: int = 512
     """(target, alpha0) pairs per step."""

@@ -1,0 +1,56 @@
+"""The shipped controller artifacts: they load, reproduce from their seeds, and meet the figures."""
+
+import numpy as np
+import pytest
+import torch
+
+from octobench.control.artifacts import build_basis, data_path, spread_targets
+from octobench.control.basis import ActivationBasis
+from octobench.control.es import energy_shaping_batch
+from octobench.control.nnes import NNESController, NNESTrainConfig, train_nnes
+from octobench.control.workspace import default_workspace
+from octobench.sim import ArmConfig, static_map
+
+ARM = ArmConfig()
+
+
+def test_the_shipped_basis_rebuilds_from_its_seed():
+    shipped = ActivationBasis.load(data_path("basis.npz"))
+    rebuilt, _ = build_basis(default_workspace(), ARM, seed=0)
+    np.testing.assert_allclose(rebuilt.components, shipped.components, atol=1e-10)
+    np.testing.assert_allclose(rebuilt.coeff_std, shipped.coeff_std, rtol=1e-10)
+    metadata = ActivationBasis.read_metadata(data_path("basis.npz"))
+    assert metadata["command"] == "octobench control basis --seed 0"
+
+
+def test_the_basis_reproduces_fresh_es_profiles():
+    basis = ActivationBasis.load(data_path("basis.npz"))
+    targets = spread_targets(default_workspace(), 12, seed=5)  # not the build's targets
+    es = energy_shaping_batch(ARM, targets * ARM.length, np.zeros((3, ARM.n_voronoi)))
+    rebuilt = basis.decode(basis.encode(es.alpha))
+    # Stated bound: RMS 0.01 per point, max 0.1 (the build's own profiles: 0.0039 and 0.074).
+    assert np.sqrt(np.mean((rebuilt - es.alpha) ** 2)) < 0.01
+    assert np.abs(rebuilt - es.alpha).max() < 0.1
+
+
+@pytest.mark.parametrize("start", ["straight", "bent"])
+def test_the_shipped_nnes_reaches_targets_in_w(start):
+    controller = NNESController.load(data_path("nnes.pt"), ARM)
+    targets = default_workspace().sample_uniform(np.random.default_rng(11), 200)
+    alpha0 = np.zeros((200, 3, ARM.n_voronoi))
+    if start == "bent":
+        alpha0[:, 0] = 0.25
+    alpha = controller.solve(targets, alpha0)
+    error = np.linalg.norm(static_map(ARM, alpha).tip / ARM.length - targets, axis=1)
+    assert np.median(error) < 0.01 and np.percentile(error, 90) < 0.03, (
+        np.median(error), np.percentile(error, 90))
+
+
+@pytest.mark.slow
+def test_the_shipped_nnes_retrains_bit_for_bit_from_its_seed():
+    """`octobench control train-nnes --seed 0` (about 5 minutes on 2 cores)."""
+    shipped = NNESController.load(data_path("nnes.pt"), ARM)
+    retrained, _ = train_nnes(shipped.basis, default_workspace().sample_uniform,
+                              NNESTrainConfig(seed=0), ARM, progress=False)
+    for a, b in zip(shipped.network.parameters(), retrained.network.parameters(), strict=True):
+        assert torch.equal(a, b)
