@@ -16,6 +16,7 @@ import numpy as np
 
 from octobench.control.basis import N_COMPONENTS, ActivationBasis, fit_basis
 from octobench.control.es import ES_MAX_ITERATIONS, energy_shaping_batch
+from octobench.control.nnes import NNESController
 from octobench.control.workspace import Workspace
 from octobench.sim import ArmConfig, rod_parameters
 
@@ -63,8 +64,6 @@ def build_basis(workspace: Workspace, arm: ArmConfig | None = None, seed: int = 
     return basis, summary
 
 
-def default_controller(arm: ArmConfig | None = None):
+def default_controller(arm: ArmConfig | None = None) -> NNESController:
     """The shipped, pretrained NN-ES controller (``octobench/data/nnes.pt``)."""
-    from octobench.control.nnes import NNESController
-
     return NNESController.load(data_path("nnes.pt"), arm)

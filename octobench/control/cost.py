@@ -26,6 +26,11 @@ def activation_energy_weights(params: RodParameters) -> np.ndarray:
     return params.rest_voronoi_length / params.rest_length.sum()
 
 
+def activation_energy(alpha: np.ndarray, alpha0: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The first term of J, sum_m sum_k w_k (alpha - alpha0)^2, for (..., 3, P) -> (...,)."""
+    return ((alpha - alpha0) ** 2 * weights).sum(axis=(-2, -1))
+
+
 def cost_torch(alpha: torch.Tensor, alpha0: torch.Tensor, tip: torch.Tensor, target: torch.Tensor,
                weights: torch.Tensor, length: float) -> torch.Tensor:
     """J for a batch: ``alpha``, ``alpha0`` (B, 3, N-1), ``tip``, ``target`` (B, 2) in m -> (B,)."""

@@ -62,7 +62,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from octobench.control.cost import activation_energy_weights
+from octobench.control.cost import activation_energy, activation_energy_weights
 from octobench.control.es import energy_shaping, energy_shaping_batch, lbfgsb
 from octobench.control.nnes import NNESController
 from octobench.control.workspace import Workspace, default_workspace
@@ -113,11 +113,6 @@ def similarity_D(centreline_a_L0: np.ndarray, centreline_b_L0: np.ndarray,
     ds = np.diff(np.asarray(s_L0, dtype=np.float64))
     integral = (0.5 * (gap[..., 1:] + gap[..., :-1]) * ds).sum(axis=-1)
     return 1.0 / (1.0 + integral)
-
-
-def activation_energy(alpha: np.ndarray, alpha0: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """The first term of J, sum_m sum_k w_k (alpha - alpha0)^2, for (B, 3, P) -> (B,)."""
-    return ((alpha - alpha0) ** 2 * weights).sum(axis=(-2, -1))
 
 
 def _best_block(fn: Callable[[], object], repeats: int) -> tuple[float, list[float]]:

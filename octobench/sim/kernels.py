@@ -4,8 +4,9 @@ Each physical term is a small scalar function (``elastic_stress``, ``bending_cou
 ``muscle_couple``, ``dilatation_rate_torque``, ``drag_force``); the loop kernels below apply them
 where they live on the grid (elements, Voronoi points, nodes). The terms are fused per grid
 location on purpose: one pass over 100 elements costs about as much as its arithmetic, and the fused
-loops vectorise (``error_model="numpy"`` drops the zero-division branch that blocks SIMD), which
-is a 5x speed-up measured by ``octobench speed sim``. :mod:`octobench.sim.stepper` sequences the
+loops vectorise (``error_model="numpy"`` drops the zero-division branch that blocks SIMD). Measured
+on one arm while writing them: one loop per term ran at 19 M element-steps/s, the fused vectorised
+loops at about 110 M (``octobench speed sim`` reports the latter). :mod:`octobench.sim.stepper` sequences the
 loop kernels, so the order of a step is visible in one place.
 
 Conventions (written once):
