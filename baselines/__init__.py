@@ -1,1 +1,1 @@
-"""Baseline policies for octobench, written against octobench's public API only."""
+"""octobench baselines (SPEC 7), written against octobench's public API only."""

@@ -1,0 +1,29 @@
+"""random (SPEC 7): each arm picks reach all or crawl with probability 1/2."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from baselines.common import EnvInfo
+
+
+@dataclass(frozen=True)
+class RandomConfig:
+    crawl_probability: float = 0.5
+    """Probability that an arm crawls at a step."""
+    seed: int = 0
+    """Seed of the policy's own generator."""
+
+
+class RandomPolicy:
+    def __init__(self, info: EnvInfo, config: RandomConfig | None = None) -> None:
+        self.info = info
+        self.config = config or RandomConfig()
+        self.rng = np.random.default_rng(self.config.seed)
+
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        """(B, I, obs) -> (B, I) int64, 1 = crawl."""
+        shape = np.shape(observations)[:2]
+        return (self.rng.random(shape) < self.config.crawl_probability).astype(np.int64)

@@ -1,0 +1,170 @@
+"""The behavioural primitive *reach all* (SPEC 4.1, paper Sec. behavioral_primitives), batched
+over many arms, in static and dynamic physics.
+
+Greedy order: from the current activation, NN-ES computes the activation for every remaining
+target; the arm takes the one whose activation *increase* costs least (paper eq. Ereach,
+(1/L0) integral sum_m max(alpha - alpha_prev, 0)^2 ds, relaxing is free), makes it current and
+repeats until every target in W was attempted. Each arm starts straight (alpha = 0).
+
+- static: a target is captured when the static tip of the commanded activation lies within the
+  capture radius of it.
+- dynamic: each motor step runs in :class:`~octobench.sim.ArmBatch` from the state the previous
+  one left, through the default activation ramp, until no node moves faster than the settle
+  speed or the time budget passes; a target is captured when the simulated tip comes within the
+  radius at any sampled instant (every ``DYNAMIC_SAMPLE_S``).
+
+*crawl* (SPEC 4.2) has a fixed cost and moves the head on the grid, so the task applies it; its
+motion is simulated only for pictures (:func:`crawl_motion`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from octobench.control.cost import activation_energy_weights
+from octobench.control.nnes import NNESController
+from octobench.sim import TM, ArmBatch, ArmConfig, rod_parameters, static_map
+
+#: Dynamic physics: how often the simulated tip is checked against the targets (s).
+DYNAMIC_SAMPLE_S = 0.005
+#: Queries are padded to at least this many rows: torch's CPU matmul rounds rows of 1-5 differently
+#: from rows of a larger batch (2e-7), which would make an episode's outcome depend on which other
+#: episodes share its batch. From 6 rows on a row's result is independent of the batch
+#: (``tests/control/test_primitives.py`` checks it).
+MIN_QUERY_ROWS = 8
+#: Dynamic crawl release: relaxing full TM with the tip clamped needs a slow ramp (sim.batch).
+CRAWL_RELEASE_RAMP_S = 0.5
+
+
+class ReachOutcome(NamedTuple):
+    captured: np.ndarray
+    """(A, M) bool."""
+    energy: np.ndarray
+    """(A,) E_r."""
+    activation: np.ndarray
+    """(A, 3, N-1) the last commanded activation."""
+    centreline: np.ndarray
+    """(A, 2, N+1) the arm's final shape in its frame (L0)."""
+    sim_time: np.ndarray
+    """(A,) simulated seconds (0 in static physics)."""
+
+
+def row_stable(fn, *arrays: np.ndarray) -> np.ndarray:
+    """``fn(*tensors)`` on float32 copies of ``arrays`` (same first axis), zero-padded to
+    :data:`MIN_QUERY_ROWS` rows, as float64 numpy without the padding."""
+    n = len(arrays[0])
+    pad = max(0, MIN_QUERY_ROWS - n)
+    tensors = [torch.from_numpy(np.concatenate([np.asarray(x, dtype=np.float32),
+                                                np.zeros((pad, *x.shape[1:]), np.float32)]))
+               for x in arrays]
+    with torch.no_grad():
+        return fn(*tensors).numpy()[:n].astype(np.float64)
+
+
+class Reacher:
+    """*reach all* for one arm design: ``static(targets, valid)`` and ``dynamic(...)``."""
+
+    def __init__(self, controller: NNESController, arm: ArmConfig | None = None) -> None:
+        self.controller = controller
+        self.arm = arm or controller.arm
+        self.params = rod_parameters(self.arm)
+        self.weights = activation_energy_weights(self.params)
+        self._batches: dict[int, ArmBatch] = {}
+
+    # ---- the greedy choice, shared by both physics modes -----------------------------------
+    def _next_targets(self, alpha: np.ndarray, targets: np.ndarray, remaining: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """For every arm with targets left: (arm, item, new activation, cost) of the cheapest."""
+        a, m = np.nonzero(remaining)
+        new = row_stable(self.controller.solve_torch, targets[a, m], alpha[a])
+        cost = (np.maximum(new - alpha[a], 0.0) ** 2 * self.weights).sum(axis=(1, 2))
+        order = np.lexsort((m, cost, a))              # by arm, then cost, then item (ties)
+        first = order[np.r_[True, a[order][1:] != a[order][:-1]]]
+        return a[first], m[first], new[first], cost[first]
+
+    def _start(self, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        n_arms = valid.shape[0]
+        return (np.zeros((n_arms, 3, self.arm.n_voronoi)), np.zeros(n_arms),
+                np.zeros(valid.shape, dtype=bool), valid.copy())
+
+    def static(self, targets: np.ndarray, valid: np.ndarray, capture_radius: float) -> ReachOutcome:
+        """Static physics for A arms: ``targets`` (A, M, 2) in L0 (arm frame), ``valid`` (A, M)."""
+        alpha, energy, captured, remaining = self._start(valid)
+        length = self.arm.length
+        while remaining.any():
+            a, m, new, cost = self._next_targets(alpha, targets, remaining)
+            alpha[a], remaining[a, m] = new, False
+            energy[a] += cost
+            tip = static_map(self.params, new).centreline[:, :, -1] / length
+            captured[a, m] = np.hypot(*(tip - targets[a, m]).T) <= capture_radius
+        shape = static_map(self.params, alpha).centreline / length if len(alpha) else \
+            np.zeros((0, 2, self.arm.n_elements + 1))
+        return ReachOutcome(captured, energy, alpha, shape, np.zeros(len(alpha)))
+
+    def _batch(self, n: int) -> ArmBatch:
+        if n not in self._batches:
+            self._batches[n] = ArmBatch(self.arm, n)
+        batch = self._batches[n]
+        batch.reset()
+        return batch
+
+    def dynamic(self, targets: np.ndarray, valid: np.ndarray, capture_radius: float,
+                budget_s: float, settle_speed: float) -> ReachOutcome:
+        """Dynamic physics: the same greedy sequence executed in the simulator (all A arms in
+        one :class:`ArmBatch`). ``settle_speed`` in L0/s, ``budget_s`` per motor step.
+        A :class:`~octobench.sim.SimulationDivergedError` propagates (nothing is changed)."""
+        alpha, energy, captured, remaining = self._start(valid)
+        length = self.arm.length
+        sim_time = np.zeros(len(alpha))
+        shape = np.zeros((len(alpha), 2, self.arm.n_elements + 1))
+        shape[:, 0] = np.linspace(0.0, 1.0, self.arm.n_elements + 1)
+        moving = np.flatnonzero(valid.any(axis=1))  # arms with nothing to reach stay straight
+        if moving.size == 0:
+            return ReachOutcome(captured, energy, alpha, shape, sim_time)
+        batch = self._batch(moving.size)
+        row = np.full(len(alpha), -1)
+        row[moving] = np.arange(moving.size)
+        ramp = self.arm.activation_ramp_time
+        while remaining.any():
+            a, m, new, cost = self._next_targets(alpha, targets, remaining)
+            alpha[a], remaining[a, m] = new, False
+            energy[a] += cost
+            batch.set_activations(new, indices=row[a])
+            elapsed = 0.0
+            while elapsed < budget_s - 1e-12:
+                batch.advance(DYNAMIC_SAMPLE_S)
+                elapsed += DYNAMIC_SAMPLE_S
+                tip = batch.tip_positions[row[a]] / length
+                captured[a, m] |= np.hypot(*(tip - targets[a, m]).T) <= capture_radius
+                if elapsed >= ramp:
+                    speed = np.hypot(*np.moveaxis(batch.velocities[row[a]], 1, 0)).max()
+                    if speed <= settle_speed * length:
+                        break
+            sim_time[a] += elapsed
+        shape[moving] = batch.centrelines / length
+        return ReachOutcome(captured, energy, alpha, shape, sim_time)
+
+
+def crawl_motion(arm: ArmConfig, n_frames: int = 20, extend_s: float = 1.0,
+                 release_s: float = 1.5) -> np.ndarray:
+    """One crawl in the simulator, for pictures (SPEC 4.2): full TM extends the base-clamped arm,
+    the tip then holds (clamp switched to the tip) and TM relaxes over ``CRAWL_RELEASE_RAMP_S``,
+    pulling the base forward. Returns (n_frames, 2, N+1) centrelines in L0, base start at 0."""
+    batch = ArmBatch(arm, 1)
+    alpha = np.zeros((3, arm.n_voronoi))
+    alpha[TM] = 1.0
+    batch.set_activations(alpha)
+    frames = []
+    half = n_frames // 2
+    for _ in range(half):
+        batch.advance(extend_s / half)
+        frames.append(batch.centrelines[0])
+    batch.set_clamped_end("tip")
+    batch.set_activations(np.zeros_like(alpha), ramp_time=CRAWL_RELEASE_RAMP_S)
+    for _ in range(n_frames - half):
+        batch.advance(release_s / (n_frames - half))
+        frames.append(batch.centrelines[0])
+    return np.stack(frames) / arm.length

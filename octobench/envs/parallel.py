@@ -1,0 +1,219 @@
+"""`OctopusParallelEnv`: the foraging CyberOctopus as a PettingZoo ParallelEnv, one agent per arm.
+
+It is a view of a :class:`~octobench.envs.core.ForagingBatch` of one episode: the dynamics live
+only in the batch (a test checks a batch of one against this env bit for bit).
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from octobench.envs.core import ForagingBatch
+from octobench.envs.e2e import EndToEndBatch
+from octobench.tasks import ForagingConfig, forage_1arm
+
+RENDER_MODES = ("rgb_array", "human")
+CONTROLS = ("hierarchical", "end-to-end")
+
+
+class OctopusParallelEnv(ParallelEnv):
+    """## Description
+    A CyberOctopus forages for food scattered in 3D (Shih et al., "Hierarchical control and
+    learning of a foraging CyberOctopus"). Each active arm is an agent ``arm_i`` that lives in the
+    vertical plane through the head along its direction d_i. At every step each arm chooses a
+    behavioural primitive: *reach all* (collect, one by one and in greedy order, the food inside
+    its workspace W, moved by the pretrained NN-ES controller) or *crawl* (move the head by one
+    grid step Delta_r = 0.2806 L0 along d_i). Reaches happen first, then the head moves by the sum
+    of the crawls (SPEC 5.3). Physics ``static`` judges a reach by the static tip; ``dynamic``
+    runs every motion in the Cosserat-rod simulator (SPEC 5.6).
+
+    ## Action Space
+    ``Discrete(2)`` per arm: 0 = reach all, 1 = crawl. End-to-end ids: ``Box(34,)`` per arm, 33
+    standardised activation-basis coefficients in [-4, 4] and a crawl score in [-1, 1] (> 0
+    crawls); see :mod:`octobench.envs.e2e`.
+
+    ## Observation Space
+    ``Box(2F + I + 3,)`` float32 per arm (F observed items, I arms):
+
+    | index | observation | range |
+    |---|---|---|
+    | 0 .. 2F-1 | (distance L0, elevation / pi) of the F closest uncollected items in V | [0, 3.2], [-1, 1] |
+    | 2F | wall flag: the arm's crawl alone would leave the arena | {0, 1} |
+    | 2F+1 .. 2F+I | previous action of every arm | {0, 1} |
+    | 2F+I+1, +2 | (forward, lateral) L0 of the nearest uncollected item anywhere | arena diameter |
+
+    Food slots are sorted by distance and (0, 0) when missing; the frame is the arm's own (x
+    along d_i, y up), relative to its base.
+
+    ``state()`` concatenates the arms' observations (the global state for centralised critics).
+
+    ## Rewards
+    Team reward per step (paper eq. multi_arm_reward): sum over arms of -E_c (crawl, 1) or
+    -E_r + gamma x collected (reach all; gamma = 5), minus Phi = 1 when all arms reached and none
+    collected, or a crawl was cancelled by the arena or cancelled out by an opposite crawl. Each
+    agent gets its own term minus Phi / I, so the agents' rewards sum to the team reward
+    (``infos[agent]["team_reward"]``).
+
+    ## Starting State
+    The head at the scenario's start, every arm straight, food drawn from the reset seed
+    (SPEC 5.2; every item is reachable from some grid position).
+
+    ## Episode End
+    Termination: all food collected. Truncation: ``max_cycles`` steps (180). All arms end
+    together; ``agents`` is then empty.
+
+    ## Arguments
+    ``octobench.make(id, **overrides)``: any :class:`~octobench.tasks.ForagingConfig` field
+    (``n_food``, ``gamma``, ``physics``, ...), ``max_cycles`` (= ``max_steps``) and
+    ``render_mode`` (``"rgb_array"`` or ``"human"``).
+
+    >>> import octobench
+    >>> env = octobench.make("octobench/forage-4arm-v0")
+    >>> obs, infos = env.reset(seed=0)
+    >>> obs, rewards, terminations, truncations, infos = env.step({a: 0 for a in env.agents})
+
+    ## Version History
+    - v0: initial release (octobench 0.1).
+    """
+
+    metadata = {"name": "octobench_forage_v0", "render_modes": list(RENDER_MODES),
+                "render_fps": 4, "is_parallelizable": True}
+
+    def __init__(self, config: ForagingConfig | None = None, control: str = "hierarchical",
+                 render_mode: str | None = None) -> None:
+        if control not in CONTROLS:
+            raise ValueError(f"control = {control!r} is invalid: expected one of {CONTROLS}")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode = {render_mode!r} is invalid: expected None or one "
+                             f"of {RENDER_MODES}")
+        self.config = config if config is not None else forage_1arm()
+        batch_class = EndToEndBatch if control == "end-to-end" else ForagingBatch
+        self.batch = batch_class(self.config, 1)
+        self.control = control
+        self.render_mode = render_mode
+        self.possible_agents = [f"arm_{i}" for i in range(self.config.n_arms)]
+        self.agents: list[str] = []
+        self.state_space = self.batch.state_space
+        self._renderer = None
+
+    # ---- spaces (one cached object per agent, PettingZoo convention) -------------------------
+    @functools.cache  # noqa: B019 - one env holds few agents; the cache is the point
+    def observation_space(self, agent: str) -> spaces.Space:
+        self._index(agent)
+        return copy.deepcopy(self.batch.observation_space)
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent: str) -> spaces.Space:
+        self._index(agent)
+        return copy.deepcopy(self.batch.action_space)
+
+    def _index(self, agent: str) -> int:
+        if agent not in self.possible_agents:
+            raise KeyError(f"agent {agent!r} is not one of {self.possible_agents}")
+        return self.possible_agents.index(agent)
+
+    @property
+    def max_cycles(self) -> int:
+        """Truncation horizon (``ForagingConfig.max_steps``); settable, as PettingZoo tools do."""
+        return self.config.max_steps
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        import dataclasses
+
+        self.config = dataclasses.replace(self.config, max_steps=value)
+        self.batch.task.config = self.config
+
+    # ---- episode -----------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        if seed is not None and not (isinstance(seed, (int, np.integer)) and seed >= 0):
+            raise ValueError(f"seed = {seed!r} is invalid: expected None or an integer >= 0")
+        self.batch.reset(seeds=[None if seed is None else int(seed)])
+        if seed is not None:
+            for i, agent in enumerate(self.possible_agents):
+                self.action_space(agent).seed(int(seed) + i)
+                self.observation_space(agent).seed(int(seed) + i)
+        self.agents = self.possible_agents[:]
+        obs = self.batch.observations()[0]
+        infos = {agent: {} for agent in self.agents}
+        if self.render_mode == "human":
+            self.render()
+        return {agent: obs[i] for i, agent in enumerate(self.agents)}, infos
+
+    def step(self, actions: dict[str, object]):
+        if not self.agents:
+            raise RuntimeError("step() called with no live agents: the episode ended; call reset()")
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict mapping agent names to actions, got "
+                            f"{type(actions).__name__}")
+        unknown = sorted(set(actions) - set(self.agents), key=str)
+        missing = [a for a in self.agents if a not in actions]
+        if unknown or missing:
+            raise ValueError(f"actions must name every live agent exactly: unknown {unknown}, "
+                             f"missing {missing}; live agents are {self.agents}")
+        for agent in self.agents:
+            value = actions[agent]
+            space = self.action_space(agent)
+            if not _in_space(space, value):
+                raise ValueError(f"action {value!r} for agent {agent!r} is not in its action "
+                                 f"space {space}" + (" (0 = reach all, 1 = crawl)"
+                                                     if isinstance(space, spaces.Discrete) else ""))
+        stacked = np.stack([np.asarray(actions[a]) for a in self.agents])[None]
+        if isinstance(self.action_space(self.agents[0]), spaces.Discrete):
+            stacked = stacked.astype(np.int64)
+        out = self.batch.step(stacked)
+        obs = self.batch.observations()[0]
+        done_t, done_f = bool(out.terminated[0]), bool(out.truncated[0])
+        agents = self.agents
+        infos = {}
+        for i, agent in enumerate(agents):
+            infos[agent] = {"collected": int(out.collected[0, i]),
+                            "energy": float(out.energy[0, i]),
+                            "team_reward": float(out.team_reward[0]),
+                            "phi": bool(out.phi[0]), "cancelled": bool(out.cancelled[0])}
+            if done_t or done_f:
+                infos[agent]["episode"] = {k: float(v[0]) for k, v in self.batch.task.episode.items()}
+        result = ({a: obs[i] for i, a in enumerate(agents)},
+                  {a: float(out.rewards[0, i]) for i, a in enumerate(agents)},
+                  dict.fromkeys(agents, done_t), dict.fromkeys(agents, done_f), infos)
+        if done_t or done_f:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return result
+
+    def state(self) -> np.ndarray:
+        return self.batch.state()[0]
+
+    # ---- rendering ---------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        from octobench.envs.render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.batch, human=self.render_mode == "human")
+        frame = self._renderer.draw(0)
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def _in_space(space: spaces.Space, value: object) -> bool:
+    """Membership that also rejects what ``space.contains`` would coerce (bools, wrong dtypes,
+    NaN, wrong shapes)."""
+    if isinstance(space, spaces.Discrete):
+        return (isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+                and space.contains(value))
+    arr = np.asarray(value)
+    return (arr.shape == space.shape and np.issubdtype(arr.dtype, np.floating)
+            and bool(np.all(np.isfinite(arr))) and space.contains(arr.astype(space.dtype)))

@@ -1,0 +1,99 @@
+"""The one registry of env ids (GUIDE "Configs and ids"), mirrored into PettingZoo's.
+
+Bump an id's version on any change to dynamics, reward, observation, action or termination, and
+record it in the env docstring's Version History and in the leaderboard file name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import pettingzoo
+
+from octobench.envs.core import ForagingBatch
+from octobench.envs.e2e import EndToEndBatch
+from octobench.envs.parallel import OctopusParallelEnv
+from octobench.tasks import ForagingConfig, forage_1arm, forage_2arm, forage_4arm
+
+SCENARIOS = {"1arm": forage_1arm, "2arm": forage_2arm, "4arm": forage_4arm}
+#: Keyword arguments of ``make`` that are not ForagingConfig fields.
+ENV_ARGUMENTS = ("render_mode", "max_cycles")
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    id: str
+    scenario: str
+    """A key of :data:`SCENARIOS`."""
+    control: str = "hierarchical"
+    """``"hierarchical"`` (reach all / crawl) or ``"end-to-end"``."""
+    config_overrides: dict = field(default_factory=dict)
+    description: str = ""
+
+    def config(self, **overrides: object) -> ForagingConfig:
+        return SCENARIOS[self.scenario](**{**self.config_overrides, **overrides})
+
+
+REGISTRY: dict[str, EnvSpec] = {}
+
+
+def register(spec: EnvSpec) -> None:
+    """Add an id (duplicates raise) and mirror it into ``pettingzoo.parallel_registry``."""
+    if spec.id in REGISTRY:
+        raise ValueError(f"env id {spec.id!r} is already registered")
+    if spec.scenario not in SCENARIOS:
+        raise ValueError(f"scenario {spec.scenario!r} is not one of {sorted(SCENARIOS)}")
+    REGISTRY[spec.id] = spec
+    pettingzoo.register("parallel", spec.id, entry_point=make, kwargs={"env_id": spec.id})
+
+
+def spec(env_id: str) -> EnvSpec:
+    if env_id not in REGISTRY:
+        raise KeyError(f"env id {env_id!r} is not registered; registered ids: {sorted(REGISTRY)}")
+    return REGISTRY[env_id]
+
+
+def _split(env_id: str, overrides: dict[str, object]) -> tuple[ForagingConfig, dict[str, object]]:
+    fields = ForagingConfig.field_names()
+    unknown = sorted(k for k in overrides if k not in fields and k not in ENV_ARGUMENTS)
+    if unknown:
+        raise TypeError(f"make({env_id!r}) got unknown overrides {unknown}; allowed are the "
+                        f"ForagingConfig fields {sorted(fields)} and {list(ENV_ARGUMENTS)}")
+    env_args = {k: overrides[k] for k in ENV_ARGUMENTS if k in overrides}
+    config = spec(env_id).config(**{k: v for k, v in overrides.items() if k in fields})
+    if env_args.get("max_cycles") is not None:
+        config = dataclasses.replace(config, max_steps=env_args["max_cycles"])
+    return config, env_args
+
+
+def make(env_id: str, **overrides: object) -> OctopusParallelEnv:
+    """The PettingZoo env of a registered id; ``overrides`` are ForagingConfig fields,
+    ``max_cycles`` and ``render_mode``. Unknown names raise ``TypeError`` naming them."""
+    config, env_args = _split(env_id, overrides)
+    return OctopusParallelEnv(config, control=spec(env_id).control,
+                              render_mode=env_args.get("render_mode"))
+
+
+def make_batch(env_id: str, num_envs: int, **overrides: object) -> ForagingBatch:
+    """The batched core of a registered id with ``num_envs`` episodes (for trainers)."""
+    config, env_args = _split(env_id, overrides)
+    if env_args.get("render_mode") is not None:
+        raise TypeError("make_batch does not render; use make(...) for a rendered env")
+    batch_class = EndToEndBatch if spec(env_id).control == "end-to-end" else ForagingBatch
+    return batch_class(config, num_envs)
+
+
+def _register_defaults() -> None:
+    for arms in ("1arm", "2arm", "4arm"):
+        register(EnvSpec(f"octobench/forage-{arms}-v0", arms,
+                         description=f"{arms[0]} arm(s), static physics (SPEC 5.2)"))
+    for arms in ("1arm", "2arm", "4arm"):
+        register(EnvSpec(f"octobench/forage-{arms}-dynamic-v0", arms,
+                         config_overrides={"physics": "dynamic"},
+                         description=f"{arms[0]} arm(s), every motion in the simulator (SPEC 5.6)"))
+    register(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end",
+                     description="1 arm, end-to-end: muscle-activation coefficients + crawl (SPEC 7)"))
+
+
+_register_defaults()

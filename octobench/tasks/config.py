@@ -1,0 +1,140 @@
+"""`ForagingConfig`: every constant of the foraging MDP (SPEC 5), frozen and validated.
+
+Task geometry is in arm lengths L0 (SPEC "Units"). World axes: x and z horizontal, y vertical.
+The defaults are the 1-arm scenario; :mod:`octobench.tasks.scenarios` holds the registered ones.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from octobench.sim import TM, ArmConfig, static_map
+
+PHYSICS_MODES = ("static", "dynamic")
+FOOD_LAYOUTS = ("band", "arena")
+
+
+@functools.lru_cache(maxsize=16)
+def crawl_step_of(arm: ArmConfig) -> float:
+    """Delta_r in L0: how far full TM (alpha_TM = 1) extends the straight arm (SPEC 4.2, 1.4)."""
+    alpha = np.zeros((3, arm.n_voronoi))
+    alpha[TM] = 1.0
+    return float(static_map(arm, alpha).centreline[0, 0, -1] / arm.length - 1.0)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ForagingConfig:
+    """The foraging task of SPEC 5: arms, food, arena, reward and physics mode.
+
+    Derived values (``n_arms``, ``crawl_step``, ``directions``) are properties.
+    """
+
+    arm_directions_deg: tuple[float, ...] = (0.0,)
+    """Direction of each active arm in the horizontal plane, degrees from +x towards +z (SPEC 5.1);
+    one agent per entry. The registered ids use the grid axes 0, 90, 180, 270."""
+    n_food: int = 20
+    """Food items per episode."""
+    food_layout: str = "band"
+    """``"band"``: food on arm 0's line ahead of the start, up to ``band_length`` (1-arm scenario);
+    ``"arena"``: food on distinct grid points of the arena (SPEC 5.2)."""
+    band_length: float = 8.0
+    """Farthest food of the ``"band"`` layout from the start (L0)."""
+    arena: tuple[tuple[float, float], ...] | None = None
+    """Arena polygon vertices (x, z) in L0, or None for an unbounded arena. The head may not leave
+    it (boundary included)."""
+    start: tuple[float, float] = (0.0, 0.0)
+    """Start position (x, z) of the head (L0); a grid point."""
+    observed_food: int = 5
+    """F: food items observed per arm (the closest in its attention space V, SPEC 5.5)."""
+    max_steps: int = 180
+    """Truncation horizon (behavioural steps)."""
+    gamma: float = 5.0
+    """Energy of one food item."""
+    phi: float = 1.0
+    """Penalty Phi of SPEC 5.4."""
+    crawl_energy: float = 1.0
+    """E_c: the cost of one crawl, (1/L0) integral alpha_TM^2 ds with alpha_TM = 1 (SPEC 4.2)."""
+    capture_radius: float = 0.05
+    """A food item is collected when the tip comes this close (L0, SPEC 4.1)."""
+    physics: str = "static"
+    """``"static"`` (NN-ES + static map) or ``"dynamic"`` (motions run in the simulator, SPEC 5.6)."""
+    dynamic_budget_s: float = 8.0
+    """Dynamic physics: the longest one motor primitive runs (simulated s)."""
+    settle_speed: float = 0.01
+    """Dynamic physics: a motion has settled when no node moves faster than this (L0/s)."""
+    plane_tolerance: float = 1e-6
+    """An item is in an arm's plane when its lateral offset is at most this (L0)."""
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    """The arm of every agent (SPEC 1)."""
+
+    def __post_init__(self) -> None:
+        def fail(name: str, allowed: str) -> None:
+            raise ValueError(f"ForagingConfig.{name} = {getattr(self, name)!r} is invalid: "
+                             f"expected {allowed}")
+
+        dirs = self.arm_directions_deg
+        if not (isinstance(dirs, tuple) and len(dirs) >= 1
+                and all(isinstance(d, (int, float)) and math.isfinite(d) for d in dirs)):
+            fail("arm_directions_deg", "a non-empty tuple of finite angles in degrees")
+        if len({round(d % 360.0, 9) for d in dirs}) != len(dirs):
+            fail("arm_directions_deg", "distinct directions (two arms in one plane)")
+        for name in ("n_food", "observed_food", "max_steps"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+                fail(name, "an integer >= 1")
+        if self.food_layout not in FOOD_LAYOUTS:
+            fail("food_layout", f"one of {FOOD_LAYOUTS}")
+        if self.physics not in PHYSICS_MODES:
+            fail("physics", f"one of {PHYSICS_MODES}")
+        for name in ("band_length", "capture_radius", "dynamic_budget_s", "settle_speed",
+                     "plane_tolerance"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                fail(name, "a finite number > 0")
+        for name in ("gamma", "phi", "crawl_energy"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                fail(name, "a finite number >= 0")
+        if not (isinstance(self.start, tuple) and len(self.start) == 2
+                and all(math.isfinite(v) for v in self.start)):
+            fail("start", "a pair (x, z) of finite numbers")
+        if self.arena is not None:
+            ok = (isinstance(self.arena, tuple) and len(self.arena) >= 3
+                  and all(len(v) == 2 and all(math.isfinite(c) for c in v) for v in self.arena))
+            if not ok:
+                fail("arena", "None or a tuple of >= 3 (x, z) vertices")
+        if self.food_layout == "arena" and self.arena is None:
+            fail("arena", "a polygon when food_layout is 'arena'")
+        if not isinstance(self.arm, ArmConfig):
+            fail("arm", "an ArmConfig")
+
+    # ---- derived ----
+    @property
+    def n_arms(self) -> int:
+        return len(self.arm_directions_deg)
+
+    @property
+    def directions(self) -> np.ndarray:
+        """(I, 2) unit vectors d_i / Delta_r in the (x, z) plane."""
+        rad = np.deg2rad(np.asarray(self.arm_directions_deg, dtype=np.float64))
+        d = np.stack([np.cos(rad), np.sin(rad)], axis=1)
+        d[np.abs(d) < 1e-12] = 0.0  # exact grid axes for 90, 180, 270 degrees
+        return d
+
+    @property
+    def crawl_step(self) -> float:
+        """Delta_r (L0), the crawl length and the food grid spacing (SPEC 4.2)."""
+        return crawl_step_of(self.arm)
+
+    @property
+    def observation_size(self) -> int:
+        """Per-arm observation length: 2 F + wall flag + I previous actions + 2 (SPEC 5.5)."""
+        return 2 * self.observed_food + 1 + self.n_arms + 2
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
