@@ -133,16 +133,10 @@ class Reacher:
             alpha[a], remaining[a, m] = new, False
             energy[a] += cost
             batch.set_activations(new, indices=row[a])
-            elapsed = 0.0
-            while elapsed < budget_s - 1e-12:
-                batch.advance(DYNAMIC_SAMPLE_S)
-                elapsed += DYNAMIC_SAMPLE_S
-                tip = batch.tip_positions[row[a]] / length
-                captured[a, m] |= np.hypot(*(tip - targets[a, m]).T) <= capture_radius
-                if elapsed >= ramp:
-                    speed = np.hypot(*np.moveaxis(batch.velocities[row[a]], 1, 0)).max()
-                    if speed <= settle_speed * length:
-                        break
+            tips, elapsed = batch.advance_until_settled(budget_s, DYNAMIC_SAMPLE_S,
+                                                        settle_speed * length, ramp)
+            miss = np.hypot(*np.moveaxis(tips[:, row[a]] / length - targets[a, m], -1, 0))
+            captured[a, m] |= (miss <= capture_radius).any(axis=0)
             sim_time[a] += elapsed
         shape[moving] = batch.centrelines / length
         return ReachOutcome(captured, energy, alpha, shape, sim_time)

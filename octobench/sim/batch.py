@@ -190,14 +190,46 @@ class ArmBatch:
 
         Raises :class:`SimulationDivergedError` naming the arm that diverged first, the time and
         the quantity; the whole batch is then restored to its state before the call."""
-        if not (isinstance(duration, (int, float, np.floating)) and math.isfinite(duration)
-                and duration >= 0):
-            raise ValueError(f"duration = {duration!r} is invalid: expected a finite number >= 0 s")
+        _check_duration(duration, "duration")
         if duration == 0:
             return
+        backup = self._backup()
+        self._integrate(duration, backup)
+
+    def advance_until_settled(self, max_duration: float, sample_every: float,
+                              settle_speed: float, min_duration: float = 0.0
+                              ) -> tuple[np.ndarray, float]:
+        """Advance in samples of ``sample_every`` s until no node of any arm moves faster than
+        ``settle_speed`` (m/s), but at least ``min_duration`` and at most ``max_duration`` s.
+
+        Returns the tip of every arm at the end of each sample, (S, B, 2) in m, and the time
+        advanced. One call replaces S calls of :meth:`advance` at a fraction of the Python cost;
+        on divergence the whole batch is restored to its state before the call."""
+        for name, value in (("max_duration", max_duration), ("sample_every", sample_every),
+                            ("settle_speed", settle_speed), ("min_duration", min_duration)):
+            _check_duration(value, name)
+        if sample_every == 0:
+            raise ValueError("sample_every = 0 is invalid: expected a finite number > 0 s")
+        n_samples = max(1, math.ceil(max_duration / sample_every - 1e-9))
+        tips = np.empty((n_samples, self.n_arms, 2))
+        backup = self._backup()
+        for k in range(n_samples):
+            self._integrate(sample_every, backup)
+            tips[k] = self._state.position[:, :, -1]
+            elapsed = (k + 1) * sample_every
+            if elapsed >= min_duration - 1e-12:
+                v = self._state.velocity
+                if np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2).max() <= settle_speed:
+                    return tips[: k + 1], elapsed
+        return tips, n_samples * sample_every
+
+    def _backup(self) -> tuple[RodState, np.ndarray, np.ndarray]:
+        return self._state.copy(), self._time.copy(), self._ramp_elapsed.copy()
+
+    def _integrate(self, duration: float, backup: tuple[RodState, np.ndarray, np.ndarray]) -> None:
+        """One compiled call over ``duration``; on divergence restore ``backup`` and raise."""
         n_steps = max(1, math.ceil(duration / self.config.dt - 1e-9))
         dt = duration / n_steps
-        backup = self._state.copy()
         status = np.zeros((self.n_arms, 3))
         s = self._state
         advance_batch(self.params, s.position, s.velocity, s.theta, s.omega, self._director,
@@ -209,12 +241,14 @@ class ArmBatch:
             arm = int(failed[np.argmin(status[failed, 1])])  # the earliest to diverge
             code, step, value = status[arm]
             t_fail = self._time[arm] + step * dt
-            for target, saved in zip(self._state, backup, strict=True):
+            state, time, ramp = backup
+            for target, saved in zip(self._state, state, strict=True):
                 target[:] = saved
+            self._time[:], self._ramp_elapsed[:] = time, ramp
             raise SimulationDivergedError(
                 arm, float(t_fail), HEALTH_QUANTITIES[int(code)], float(value),
                 f"dt = {dt:.3g} s; the explicit stability limit of the default arm is about "
-                f"{STABILITY_LIMIT_DT:.2g} s. The batch was restored to its state before advance().")
+                f"{STABILITY_LIMIT_DT:.2g} s. The batch was restored to its state before the call.")
         self._time += duration
         self._ramp_elapsed += duration
 
@@ -262,3 +296,9 @@ class ArmBatch:
         parts["elastic"] = out[:, 2] + out[:, 3]
         parts["total"] = parts["kinetic"] + parts["elastic"]
         return parts
+
+
+def _check_duration(value: object, name: str) -> None:
+    if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
+            and math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} = {value!r} is invalid: expected a finite number >= 0 s")

@@ -1,0 +1,135 @@
+"""``octobench speed env``: throughput of the foraging envs (issue targets: batched static
+>= 20,000 agent-steps/s on one core, one dynamic reach <= 50 ms, a 4-arm dynamic episode in
+seconds).
+
+Everything runs on one core (torch and numba limited to one thread) in this process, side by
+side, so the ratios are meaningful on a loaded machine.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Iterator
+
+import numba
+import numpy as np
+import torch
+
+import octobench.envs
+from baselines.common import EnvInfo, act_on_dict
+from baselines.greedy import GreedyPolicy
+from octobench.control.primitives import Reacher
+from octobench.envs.core import shipped_controller, shipped_workspace
+from octobench.sim import ArmConfig
+
+SPEED_ENV_ID = "octobench/forage-4arm-v0"
+DYNAMIC_ENV_ID = "octobench/forage-4arm-dynamic-v0"
+
+
+@contextlib.contextmanager
+def one_core() -> Iterator[None]:
+    torch_threads, numba_threads = torch.get_num_threads(), numba.get_num_threads()
+    torch.set_num_threads(1)
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(torch_threads)
+        numba.set_num_threads(numba_threads)
+
+
+def batched_static(env_id: str, num_envs: int, steps: int, seed: int = 0) -> dict:
+    """Random actions on a batch with auto-reset, observations computed every step."""
+    batch = octobench.envs.make_batch(env_id, num_envs)
+    batch.reset(seeds=[seed + k for k in range(num_envs)])
+    rng = np.random.default_rng(seed)
+    batch.step(rng.integers(0, 2, (num_envs, batch.n_arms)))  # warm-up
+    start = time.perf_counter()
+    for _ in range(steps):
+        out = batch.step(rng.integers(0, 2, (num_envs, batch.n_arms)))
+        done = np.flatnonzero(out.terminated | out.truncated)
+        if done.size:
+            batch.reset(indices=done)
+        batch.observations()
+    elapsed = time.perf_counter() - start
+    return {"agent_steps_per_s": num_envs * batch.n_arms * steps / elapsed,
+            "env_steps_per_s": num_envs * steps / elapsed}
+
+
+def pettingzoo_static(env_id: str, steps: int, seed: int = 0) -> float:
+    """Environment steps per second of the PettingZoo env under random actions."""
+    env = octobench.envs.make(env_id)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    start, done = time.perf_counter(), 0
+    for _ in range(steps):
+        if not env.agents:
+            env.reset()
+        env.step({a: int(rng.integers(0, 2)) for a in env.agents})
+        done += 1
+    return done / (time.perf_counter() - start)
+
+
+def dynamic_reaches(n_targets: int, seed: int = 0) -> dict:
+    """One reach from a straight arm at rest to each of ``n_targets`` targets uniform in W,
+    run in the simulator one at a time (SPEC 5.6)."""
+    arm = ArmConfig()
+    reacher = Reacher(shipped_controller(arm), arm)
+    targets = shipped_workspace(arm).sample_uniform(np.random.default_rng(seed), n_targets)
+    config = octobench.envs.spec(DYNAMIC_ENV_ID).config()
+    reacher.dynamic(targets[:1, None], np.ones((1, 1), bool), config.capture_radius,
+                    config.dynamic_budget_s, config.settle_speed)  # warm-up
+    wall, sim, captured = [], [], []
+    for q in targets:
+        start = time.perf_counter()
+        out = reacher.dynamic(q[None, None], np.ones((1, 1), bool), config.capture_radius,
+                              config.dynamic_budget_s, config.settle_speed)
+        wall.append(time.perf_counter() - start)
+        sim.append(float(out.sim_time[0]))
+        captured.append(bool(out.captured[0, 0]))
+    return {"dynamic_reach_ms": 1e3 * float(np.median(wall)),
+            "dynamic_reach_ms_max": 1e3 * float(np.max(wall)),
+            "dynamic_reach_sim_s": float(np.median(sim)),
+            "dynamic_reach_capture_rate": float(np.mean(captured))}
+
+
+def dynamic_episode(seed: int = 0) -> dict:
+    """A whole 4-arm dynamic episode with the greedy baseline."""
+    env = octobench.envs.make(DYNAMIC_ENV_ID)
+    policy = GreedyPolicy(EnvInfo.of(DYNAMIC_ENV_ID))
+    obs, _ = env.reset(seed=seed)
+    start, steps, food = time.perf_counter(), 0, 0
+    while env.agents:
+        agents = env.agents
+        obs, _, _, _, infos = env.step(act_on_dict(policy, obs, agents))
+        steps += 1
+        food += sum(infos[a]["collected"] for a in agents)
+    return {"dynamic_episode_s": time.perf_counter() - start, "dynamic_episode_steps": steps,
+            "dynamic_episode_food": food}
+
+
+def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dict:
+    """The figures of ``octobench speed env``."""
+    if quick:
+        num_envs, steps = 16, 10
+    with one_core():
+        batched = batched_static(SPEED_ENV_ID, num_envs, steps)
+        batched_1arm = batched_static("octobench/forage-1arm-v0", num_envs, steps)
+        pz = pettingzoo_static(SPEED_ENV_ID, 20 if quick else 400)
+        reaches = dynamic_reaches(3 if quick else 20)
+        episode = dynamic_episode() if not quick else {}
+    n_arms = 4
+    return {
+        "env_id": SPEED_ENV_ID,
+        "batch_size": num_envs,
+        "batched_static_agent_steps_per_s": batched["agent_steps_per_s"],
+        "batched_static_env_steps_per_s": batched["env_steps_per_s"],
+        "batched_static_agent_steps_per_s_1arm": batched_1arm["agent_steps_per_s"],
+        "pettingzoo_static_steps_per_s": pz,
+        "pettingzoo_static_agent_steps_per_s": pz * n_arms,
+        "batched_over_pettingzoo": batched["env_steps_per_s"] / pz,
+        **reaches,
+        **episode,
+        "threads": "torch 1, numba 1",
+    }
