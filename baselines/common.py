@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import gymnasium
 import numpy as np
 
 import octobench.envs
@@ -19,12 +20,18 @@ class EnvInfo:
     config: ForagingConfig
     layout: ObservationLayout
     workspace: Workspace
+    control: str
+    """``"hierarchical"`` (actions 0/1 per arm) or ``"end-to-end"`` (Box actions per arm)."""
+    action_space: gymnasium.spaces.Space
+    """One arm's action space."""
 
     @classmethod
     def of(cls, env_id: str, **overrides: object) -> EnvInfo:
-        config = octobench.envs.spec(env_id).config(**overrides)
+        spec = octobench.envs.spec(env_id)
+        config = spec.config(**overrides)
+        space = octobench.envs.make(env_id, **overrides).action_space("arm_0")
         return cls(env_id, config, ObservationLayout(config.observed_food, config.n_arms),
-                   default_workspace())
+                   default_workspace(), spec.control, space)
 
     def reachable(self, observations: np.ndarray) -> np.ndarray:
         """(B, I) bool: the arm observes an item inside its workspace W."""

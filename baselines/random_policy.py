@@ -1,4 +1,8 @@
-"""random (SPEC 7): each arm picks reach all or crawl with probability 1/2."""
+"""random (SPEC 7): each arm picks reach all or crawl with probability 1/2.
+
+On the end-to-end env it draws every activation coefficient uniformly in its bounds and crawls
+with the same probability.
+"""
 
 from __future__ import annotations
 
@@ -26,4 +30,9 @@ class RandomPolicy:
     def act(self, observations: np.ndarray) -> np.ndarray:
         """(B, I, obs) -> (B, I) int64, 1 = crawl."""
         shape = np.shape(observations)[:2]
-        return (self.rng.random(shape) < self.config.crawl_probability).astype(np.int64)
+        crawl = self.rng.random(shape) < self.config.crawl_probability
+        if self.info.control == "hierarchical":
+            return crawl.astype(np.int64)
+        space = self.info.action_space
+        coefficients = self.rng.uniform(space.low[:-1], space.high[:-1], (*shape, space.shape[0] - 1))
+        return np.concatenate([coefficients, np.where(crawl, 0.5, -0.5)[..., None]], axis=-1)

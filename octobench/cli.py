@@ -7,6 +7,9 @@
     octobench control basis             rebuild the shipped activation basis from ES solutions
     octobench control train-nnes        retrain the shipped NN-ES weights (deterministic from --seed)
     octobench control eval [--json]     NN-ES against iterative ES and L-BFGS-B (SPEC 3.4)
+    octobench envs [--json]             every registered env id: scenario, control, physics, spaces
+    octobench render ID [--policy random|greedy] [--seed S] [--out FILE.gif|.mp4] [--max-steps N]
+                                        one episode rendered to an animation (.mp4 needs ffmpeg)
 
 Arm parameters are overridden with ``--set FIELD=VALUE`` (fields of ``ArmConfig``), e.g.
 ``octobench demo sim --set damping_rate=5 --set drag=true``.
@@ -78,6 +81,11 @@ def _fmt(value: object) -> str:
 
 
 def _speed(args: argparse.Namespace) -> None:
+    if args.target == "env":
+        from octobench.bench.env_commands import speed_env
+
+        _print(speed_env(num_envs=args.batch_size, quick=args.quick), args.json)
+        return
     from octobench.bench.sim_commands import speed_sim
 
     _print(speed_sim(_arm_config(args)), args.json)
@@ -137,6 +145,149 @@ def _add_control(commands: argparse._SubParsersAction) -> None:
         act.set_defaults(handler=_control)
 
 
+def _space_summary(space: object) -> dict:
+    """``Discrete(2)`` -> {"type": "Discrete", "n": 2}; a Box -> its shape and dtype."""
+    n = getattr(space, "n", None)
+    if n is not None:
+        return {"type": type(space).__name__, "n": int(n), "text": f"{type(space).__name__}({n})"}
+    shape = list(getattr(space, "shape", None) or ())
+    dtype = str(getattr(space, "dtype", ""))
+    return {"type": type(space).__name__, "shape": shape, "dtype": dtype,
+            "text": f"{type(space).__name__}({', '.join(map(str, shape))},) {dtype}"}
+
+
+def _envs(args: argparse.Namespace) -> None:
+    import octobench.envs
+
+    result = {}
+    for env_id, spec in octobench.envs.REGISTRY.items():
+        env = octobench.envs.make(env_id)
+        agent = env.possible_agents[0]
+        result[env_id] = {"scenario": spec.scenario, "control": spec.control,
+                          "physics": env.config.physics, "agents": len(env.possible_agents),
+                          "observation_space": _space_summary(env.observation_space(agent)),
+                          "action_space": _space_summary(env.action_space(agent)),
+                          "state_space": _space_summary(env.state_space),
+                          "description": spec.description}
+        env.close()
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return
+    header = ("id", "scenario", "control", "physics", "agents", "observation", "action", "state")
+    rows = [(env_id, r["scenario"], r["control"], r["physics"], str(r["agents"]),
+             r["observation_space"]["text"], r["action_space"]["text"], r["state_space"]["text"])
+            for env_id, r in result.items()]
+    widths = [max(len(row[k]) for row in [header, *rows]) for k in range(len(header))]
+    for row in [header, *rows]:
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())
+
+
+def _render(args: argparse.Namespace) -> None:
+    from octobench.bench.render_command import render_episode
+
+    out = args.out or f"results/render/{args.env_id.rpartition('/')[2]}-{args.policy}-seed{args.seed}.gif"
+    try:
+        result = render_episode(args.env_id, args.policy, args.seed, Path(out),
+                                max_steps=args.max_steps, fps=args.fps)
+    except (KeyError, ValueError) as exc:
+        raise SystemExit(str(exc.args[0] if exc.args else exc)) from None
+    _print(result, args.json)
+
+
+def _add_env_commands(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("envs", help="list the registered env ids with their spaces")
+    sub.add_argument("--json", action="store_true", help="print one JSON object")
+    sub.set_defaults(handler=_envs)
+    sub = commands.add_parser("render", help="render one episode of an env id to a .gif or .mp4")
+    sub.add_argument("env_id", metavar="ID", help="a registered env id (see: octobench envs)")
+    sub.add_argument("--policy", default="random", help="baseline to act: random or greedy "
+                     "(greedy: hierarchical ids only)")
+    sub.add_argument("--seed", type=int, default=0, help="reset seed (and the random policy's)")
+    sub.add_argument("--out", default=None, help="file to write, .gif or .mp4 (default: "
+                     "results/render/<name>-<policy>-seed<S>.gif)")
+    sub.add_argument("--max-steps", type=int, default=None, help="stop after N steps")
+    sub.add_argument("--fps", type=float, default=4.0, help="frames per second")
+    sub.add_argument("--json", action="store_true", help="print one JSON object")
+    sub.set_defaults(handler=_render)
+
+
+def _bench(args: argparse.Namespace) -> None:
+    from octobench.bench import bench_commands
+    from octobench.bench.runner import BenchConfig
+
+    try:
+        kwargs = {k: tuple(v) for k, v in (("envs", args.envs), ("policies", args.policies),
+                                           ("train_seeds", args.seeds)) if v}
+        config = BenchConfig(episodes=args.episodes, **kwargs)
+        print(bench_commands.bench(config, run_id=args.run_id, resume=args.resume))
+    except (KeyError, ValueError, FileExistsError) as exc:
+        raise SystemExit(str(exc.args[0] if exc.args else exc)) from None
+
+
+def _bench_action(args: argparse.Namespace) -> None:
+    from octobench.bench import bench_commands as bc
+
+    try:
+        if args.command == "train":
+            out = Path(args.out) if args.out else None
+            print(bc.train(args.policy, args.env_id, args.seed, args.iterations, out, args.ship))
+        elif args.command == "eval":
+            print(bc.eval_policy(args.policy, args.env_id, args.checkpoint, args.episodes, args.seed))
+        elif args.command == "table":
+            print(bc.table(args.run))
+        elif args.command == "plot":
+            print(bc.plot(args.run))
+        elif args.command == "leaderboard":
+            print(bc.leaderboard_update(args.run))
+        elif args.command == "check":
+            from octobench.bench.check import check
+
+            text, ok = check(update=args.update)
+            print(text)
+            if not ok:
+                raise SystemExit(1)
+    except (KeyError, ValueError, FileNotFoundError) as exc:
+        raise SystemExit(str(exc.args[0] if exc.args else exc)) from None
+
+
+def _add_bench_commands(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("bench", help="evaluate policies on env ids; tables, plots, results/RUN")
+    sub.add_argument("--envs", nargs="+", help="env ids (default: the static benchmark ids)")
+    sub.add_argument("--policies", nargs="+", help="baselines (default: all, where compatible)")
+    sub.add_argument("--episodes", type=int, default=100, help="episodes per (env, policy, seed)")
+    sub.add_argument("--seeds", nargs="+", type=int, help="training seeds (default: all shipped)")
+    sub.add_argument("--run-id", default=None, help="results/<run-id> (default: a timestamp)")
+    sub.add_argument("--resume", action="store_true", help="continue an interrupted run")
+    sub.set_defaults(handler=_bench)
+    sub = commands.add_parser("train", help="train a PPO baseline (ppo-central, ppo-decentral, e2e)")
+    sub.add_argument("policy")
+    sub.add_argument("env_id", metavar="ID")
+    sub.add_argument("--seed", type=int, default=0)
+    sub.add_argument("--iterations", type=int, default=200, help="PPO iterations (the budget)")
+    sub.add_argument("--out", default=None, help="run directory (default: results/train/...)")
+    sub.add_argument("--ship", action="store_true", help="copy into the shipped checkpoints")
+    sub.set_defaults(handler=_bench_action)
+    sub = commands.add_parser("eval", help="evaluate one policy on one env id")
+    sub.add_argument("policy")
+    sub.add_argument("env_id", metavar="ID")
+    sub.add_argument("--checkpoint", default=None, help="checkpoint (default: the shipped one)")
+    sub.add_argument("--episodes", type=int, default=100)
+    sub.add_argument("--seed", type=int, default=0, help="training seed of the shipped checkpoint")
+    sub.set_defaults(handler=_bench_action)
+    for name, help_text in (("table", "print the tables of a run"),
+                            ("plot", "write the box plots and learning curves of a run")):
+        sub = commands.add_parser(name, help=help_text)
+        sub.add_argument("run", metavar="RUN", help="results/<RUN> or a run directory")
+        sub.set_defaults(handler=_bench_action)
+    sub = commands.add_parser("leaderboard", help="leaderboards/<env>.csv and .md from a run")
+    sub.add_argument("action", choices=["update"])
+    sub.add_argument("run", metavar="RUN")
+    sub.set_defaults(handler=_bench_action)
+    sub = commands.add_parser("check", help="re-evaluate shipped baselines against the references")
+    sub.add_argument("--update", action="store_true", help="rewrite the reference values")
+    sub.set_defaults(handler=_bench_action)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="octobench", description=__doc__.split("\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -146,7 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
         ("demo", _demo, "demonstrations that save a figure"),
     ):
         sub = commands.add_parser(name, help=help_text)
-        sub.add_argument("target", choices=["sim"], help="what to run it on")
+        sub.add_argument("target", choices=["sim", "env"] if name == "speed" else ["sim"],
+                         help="what to run it on")
         sub.add_argument("--json", action="store_true", help="print one JSON object")
         sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                          help="override an ArmConfig field (repeatable)")
@@ -154,8 +306,13 @@ def build_parser() -> argparse.ArgumentParser:
             sub.add_argument("--seed", type=int, default=0, help="seed of the random profiles")
         if name == "demo":
             sub.add_argument("--out", default="results/demo-sim.png", help="PNG to write")
+        if name == "speed":
+            sub.add_argument("--batch-size", type=int, default=256, help="env: batch of episodes")
+            sub.add_argument("--quick", action="store_true", help="env: a seconds-long smoke run")
         sub.set_defaults(handler=handler)
     _add_control(commands)
+    _add_env_commands(commands)
+    _add_bench_commands(commands)
     return parser
 
 

@@ -9,8 +9,9 @@ repeats until every target in W was attempted. Each arm starts straight (alpha =
 - static: a target is captured when the static tip of the commanded activation lies within the
   capture radius of it.
 - dynamic: each motor step runs in :class:`~octobench.sim.ArmBatch` from the state the previous
-  one left, through the default activation ramp, until no node moves faster than the settle
-  speed or the time budget passes; a target is captured when the simulated tip comes within the
+  one left, through the default activation ramp, until no node of that arm moves faster than the
+  settle speed or the time budget passes (each arm stops on its own, so an arm's motion does not
+  depend on the other arms of the batch); a target is captured when the simulated tip comes within the
   radius at any sampled instant (every ``DYNAMIC_SAMPLE_S``).
 
 *crawl* (SPEC 4.2) has a fixed cost and moves the head on the grid, so the task applies it; its
@@ -137,7 +138,7 @@ class Reacher:
                                                         settle_speed * length, ramp)
             miss = np.hypot(*np.moveaxis(tips[:, row[a]] / length - targets[a, m], -1, 0))
             captured[a, m] |= (miss <= capture_radius).any(axis=0)
-            sim_time[a] += elapsed
+            sim_time[a] += elapsed[row[a]]
         shape[moving] = batch.centrelines / length
         return ReachOutcome(captured, energy, alpha, shape, sim_time)
 

@@ -42,7 +42,7 @@ class OctopusParallelEnv(ParallelEnv):
 
     | index | observation | range |
     |---|---|---|
-    | 0 .. 2F-1 | (distance L0, elevation / pi) of the F closest uncollected items in V | [0, 3.2], [-1, 1] |
+    | 0 .. 2F-1 | (distance L0, elevation / pi) of the F closest uncollected items in V | [0, 3.46], [-1, 1] |
     | 2F | wall flag: the arm's crawl alone would leave the arena | {0, 1} |
     | 2F+1 .. 2F+I | previous action of every arm | {0, 1} |
     | 2F+I+1, +2 | (forward, lateral) L0 of the nearest uncollected item anywhere | arena diameter |
@@ -127,7 +127,7 @@ class OctopusParallelEnv(ParallelEnv):
         import dataclasses
 
         self.config = dataclasses.replace(self.config, max_steps=value)
-        self.batch.task.config = self.config
+        self.batch.config = self.batch.task.config = self.config
 
     # ---- episode -----------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None

@@ -198,13 +198,16 @@ class ArmBatch:
 
     def advance_until_settled(self, max_duration: float, sample_every: float,
                               settle_speed: float, min_duration: float = 0.0
-                              ) -> tuple[np.ndarray, float]:
-        """Advance in samples of ``sample_every`` s until no node of any arm moves faster than
-        ``settle_speed`` (m/s), but at least ``min_duration`` and at most ``max_duration`` s.
+                              ) -> tuple[np.ndarray, np.ndarray]:
+        """Advance each arm in samples of ``sample_every`` s until none of its nodes moves faster
+        than ``settle_speed`` (m/s), but at least ``min_duration`` and at most ``max_duration`` s;
+        an arm that has settled is held where it is while the others go on, so each arm's motion
+        is independent of the rest of the batch.
 
-        Returns the tip of every arm at the end of each sample, (S, B, 2) in m, and the time
-        advanced. One call replaces S calls of :meth:`advance` at a fraction of the Python cost;
-        on divergence the whole batch is restored to its state before the call."""
+        Returns the tip of every arm at the end of each sample, (S, B, 2) in m (a settled arm's
+        tip repeats), and the time each arm advanced (B,). One call replaces S calls of
+        :meth:`advance` at a fraction of the Python cost; on divergence the whole batch is
+        restored to its state before the call."""
         for name, value in (("max_duration", max_duration), ("sample_every", sample_every),
                             ("settle_speed", settle_speed), ("min_duration", min_duration)):
             _check_duration(value, name)
@@ -212,30 +215,37 @@ class ArmBatch:
             raise ValueError("sample_every = 0 is invalid: expected a finite number > 0 s")
         n_samples = max(1, math.ceil(max_duration / sample_every - 1e-9))
         tips = np.empty((n_samples, self.n_arms, 2))
+        elapsed = np.zeros(self.n_arms)
+        active = np.ones(self.n_arms, dtype=np.bool_)
         backup = self._backup()
         for k in range(n_samples):
-            self._integrate(sample_every, backup)
+            self._integrate(sample_every, backup, active)
+            elapsed[active] += sample_every
             tips[k] = self._state.position[:, :, -1]
-            elapsed = (k + 1) * sample_every
-            if elapsed >= min_duration - 1e-12:
+            if (k + 1) * sample_every >= min_duration - 1e-12:
                 v = self._state.velocity
-                if np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2).max() <= settle_speed:
+                active &= np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2).max(axis=1) > settle_speed
+                if not active.any():
                     return tips[: k + 1], elapsed
-        return tips, n_samples * sample_every
+        return tips, elapsed
 
     def _backup(self) -> tuple[RodState, np.ndarray, np.ndarray]:
         return self._state.copy(), self._time.copy(), self._ramp_elapsed.copy()
 
-    def _integrate(self, duration: float, backup: tuple[RodState, np.ndarray, np.ndarray]) -> None:
-        """One compiled call over ``duration``; on divergence restore ``backup`` and raise."""
+    def _integrate(self, duration: float, backup: tuple[RodState, np.ndarray, np.ndarray],
+                   active: np.ndarray | None = None) -> None:
+        """One compiled call over ``duration`` for the ``active`` arms (default all); on
+        divergence restore ``backup`` and raise."""
         n_steps = max(1, math.ceil(duration / self.config.dt - 1e-9))
         dt = duration / n_steps
         status = np.zeros((self.n_arms, 3))
+        if active is None:
+            active = np.ones(self.n_arms, dtype=np.bool_)
         s = self._state
         advance_batch(self.params, s.position, s.velocity, s.theta, s.omega, self._director,
                       self._tension_start, self._tension, self._couple_start, self._couple,
                       self._ramp_elapsed, self._ramp_time, self._tip_force,
-                      self._clamped_end, n_steps, dt, status)
+                      self._clamped_end, n_steps, dt, status, active)
         failed = np.flatnonzero(status[:, 0])
         if failed.size:
             arm = int(failed[np.argmin(status[failed, 1])])  # the earliest to diverge
@@ -249,8 +259,8 @@ class ArmBatch:
                 arm, float(t_fail), HEALTH_QUANTITIES[int(code)], float(value),
                 f"dt = {dt:.3g} s; the explicit stability limit of the default arm is about "
                 f"{STABILITY_LIMIT_DT:.2g} s. The batch was restored to its state before the call.")
-        self._time += duration
-        self._ramp_elapsed += duration
+        self._time[active] += duration
+        self._ramp_elapsed[active] += duration
 
     # ---- read-out (copies) --------------------------------------------------------------------
     @property

@@ -113,9 +113,12 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
 @njit(cache=True, parallel=True, error_model="numpy")
 def advance_batch(p, x, v, theta, omega, director, tension_start, tension_target, couple_start,
                   couple_target, ramp_elapsed, ramp_time, tip_force, clamped_end, n_steps, dt,
-                  status):
-    """Advance every arm b of the batch (arrays with a leading batch axis) by ``n_steps``."""
+                  status, active):
+    """Advance every arm b of the batch (arrays with a leading batch axis) with ``active[b]`` by
+    ``n_steps``; the others stay as they are."""
     for b in prange(x.shape[0]):
+        if not active[b]:
+            continue
         advance_arm(p, x[b], v[b], theta[b], omega[b], director[b], tension_start[b],
                     tension_target[b], couple_start[b], couple_target[b], ramp_elapsed[b],
                     ramp_time[b], tip_force[b], clamped_end[b], n_steps, dt, status[b])

@@ -99,18 +99,23 @@ class ForagingConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 fail(name, "a finite number >= 0")
-        if not (isinstance(self.start, tuple) and len(self.start) == 2
-                and all(math.isfinite(v) for v in self.start)):
+        def finite_pair(v: object) -> bool:
+            return (isinstance(v, tuple) and len(v) == 2
+                    and all(isinstance(c, (int, float)) and math.isfinite(c) for c in v))
+
+        if not finite_pair(self.start):
             fail("start", "a pair (x, z) of finite numbers")
         if self.arena is not None:
             ok = (isinstance(self.arena, tuple) and len(self.arena) >= 3
-                  and all(len(v) == 2 and all(math.isfinite(c) for c in v) for v in self.arena))
+                  and all(finite_pair(v) for v in self.arena))
             if not ok:
                 fail("arena", "None or a tuple of >= 3 (x, z) vertices")
         if self.food_layout == "arena" and self.arena is None:
             fail("arena", "a polygon when food_layout is 'arena'")
         if not isinstance(self.arm, ArmConfig):
             fail("arm", "an ArmConfig")
+        if self.food_layout == "band" and self.band_length < self.crawl_step:
+            fail("band_length", f"at least one crawl step, Delta_r = {self.crawl_step:.4f} L0")
 
     # ---- derived ----
     @property

@@ -233,7 +233,7 @@ class ForagingTask:
         food = np.zeros((b, i, near.shape[2], 2))
         food[..., 0] = np.where(seen, near, 0.0)
         food[..., 1] = np.where(seen, elevation, 0.0)
-        obs[:, :, lay.food] = food.reshape(b, i, -1)
+        obs[:, :, : 2 * near.shape[2]] = food.reshape(b, i, -1)  # fewer items than F: zeros
         obs[:, :, lay.wall] = self.wall_flags()
         obs[:, :, lay.previous_actions] = self.prev_actions[:, None, :]
         obs[:, :, lay.nearest] = self._nearest_in_arm_frames()
@@ -241,9 +241,12 @@ class ForagingTask:
 
     def _nearest_in_arm_frames(self) -> np.ndarray:
         rel = self.food[:, :, (0, 2)] - self.head[:, None, :]              # (B, T, 2)
-        dist = np.where(self.alive, np.hypot(rel[..., 0], rel[..., 1]), np.inf)
-        nearest = np.argmin(dist, axis=1)
-        r = rel[np.arange(self.num_envs), nearest] * self.alive.any(axis=1)[:, None]
+        dist = np.hypot(rel[..., 0], rel[..., 1])
+        # Items at the head's own grid point lie in no plane; leaving them out keeps (0, 0)
+        # meaning "nothing left to steer to".
+        candidate = self.alive & (dist > self.config.plane_tolerance)
+        nearest = np.argmin(np.where(candidate, dist, np.inf), axis=1)
+        r = rel[np.arange(self.num_envs), nearest] * candidate.any(axis=1)[:, None]
         d = self._directions
         fwd = r @ d.T
         lat = r[:, None, 1] * d[None, :, 0] - r[:, None, 0] * d[None, :, 1]

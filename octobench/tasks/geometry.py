@@ -18,7 +18,7 @@ def inside_polygon(points: np.ndarray, polygon: np.ndarray | None) -> np.ndarray
     p = np.asarray(points, dtype=np.float64)
     if polygon is None:
         return np.ones(p.shape[:-1], dtype=bool)
-    a = polygon
+    a = np.asarray(polygon, dtype=np.float64)
     b = np.roll(polygon, -1, axis=0)
     x, z = p[..., 0, None], p[..., 1, None]
     # Even-odd crossing test on a ray towards +x.

@@ -7,7 +7,8 @@ Layout for F observed items and I arms (length 2 F + 1 + I + 2, float32):
 - ``wall``: 1 when the arm's crawl alone would leave the arena.
 - ``previous_actions``: the previous action of every arm (0 reach all, 1 crawl; 0 at the start).
 - ``nearest``: (forward, lateral) in the arm's frame (L0) of the nearest uncollected item anywhere
-  ((0, 0) when none is left), so an arm with nothing in view can still steer.
+  but at the head's own grid point ((0, 0) when none is left), so an arm with nothing in view can
+  still steer.
 """
 
 from __future__ import annotations

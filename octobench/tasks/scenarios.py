@@ -96,6 +96,12 @@ def sample_food(config: ForagingConfig, workspace: Region, rng: np.random.Genera
         return np.stack([xz[:, 0], y, xz[:, 1]], axis=1)
     # band: columns k = 1..K ahead of the start along arm 0, none reachable at the start
     k_max = int(np.floor(config.band_length / step + 1e-9))
+    heights = np.linspace(0.0, workspace.extent[3], 200)
+    columns = np.arange(1, k_max + 1) * step
+    grid = np.stack(np.broadcast_arrays(columns[:, None], heights[None, :]), axis=-1)
+    if workspace.contains(grid).all():
+        raise ValueError(f"ForagingConfig.band_length = {config.band_length} leaves no column "
+                         f"outside the workspace at the start")
     d = config.directions[0]
     k = rng.integers(1, k_max + 1, n)
     y = _heights(rng, n, workspace, step)

@@ -1,0 +1,276 @@
+"""PPO baselines on rsl-rl-lib (SPEC 7): centralised, decentralised per-arm, and end-to-end.
+
+- ``ppo-central``: one policy maps the joint observation (every arm's, arm 0 first) to the joint
+  action, one categorical head per arm. The paper's network: actor 32x32x16 ReLU, critic sharing
+  the actor's first two layers with its own 16-unit layer (``shared_trunk``). The critic reads
+  the global state, which equals the joint observation (SPEC 5.5), so the trunk can be shared.
+- ``ppo-decentral``: one shared-parameter policy acts for every arm from its own observation;
+  (episode, arm) pairs are the rsl-rl rows; the critic is centralised on ``state()``.
+- ``e2e``: Gaussian PPO on ``octobench/forage-1arm-e2e-v0`` (activation coefficients + crawl score).
+
+Training seeds torch (the envs' numpy generators are seeded from the run seed); training episodes are drawn from seeds ``TRAIN_SEED_BASE * (seed
++ 1) + row`` (disjoint from the evaluation seeds). Evaluation samples from the policy with its own
+seeded generator. Decision: not the mode, because a deterministic policy that reaches with nothing
+in reach sees the same observation again and repeats itself until the episode ends (an empty reach
+leaves the state unchanged); the trained policies lean on their randomness there (measured on
+1 arm: 98% of the food sampled, 54% with the mode). ``deterministic=True`` gives the mode.
+Checkpoints are small dicts of our own format
+(:data:`FORMAT_VERSION`, env id, full config, actor weights, training statistics).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from itertools import chain
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+from tensordict import TensorDict
+from tqdm import tqdm
+
+from octobench.envs.vec_env import RslRlVecEnv
+
+FORMAT_VERSION = 1
+TRAIN_SEED_BASE = 1_000_003
+POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """One PPO training run; the defaults are the paper's network with rsl-rl's PPO defaults."""
+
+    policy: str = "ppo-central"
+    """``ppo-central``, ``ppo-decentral`` or ``e2e``."""
+    env_id: str = "octobench/forage-1arm-v0"
+    iterations: int = 200
+    """PPO iterations (rollout + update)."""
+    num_envs: int = 64
+    """Parallel episodes."""
+    num_steps_per_env: int = 32
+    """Rollout length per iteration."""
+    actor_hidden: tuple[int, ...] = (32, 32, 16)
+    critic_hidden: tuple[int, ...] = (32, 32, 16)
+    shared_trunk: bool = True
+    """Critic shares the actor's first two layers (the paper); only with ``ppo-central``."""
+    learning_rate: float = 1e-3
+    entropy_coef: float = 0.01
+    gamma: float = 0.99
+    lam: float = 0.95
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    obs_normalization: bool = True
+    """Running mean/std normalisation of the actor's and critic's inputs (rsl-rl's)."""
+    init_std: float = 1.0
+    """Initial action std of the Gaussian (e2e only)."""
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"PPOConfig.policy = {self.policy!r} is invalid: expected one of "
+                             f"{sorted(POLICIES)}")
+        for name in ("iterations", "num_envs", "num_steps_per_env"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"PPOConfig.{name} = {getattr(self, name)!r} is invalid: "
+                                 f"expected an integer >= 1")
+
+    @property
+    def rows(self) -> str:
+        return POLICIES[self.policy]
+
+    @property
+    def discrete(self) -> bool:
+        return self.policy != "e2e"
+
+
+def _train_cfg(config: PPOConfig, critic_group: str) -> dict:
+    distribution = ({"class_name": "baselines.distributions:CategoricalDistribution"}
+                    if config.discrete else
+                    {"class_name": "GaussianDistribution", "init_std": config.init_std})
+    return {
+        "num_steps_per_env": config.num_steps_per_env,
+        "save_interval": 10**9,
+        "obs_groups": {"actor": ["policy"], "critic": [critic_group]},
+        "logger": "tensorboard",
+        "algorithm": {"class_name": "PPO", "learning_rate": config.learning_rate,
+                      "entropy_coef": config.entropy_coef, "gamma": config.gamma,
+                      "lam": config.lam, "num_learning_epochs": config.num_learning_epochs,
+                      "num_mini_batches": config.num_mini_batches},
+        "actor": {"class_name": "MLPModel", "hidden_dims": list(config.actor_hidden),
+                  "activation": "relu", "obs_normalization": config.obs_normalization,
+                  "distribution_cfg": distribution},
+        "critic": {"class_name": "MLPModel", "hidden_dims": list(config.critic_hidden),
+                   "activation": "relu", "obs_normalization": config.obs_normalization},
+    }
+
+
+def _share_trunk(alg, n_layers: int = 2) -> None:
+    """Alias the critic's first ``n_layers`` linear layers to the actor's and rebuild the
+    optimizer over the unique parameters (the paper's shared actor-critic trunk)."""
+    actor_linear = [i for i, m in enumerate(alg.actor.mlp) if isinstance(m, torch.nn.Linear)]
+    critic_linear = [i for i, m in enumerate(alg.critic.mlp) if isinstance(m, torch.nn.Linear)]
+    for a, c in zip(actor_linear[:n_layers], critic_linear[:n_layers], strict=True):
+        alg.critic.mlp[c] = alg.actor.mlp[a]
+    unique = list({id(p): p for p in chain(alg.actor.parameters(), alg.critic.parameters())}.values())
+    alg.optimizer = torch.optim.Adam(unique, lr=alg.learning_rate)
+
+
+class _ProgressVecEnv(RslRlVecEnv):
+    """The adapter with a tqdm bar over environment steps."""
+
+    bar: tqdm | None = None
+
+    def step(self, actions: torch.Tensor):
+        out = super().step(actions)
+        if self.bar is not None:
+            self.bar.update(1)
+        return out
+
+
+@dataclass
+class TrainResult:
+    checkpoint: Path
+    wall_s: float
+    env_steps: int
+    """Episode steps simulated (rows x steps; per-arm rows count once per episode)."""
+    stats: dict = field(default_factory=dict)
+
+
+def train(config: PPOConfig, out_dir: Path, progress: bool = True) -> TrainResult:
+    """Train, write ``out_dir/checkpoint.pt`` (atomically) and TensorBoard logs under
+    ``out_dir/tensorboard``. Deterministic from ``config.seed`` on one torch thread."""
+    from rsl_rl.runners import OnPolicyRunner
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(out_dir / "tensorboard", ignore_errors=True)  # one run per directory
+    torch.manual_seed(config.seed)  # numpy: the envs draw from their own seeded generators
+    env = _ProgressVecEnv(config.env_id, config.num_envs, rows=config.rows,
+                          seed=TRAIN_SEED_BASE * (config.seed + 1))
+    shared = config.shared_trunk and config.policy == "ppo-central"
+    start = time.perf_counter()
+    total = config.iterations * config.num_steps_per_env
+    with (tqdm(total=total, desc=f"{config.policy} {config.env_id} seed {config.seed}",
+               disable=not progress, unit="step") as bar,
+          contextlib.redirect_stdout(io.StringIO())):  # rsl-rl prints every iteration
+        runner = OnPolicyRunner(env, _train_cfg(config, "policy" if shared else "critic"),
+                                log_dir=str(out_dir / "tensorboard"), device="cpu")
+        if shared:
+            _share_trunk(runner.alg)
+        env.bar = bar
+        runner.learn(config.iterations)
+    wall = time.perf_counter() - start
+    env_steps = total * config.num_envs
+    stats = {"wall_s": wall, "env_steps": env_steps, "iterations": config.iterations}
+    path = out_dir / "checkpoint.pt"
+    save_checkpoint(path, config, runner.alg.actor, env, stats)
+    return TrainResult(path, wall, env_steps, stats)
+
+
+#: TensorBoard tags kept as learning curves, and their metric names.
+CURVE_TAGS = {"Episode/food_collected_pct": "food_collected_pct",
+              "Episode/net_energy": "net_energy", "Train/mean_reward": "mean_reward"}
+
+
+def read_curves(tensorboard_dir: Path) -> pd.DataFrame:
+    """Learning curves (columns step, metric, value) from a run's TensorBoard log."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(tensorboard_dir))
+    events.Reload()
+    present = set(events.Tags()["scalars"])
+    rows = [(e.step, name, e.value) for tag, name in CURVE_TAGS.items() if tag in present
+            for e in events.Scalars(tag)]
+    return pd.DataFrame(rows, columns=["step", "metric", "value"])
+
+
+def save_checkpoint(path: Path, config: PPOConfig, actor: torch.nn.Module, env: RslRlVecEnv,
+                    stats: dict) -> None:
+    obs = env.get_observations()
+    payload = {"format_version": FORMAT_VERSION, "kind": "octobench-ppo",
+               "env_id": config.env_id, "config": asdict(config),
+               "obs_dim": int(obs["policy"].shape[1]), "num_actions": int(env.num_actions),
+               "actor_state_dict": actor.state_dict(), "stats": stats}
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    tmp = Path(path).with_suffix(".tmp")
+    tmp.write_bytes(buffer.getvalue())
+    tmp.replace(path)
+
+
+def load_checkpoint(path: Path) -> dict:
+    """The checkpoint dict, or ``ValueError`` naming the file and what is wrong with it."""
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - torch raises many types on corrupt files
+        raise ValueError(f"{path} is not a readable octobench PPO checkpoint: {exc}") from exc
+    if not isinstance(payload, dict) or payload.get("kind") != "octobench-ppo":
+        raise ValueError(f"{path} is not an octobench PPO checkpoint")
+    if payload.get("format_version") != FORMAT_VERSION:
+        raise ValueError(f"{path} has checkpoint format {payload.get('format_version')}; this "
+                         f"octobench reads format {FORMAT_VERSION}")
+    missing = [k for k in ("env_id", "config", "obs_dim", "num_actions", "actor_state_dict")
+               if k not in payload]
+    if missing:
+        raise ValueError(f"{path} lacks the entries {missing}")
+    return payload
+
+
+class PPOPolicy:
+    """A trained PPO actor: ``act((B, I, obs)) -> actions``, sampled from a generator seeded
+    ``seed`` (or the mode with ``deterministic=True``)."""
+
+    def __init__(self, checkpoint: Path, env_id: str | None = None, seed: int = 0,
+                 deterministic: bool = False) -> None:
+        from rsl_rl.models import MLPModel
+
+        payload = load_checkpoint(checkpoint)
+        if env_id is not None and payload["env_id"] != env_id:
+            raise ValueError(f"{checkpoint} was trained on {payload['env_id']!r}, not {env_id!r}")
+        fields = {f.name for f in dataclasses.fields(PPOConfig)}
+        cfg = {k: tuple(v) if isinstance(v, list) else v for k, v in payload["config"].items()
+               if k in fields}
+        self.config = PPOConfig(**cfg)
+        self.env_id = payload["env_id"]
+        self.stats = payload.get("stats", {})
+        dummy = TensorDict({"policy": torch.zeros(1, payload["obs_dim"])}, batch_size=[1])
+        actor_cfg = _train_cfg(self.config, "policy")["actor"]
+        actor_cfg.pop("class_name")
+        self.actor = MLPModel(dummy, {"actor": ["policy"]}, "actor", payload["num_actions"],
+                              **actor_cfg)
+        try:
+            self.actor.load_state_dict(payload["actor_state_dict"])
+        except RuntimeError as exc:
+            raise ValueError(f"{checkpoint}: the actor weights do not fit the network its "
+                             f"config describes: {exc}") from exc
+        self.actor.eval()
+        self.deterministic = deterministic
+        self.generator = torch.Generator().manual_seed(seed)
+
+    @torch.no_grad()
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        obs = np.asarray(observations, dtype=np.float32)
+        b, i = obs.shape[:2]
+        rows = obs.reshape(b * i, -1) if self.config.rows == "per_arm" else obs.reshape(b, -1)
+        td = TensorDict({"policy": torch.from_numpy(rows)}, batch_size=[len(rows)])
+        raw = self.actor.mlp(self.actor.get_latent(td))
+        dist = self.actor.distribution
+        if self.deterministic:
+            out = dist.deterministic_output(raw)
+        elif self.config.discrete:  # (rows, categories, heads) logits -> inverse-CDF sample
+            cdf = torch.softmax(raw.transpose(-1, -2), dim=-1).cumsum(dim=-1)
+            u = torch.rand(cdf.shape[:-1], generator=self.generator)
+            out = (u[..., None] > cdf[..., :-1]).sum(dim=-1)
+        else:
+            dist.update(raw)
+            out = raw + dist.std * torch.randn(raw.shape, generator=self.generator)
+        out = out.numpy()
+        if self.config.discrete:
+            return out.reshape(b, i).astype(np.int64)
+        return out.reshape(b, i, -1)

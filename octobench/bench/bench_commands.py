@@ -1,0 +1,145 @@
+"""The benchmark's commands: ``bench``, ``train``, ``eval``, ``table``, ``plot``,
+``leaderboard update`` and ``check`` (issue 5; SPEC 7-8). Each returns what it printed, so the
+tests read the same text a user sees.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import shutil
+from pathlib import Path
+
+import pandas as pd
+
+from baselines.checkpoints import checkpoint_path, train_command
+from octobench.bench import plots, tables
+from octobench.bench.leaderboard import leaderboard_rows, update_leaderboard
+from octobench.bench.results import EpisodeStore, atomic_write_text, export_marl_eval, read_manifest
+from octobench.bench.runner import BenchConfig, Unit, evaluate, run_bench
+
+RESULTS = Path("results")
+LEADERBOARDS = Path("leaderboards")
+
+
+def _run_dir(run_id: str, root: Path = RESULTS) -> Path:
+    path = Path(run_id)
+    return path if path.is_dir() and (path / "manifest.json").exists() else root / run_id
+
+
+def format_tables(df: pd.DataFrame) -> str:
+    """Per env id: the episode table (median [IQR]) and, for trained policies, the seed table."""
+    summary = tables.episode_summary(df)
+    seeds = tables.seed_summary(df)
+    out = []
+    for env_id in sorted(df["env_id"].unique()):
+        out.append(f"\n## {env_id}\n")
+        out.append(tables.format_table(summary, env_id))
+        rows = seeds[seeds["env_id"] == env_id] if len(seeds) else seeds
+        if len(rows):
+            rows = rows[rows["metric"].isin(["food_collected_pct", "net_energy"])]
+            out.append("\nover training seeds (mean and IQM of per-seed means, 95% bootstrap CI):\n")
+            out.append(tables.markdown_table(rows.round(3)))
+    return "\n".join(out)
+
+
+def write_plots(df: pd.DataFrame, directory: Path) -> list[Path]:
+    directory.mkdir(parents=True, exist_ok=True)
+    written = []
+    for env_id in sorted(df["env_id"].unique()):
+        fig = plots.box_plots(df, env_id)
+        path = directory / f"{env_id.split('/', 1)[-1]}-box.png"
+        fig.savefig(path, dpi=110, bbox_inches="tight")
+        written.append(path)
+    curves = learning_curve_frame(sorted(df["policy"].unique()), sorted(df["env_id"].unique()))
+    if len(curves):
+        fig = plots.learning_curves(curves)
+        path = directory / "learning-curves.png"
+        fig.savefig(path, dpi=110, bbox_inches="tight")
+        written.append(path)
+    return written
+
+
+def learning_curve_frame(policies: list[str], env_ids: list[str]) -> pd.DataFrame:
+    """The shipped checkpoints' learning curves (``seed_<s>.curves.csv``) in long format."""
+    from baselines.checkpoints import checkpoint_dir
+
+    frames = []
+    for policy in policies:
+        for env_id in env_ids:
+            for path in sorted(checkpoint_dir(policy, env_id).glob("seed_*.curves.csv")):
+                frame = pd.read_csv(path)
+                frame["policy"], frame["env_id"] = policy, env_id
+                frame["train_seed"] = int(path.name.split("_")[1].split(".")[0])
+                frames.append(frame)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def bench(config: BenchConfig, run_id: str | None = None, resume: bool = False,
+          root: Path = RESULTS, progress: bool = True) -> str:
+    run_id = run_id or datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir = root / run_id
+    store, manifest, skipped = run_bench(config, run_dir, resume=resume, progress=progress)
+    df = store.frame()
+    export_marl_eval(df, run_dir / "marl_eval.json")
+    written = write_plots(df, run_dir / "plots")
+    lines = [f"run {run_id}: {len(df) // len(df['metric'].unique())} episodes in "
+             f"{manifest['wall_time_s']:.1f} s -> {run_dir}", format_tables(df)]
+    lines += [f"skipped: {s}" for s in skipped]
+    lines += [f"plot: {p}" for p in written]
+    return "\n".join(lines)
+
+
+def table(run_id: str, root: Path = RESULTS) -> str:
+    return format_tables(EpisodeStore(_run_dir(run_id, root)).frame())
+
+
+def plot(run_id: str, root: Path = RESULTS) -> str:
+    run_dir = _run_dir(run_id, root)
+    return "\n".join(str(p) for p in write_plots(EpisodeStore(run_dir).frame(), run_dir / "plots"))
+
+
+def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path = LEADERBOARDS) -> str:
+    run_dir = _run_dir(run_id, root)
+    rows = leaderboard_rows(EpisodeStore(run_dir).frame(), read_manifest(run_dir))
+    paths = update_leaderboard(directory, rows)
+    return "\n".join(f"wrote {p} and {p.with_suffix('.md')}" for p in paths)
+
+
+def eval_policy(policy: str, env_id: str, checkpoint: str | None, episodes: int, seed: int) -> str:
+    from octobench.bench.metrics import long_format
+
+    ckpt = Path(checkpoint) if checkpoint else None
+    if ckpt is None and policy.startswith(("ppo", "e2e")):
+        ckpt = checkpoint_path(policy, env_id, seed)
+    unit = Unit(env_id, policy, seed if ckpt else -1, ckpt)
+    records = evaluate(unit, BenchConfig(envs=(env_id,), policies=(policy,),
+                                         episodes=episodes).episode_seeds)
+    return format_tables(long_format(records))
+
+
+def train(policy: str, env_id: str, seed: int, iterations: int, out: Path | None, ship: bool,
+          progress: bool = True) -> str:
+    """Train one PPO baseline; with ``ship`` copy it into the shipped checkpoints."""
+    from baselines.ppo import PPOConfig, read_curves
+    from baselines.ppo import train as train_ppo
+
+    config = PPOConfig(policy=policy, env_id=env_id, seed=seed, iterations=iterations)
+    out = out or RESULTS / "train" / policy / env_id.split("/", 1)[-1] / f"seed_{seed}"
+    result = train_ppo(config, out, progress=progress)
+    curves = read_curves(out / "tensorboard")
+    curves.to_csv(out / "curves.csv", index=False)
+    info = {**result.stats, "command": train_command(policy, env_id, seed, iterations),
+            "config": json.loads(json.dumps(config.__dict__, default=list))}
+    atomic_write_text(out / "train.json", json.dumps(info, indent=2) + "\n")
+    lines = [f"trained {policy} on {env_id} seed {seed}: {result.env_steps} env steps in "
+             f"{result.wall_s:.0f} s -> {result.checkpoint}"]
+    if ship:
+        target = checkpoint_path(policy, env_id, seed)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(result.checkpoint, target.with_suffix(".tmp"))
+        target.with_suffix(".tmp").replace(target)
+        atomic_write_text(target.with_suffix(".json"), json.dumps(info, indent=2) + "\n")
+        atomic_write_text(target.with_name(f"seed_{seed}.curves.csv"), curves.to_csv(index=False))
+        lines.append(f"shipped as {target}")
+    return "\n".join(lines)

@@ -1,0 +1,207 @@
+"""Leaderboards `leaderboards/<env-id>.csv` (+ rendered `.md`): fixed schema, merged row by row.
+
+One row per (env_id, policy). Every row names the run it came from (`run_id`, whose
+`results/<run_id>/manifest.json` holds the full provenance) and the commit of that run.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from octobench.bench.metrics import LONG_COLUMNS
+from octobench.bench.results import atomic_write_text
+from octobench.bench.tables import episode_summary, format_iqr, markdown_table, seed_summary
+
+IQR_METRICS: tuple[str, ...] = (
+    "food_collected_pct", "net_energy", "steps_per_food", "crawl_steps_per_food", "muscle_energy",
+)
+SEED_METRICS: tuple[str, ...] = ("food_collected_pct", "net_energy")
+STRING_COLUMNS: tuple[str, ...] = ("env_id", "policy", "checkpoints", "run_id", "commit", "episode_seeds")
+
+
+def _metric_columns() -> list[str]:
+    columns = []
+    for metric in IQR_METRICS:
+        columns += [f"{metric}_median", f"{metric}_q25", f"{metric}_q75"]
+        if metric in SEED_METRICS:
+            columns += [f"{metric}_iqm", f"{metric}_ci_low", f"{metric}_ci_high"]
+    return columns
+
+
+LEADERBOARD_COLUMNS: tuple[str, ...] = (
+    "env_id", "policy", "checkpoints", "episodes", *_metric_columns(), "run_id", "commit", "episode_seeds",
+)
+FLOAT_COLUMNS: tuple[str, ...] = tuple(_metric_columns())
+RANK_BY = "net_energy_median"  # leaderboard order: best first (higher is better), ties by policy
+
+
+class LeaderboardSchemaError(ValueError):
+    """A leaderboard file does not have the fixed schema; the message names the file and the column."""
+
+
+def leaderboard_file(directory: str | os.PathLike[str], env_id: str) -> Path:
+    """`directory/<env id with "/" replaced by "__">.csv`."""
+    return Path(directory) / f"{env_id.replace('/', '__')}.csv"
+
+
+def compact_ranges(values: Any) -> str:
+    """Sorted distinct integers as ranges: [0, 1, 2, 5, 7, 8] -> "0-2,5,7-8"; "-" when empty."""
+    ints = sorted({int(v) for v in values})
+    parts: list[str] = []
+    start = prev = None
+    for v in [*ints, None]:
+        if v is not None and prev is not None and v == prev + 1:
+            prev = v
+            continue
+        if start is not None:
+            parts.append(str(start) if start == prev else f"{start}-{prev}")
+        start = prev = v
+    return ",".join(parts) if parts else "-"
+
+
+def _commit(manifest: Mapping[str, Any]) -> str:
+    git = manifest.get("git") or {}
+    commit = git.get("commit")
+    if not commit:
+        return "unknown"
+    return f"{commit}-dirty" if git.get("dirty") else str(commit)
+
+
+def leaderboard_rows(df: pd.DataFrame, manifest: Mapping[str, Any], n_boot: int = 2000,
+                     seed: int = 0) -> pd.DataFrame:
+    """One leaderboard row per (env_id, policy) of long-format results `df` from the run `manifest`.
+
+    Medians and quartiles pool all episodes of all training seeds; IQM and 95% CI are over training
+    seeds of the per-seed episode means (`tables.seed_summary`), NaN for fewer than 2 seeds.
+    """
+    missing = [c for c in LONG_COLUMNS if c not in df.columns]
+    if missing:
+        raise KeyError(f"long-format table lacks columns {missing}")
+    if "run_id" not in manifest:
+        raise KeyError("manifest lacks 'run_id'")
+    summary = episode_summary(df).set_index(["env_id", "policy", "metric"])
+    seeds = seed_summary(df[df["metric"].isin(SEED_METRICS)], n_boot=n_boot, seed=seed)
+    seeds = seeds.set_index(["env_id", "policy", "metric"])
+    rows = []
+    for (env_id, policy), group in df.groupby(["env_id", "policy"], sort=True):
+        train_seeds = sorted({int(s) for s in group["train_seed"]} - {-1})
+        row: dict[str, Any] = {
+            "env_id": env_id, "policy": policy,
+            "checkpoints": f"seeds {','.join(map(str, train_seeds))}" if train_seeds else "-",
+            "episodes": len(group[["train_seed", "episode_seed"]].drop_duplicates()),
+        }
+        for metric in IQR_METRICS:
+            key = (env_id, policy, metric)
+            have = key in summary.index
+            for stat in ("median", "q25", "q75"):
+                row[f"{metric}_{stat}"] = float(summary.loc[key, stat]) if have else np.nan
+            if metric in SEED_METRICS:
+                have = key in seeds.index
+                for stat, column in (("iqm", "iqm"), ("ci_low", "iqm_ci_low"), ("ci_high", "iqm_ci_high")):
+                    row[f"{metric}_{stat}"] = float(seeds.loc[key, column]) if have else np.nan
+        row.update(run_id=str(manifest["run_id"]), commit=_commit(manifest),
+                   episode_seeds=compact_ranges(group["episode_seed"]))
+        rows.append(row)
+    return _typed(pd.DataFrame(rows, columns=list(LEADERBOARD_COLUMNS)))
+
+
+def _typed(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.astype({"episodes": "int64", **{c: "float64" for c in FLOAT_COLUMNS},
+                         **{c: str for c in STRING_COLUMNS}})
+
+
+def _ranked(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.sort_values([RANK_BY, "policy"], ascending=[False, True], na_position="last",
+                             kind="stable").reset_index(drop=True)
+
+
+def render_markdown(board: pd.DataFrame, env_id: str) -> str:
+    """The human-readable leaderboard of one env: medians [IQR], IQM [95% CI] over seeds, provenance."""
+    table = pd.DataFrame({"rank": range(1, len(board) + 1), "policy": board["policy"],
+                          "checkpoints": board["checkpoints"], "episodes": board["episodes"]})
+    def cells(metric: str, stats: tuple[str, str, str]) -> list[str]:
+        columns = [f"{metric}_{stat}" for stat in stats]
+        return [format_iqr(*values) for values in board[columns].itertuples(index=False)]
+
+    for metric in IQR_METRICS:
+        table[f"{metric} median [IQR]"] = cells(metric, ("median", "q25", "q75"))
+        if metric in SEED_METRICS:
+            table[f"{metric} IQM [95% CI]"] = cells(metric, ("iqm", "ci_low", "ci_high"))
+    table["run_id"] = board["run_id"]
+    table["commit"] = [c[:12] + ("-dirty" if c.endswith("-dirty") else "") for c in board["commit"]]
+    table["episode seeds"] = board["episode_seeds"]
+    return (f"# Leaderboard: {env_id}\n\n"
+            f"Ranked by {RANK_BY} (higher is better). Median [q25, q75] over all evaluation episodes; "
+            "IQM [95% stratified-bootstrap CI] over training seeds of per-seed means. "
+            f"Generated from `{leaderboard_file('.', env_id).name}`; provenance in "
+            "`results/<run_id>/manifest.json`.\n\n"
+            f"{markdown_table(table)}\n")
+
+
+def update_leaderboard(directory: str | os.PathLike[str], rows: pd.DataFrame) -> list[Path]:
+    """Merge `rows` into each env's leaderboard CSV (same (env_id, policy) replaced) and re-render its .md.
+
+    Both files are written atomically; returns the CSV paths written.
+    """
+    missing = [c for c in LEADERBOARD_COLUMNS if c not in rows.columns]
+    if missing:
+        raise LeaderboardSchemaError(f"new leaderboard rows lack column {missing[0]!r}")
+    if rows.duplicated(["env_id", "policy"]).any():
+        raise ValueError("new leaderboard rows repeat an (env_id, policy)")
+    written = []
+    for env_id, new in _typed(rows[list(LEADERBOARD_COLUMNS)]).groupby("env_id", sort=True):
+        path = leaderboard_file(directory, str(env_id))
+        if path.exists():
+            old = validate_leaderboard(path)
+            old = old[~old["policy"].isin(set(new["policy"]))]
+            board = pd.concat([old, new], ignore_index=True) if len(old) else new
+        else:
+            board = new
+        board = _ranked(_typed(board))
+        atomic_write_text(path, board.to_csv(index=False))
+        atomic_write_text(path.with_suffix(".md"), render_markdown(board, str(env_id)))
+        written.append(path)
+    return written
+
+
+def validate_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """Read a leaderboard CSV and check its schema; LeaderboardSchemaError names the file and the column."""
+    path = Path(path)
+    try:
+        raw = pd.read_csv(path, dtype=str, keep_default_na=False)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        raise LeaderboardSchemaError(f"{path}: not a readable CSV ({err})") from err
+    columns = list(raw.columns)
+    for column in LEADERBOARD_COLUMNS:
+        if column not in columns:
+            raise LeaderboardSchemaError(f"{path}: missing column {column!r}")
+    for column in columns:
+        if column not in LEADERBOARD_COLUMNS:
+            raise LeaderboardSchemaError(f"{path}: unexpected column {column!r}")
+    if columns != list(LEADERBOARD_COLUMNS):
+        first = next(c for c, want in zip(columns, LEADERBOARD_COLUMNS, strict=True) if c != want)
+        raise LeaderboardSchemaError(f"{path}: column {first!r} is out of order; "
+                                     f"expected {list(LEADERBOARD_COLUMNS)}")
+    board = raw.copy()
+    for column in ("episodes", *FLOAT_COLUMNS):
+        try:
+            board[column] = pd.to_numeric(raw[column].replace({"": np.nan}), errors="raise")
+        except (ValueError, TypeError) as err:
+            raise LeaderboardSchemaError(f"{path}: column {column!r} is not numeric ({err})") from err
+    if board["episodes"].isna().any() or (board["episodes"] % 1 != 0).any():
+        raise LeaderboardSchemaError(f"{path}: column 'episodes' must hold integers")
+    for column in ("env_id", "policy", "run_id"):
+        if (raw[column] == "").any():
+            raise LeaderboardSchemaError(f"{path}: column {column!r} has an empty cell")
+    expected = {leaderboard_file(path.parent, e).name for e in raw["env_id"]}
+    if expected - {path.name}:
+        raise LeaderboardSchemaError(f"{path}: column 'env_id' holds ids of another file: {sorted(expected)}")
+    if raw.duplicated(["env_id", "policy"]).any():
+        raise LeaderboardSchemaError(f"{path}: column 'policy' repeats a policy")
+    return _typed(board)

@@ -1,0 +1,85 @@
+"""Seaborn figures of long-format results. Each function takes a DataFrame and returns a Figure.
+
+Figures are built with `matplotlib.figure.Figure` (never pyplot), so nothing is registered with a
+GUI backend and nothing needs closing; save them with `fig.savefig(path)`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+
+import pandas as pd
+import seaborn as sns
+from matplotlib.figure import Figure
+
+BOX_METRICS: tuple[str, ...] = ("net_energy", "steps_per_food", "crawl_steps_per_food", "food_collected_pct")
+BOX_LABELS: dict[str, str] = {
+    "net_energy": "net energy",
+    "steps_per_food": "steps per food",
+    "crawl_steps_per_food": "crawl steps per food",
+    "food_collected_pct": "% food collected",
+}
+
+
+def box_plots(df: pd.DataFrame, env_id: str, metrics: Sequence[str] = BOX_METRICS,
+              order: Sequence[str] | None = None, panel_size: tuple[float, float] = (3.2, 3.0)) -> Figure:
+    """The paper's box plots for `env_id`: one panel per metric, policies on the x axis.
+
+    Args:
+        df: long-format results (columns env_id, policy, metric, value, ...).
+        env_id: the environment whose episodes are shown (all training seeds pooled).
+        metrics: one panel each, in this order.
+        order: policies left to right (default: order of first appearance).
+        panel_size: inches (width, height) per panel.
+    """
+    sub = df[df["env_id"] == env_id]
+    if sub.empty:
+        raise ValueError(f"no rows for env_id {env_id!r}")
+    policies = list(order) if order is not None else list(dict.fromkeys(sub["policy"]))
+    fig = Figure(figsize=(panel_size[0] * len(metrics), panel_size[1]), layout="constrained")
+    axes = fig.subplots(1, len(metrics), squeeze=False)[0]
+    for ax, metric in zip(axes, metrics, strict=True):
+        with warnings.catch_warnings():
+            # seaborn 0.13.2 passes `vert=` to Axes.bxp, deprecated in matplotlib 3.11.
+            warnings.filterwarnings("ignore", "vert: bool was deprecated", DeprecationWarning)
+            panel = sub[(sub["metric"] == metric) & sub["value"].notna()]
+            # seaborn cannot draw a category with no finite value (e.g. steps per food of a
+            # policy that never collects): such a policy is left out of that panel.
+            shown = [p for p in policies if (panel["policy"] == p).any()]
+            sns.boxplot(data=panel, x="policy", y="value", order=shown, ax=ax)
+        ax.set_title(BOX_LABELS.get(metric, metric))
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+        ax.tick_params(axis="x", labelrotation=30)
+    fig.suptitle(env_id)
+    return fig
+
+
+def learning_curves(curves_df: pd.DataFrame, metrics: Sequence[str] | None = None,
+                    panel_size: tuple[float, float] = (4.0, 3.0)) -> Figure:
+    """Training curves: mean over training seeds with a 95% bootstrap CI band (seaborn, seed 0).
+
+    Args:
+        curves_df: columns policy, env_id, train_seed, step, metric, value.
+        metrics: panel rows, in this order (default: order of first appearance); envs are columns.
+        panel_size: inches (width, height) per panel.
+    """
+    missing = [c for c in ("policy", "env_id", "train_seed", "step", "metric", "value") if c not in curves_df]
+    if missing:
+        raise KeyError(f"curves_df lacks columns {missing}")
+    rows = list(metrics) if metrics is not None else list(dict.fromkeys(curves_df["metric"]))
+    envs = list(dict.fromkeys(curves_df["env_id"]))
+    policies = list(dict.fromkeys(curves_df["policy"]))
+    fig = Figure(figsize=(panel_size[0] * len(envs), panel_size[1] * len(rows)), layout="constrained")
+    axes = fig.subplots(len(rows), len(envs), squeeze=False, sharex="col")
+    for i, metric in enumerate(rows):
+        for j, env_id in enumerate(envs):
+            ax = axes[i, j]
+            sub = curves_df[(curves_df["metric"] == metric) & (curves_df["env_id"] == env_id)]
+            sns.lineplot(data=sub, x="step", y="value", hue="policy", hue_order=policies,
+                         errorbar=("ci", 95), seed=0, ax=ax, legend=(i == 0 and j == 0))
+            ax.set_title(env_id if i == 0 else "")
+            ax.set_ylabel(metric)
+            ax.set_xlabel("step" if i == len(rows) - 1 else "")
+    return fig

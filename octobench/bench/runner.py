@@ -1,0 +1,170 @@
+"""The benchmark runner behind ``octobench bench`` and ``octobench eval`` (SPEC 8).
+
+Every (env id, policy, training seed) is evaluated on the same fixed episode seeds
+(``EPISODE_SEED_BASE + k``; training draws from other seeds, see ``baselines.ppo``), in batches
+of the batched core, acting deterministically. Each unit's records are stored atomically as soon
+as it finishes, so an interrupted run resumes where it stopped (``--resume``).
+
+Decisions: an episode's ``wall_time_s`` is its batch's wall time divided by the batch's episodes
+(episodes run together); finished episodes wait, reaching with nothing to reach, until their batch
+ends. Untrained policies have ``train_seed`` -1; the random policy's own generator is seeded 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+import octobench.envs
+from baselines.checkpoints import checkpoint_path, shipped_seeds
+from baselines.common import EnvInfo
+from baselines.registry import BASELINES, baseline
+from octobench.bench.metrics import episode_metrics
+from octobench.bench.results import EpisodeStore, read_manifest, write_manifest
+
+EPISODE_SEED_BASE = 0
+#: What ``octobench bench`` runs with no arguments: the static benchmark ids (dynamic ids are
+#: opt-in: a 4-arm dynamic episode takes seconds, not milliseconds).
+DEFAULT_ENVS = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-4arm-v0",
+                "octobench/forage-1arm-e2e-v0")
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    envs: tuple[str, ...] = DEFAULT_ENVS
+    policies: tuple[str, ...] = tuple(BASELINES)
+    """Baselines to run where compatible (incompatible pairs are skipped)."""
+    episodes: int = 100
+    train_seeds: tuple[int, ...] | None = None
+    """Checkpoint seeds of trained policies (None: every shipped one)."""
+    batch_size: int = 100
+    checkpoints: dict[str, str] = field(default_factory=dict)
+    """Optional "policy|env_id|seed" -> checkpoint file overrides."""
+
+    def __post_init__(self) -> None:
+        for env_id in self.envs:
+            octobench.envs.spec(env_id)  # KeyError naming the registered ids
+        for name in self.policies:
+            baseline(name)
+        if not (isinstance(self.episodes, int) and self.episodes >= 1):
+            raise ValueError(f"episodes = {self.episodes!r} is invalid: expected an integer >= 1")
+
+    @property
+    def episode_seeds(self) -> list[int]:
+        return [EPISODE_SEED_BASE + k for k in range(self.episodes)]
+
+
+@dataclass(frozen=True)
+class Unit:
+    env_id: str
+    policy: str
+    train_seed: int
+    checkpoint: Path | None
+
+
+def units(config: BenchConfig) -> tuple[list[Unit], list[str]]:
+    """The (env, policy, seed) units to evaluate, and notes on what was skipped and why."""
+    out, skipped = [], []
+    for env_id in config.envs:
+        info = EnvInfo.of(env_id)
+        for name in config.policies:
+            spec = baseline(name)
+            if not spec.supports(info):
+                continue
+            if not spec.trains:
+                out.append(Unit(env_id, name, -1, None))
+                continue
+            seeds = config.train_seeds if config.train_seeds is not None else shipped_seeds(name, env_id)
+            for seed in seeds:
+                key = f"{name}|{env_id}|{seed}"
+                path = Path(config.checkpoints[key]) if key in config.checkpoints else \
+                    checkpoint_path(name, env_id, seed)
+                if path.is_file():
+                    out.append(Unit(env_id, name, seed, path))
+                else:
+                    skipped.append(f"{name} on {env_id} seed {seed}: no checkpoint at {path}")
+            if not seeds:
+                skipped.append(f"{name} on {env_id}: no shipped checkpoints")
+    return out, skipped
+
+
+def evaluate(unit: Unit, episode_seeds: list[int], batch_size: int = 100) -> list[dict]:
+    """Episode records of one unit on ``episode_seeds``."""
+    info = EnvInfo.of(unit.env_id)
+    policy = baseline(unit.policy).build(info, unit.checkpoint, 0)
+    records = []
+    for start in range(0, len(episode_seeds), batch_size):
+        chunk = episode_seeds[start:start + batch_size]
+        records += _run_batch(unit, info, policy, chunk)
+    return records
+
+
+def _run_batch(unit: Unit, info: EnvInfo, policy, seeds: list[int]) -> list[dict]:
+    batch = octobench.envs.make_batch(unit.env_id, len(seeds))
+    batch.reset(seeds=seeds)
+    done = np.zeros(len(seeds), dtype=bool)
+    stats: dict[str, np.ndarray] = {}
+    start = time.perf_counter()
+    while not done.all():
+        actions = np.asarray(policy.act(batch.observations()))
+        if done.any():  # finished episodes idle (their metrics are already taken)
+            actions = actions.copy()
+            actions[done] = 0
+        out = batch.step(actions)
+        newly = (out.terminated | out.truncated) & ~done
+        for name, values in batch.task.episode.items():
+            stats.setdefault(name, np.zeros(len(seeds)))[newly] = values[newly]
+        done |= newly
+    wall = (time.perf_counter() - start) / len(seeds)
+    cfg = info.config
+    return [{"env_id": unit.env_id, "policy": unit.policy, "train_seed": unit.train_seed,
+             "episode_seed": int(seed),
+             **episode_metrics(int(stats["food_collected"][k]), cfg.n_food,
+                               float(stats["muscle_energy"][k]), int(stats["steps"][k]),
+                               int(stats["crawl_steps"][k]), float(stats["return"][k]), cfg.gamma,
+                               wall)}
+            for k, seed in enumerate(seeds)]
+
+
+def run_bench(config: BenchConfig, run_dir: Path, resume: bool = False, progress: bool = True
+              ) -> tuple[EpisodeStore, dict, list[str]]:
+    """Evaluate every unit into ``run_dir`` (records + manifest). ``resume`` continues a run
+    directory with the same config; without it the directory must not hold a run yet."""
+    run_dir = Path(run_dir)
+    manifest_config = {**dataclasses.asdict(config), "episode_seeds": config.episode_seeds}
+    if (run_dir / "manifest.json").exists():
+        if not resume:
+            raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it "
+                                  f"or choose another --run-id")
+        previous = read_manifest(run_dir)["config"]
+        if _comparable(previous) != _comparable(manifest_config):
+            raise ValueError(f"{run_dir} holds a run with another config; resume needs the same "
+                             f"arguments (stored: {previous})")
+    store = EpisodeStore(run_dir)
+    todo, skipped = units(config)
+    seeds = config.episode_seeds
+    write_manifest(run_dir, {"config": manifest_config, "seeds": seeds, "skipped": skipped})
+    start = time.perf_counter()
+    done = store.done_keys()
+    for unit in tqdm(todo, desc="bench", unit="unit", disable=not progress):
+        missing = [s for s in seeds if (unit.env_id, unit.policy, unit.train_seed, s) not in done]
+        if missing:
+            store.append(evaluate(unit, missing, config.batch_size))
+    manifest = write_manifest(run_dir, {"config": manifest_config, "seeds": seeds,
+                                        "skipped": skipped,
+                                        "wall_time_s": time.perf_counter() - start,
+                                        "units": [dataclasses.asdict(u) | {"checkpoint": str(u.checkpoint)}
+                                                  for u in todo]})
+    return store, manifest, skipped
+
+
+def _comparable(config: dict) -> dict:
+    """JSON round-trips turn tuples into lists; compare configs in that form."""
+    import json
+
+    return json.loads(json.dumps(config, default=str))
