@@ -8,8 +8,8 @@
   (episode, arm) pairs are the rsl-rl rows; the critic is centralised on ``state()``.
 - ``e2e``: Gaussian PPO on ``octobench/forage-1arm-e2e-v0`` (activation coefficients + crawl score).
 
-Training seeds torch (the envs' numpy generators are seeded from the run seed); training episodes are drawn from seeds ``TRAIN_SEED_BASE * (seed
-+ 1) + row`` (disjoint from the evaluation seeds). Evaluation samples from the policy with its own
+Training seeds torch; the training episodes are drawn from env seeds ``TRAIN_SEED_BASE * (seed +
+1) + row`` (disjoint from the evaluation seeds). Evaluation samples from the policy with its own
 seeded generator. Decision: not the mode, because a deterministic policy that reaches with nothing
 in reach sees the same observation again and repeats itself until the episode ends (an empty reach
 leaves the state unchanged); the trained policies lean on their randomness there (measured on
