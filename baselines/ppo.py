@@ -49,7 +49,7 @@ class PPOConfig:
     policy: str = "ppo-central"
     """``ppo-central``, ``ppo-decentral`` or ``e2e``."""
     env_id: str = "octobench/forage-1arm-v0"
-    iterations: int = 200
+    iterations: int = 500
     """PPO iterations (rollout + update)."""
     num_envs: int = 64
     """Parallel episodes."""
@@ -59,19 +59,25 @@ class PPOConfig:
     critic_hidden: tuple[int, ...] = (32, 32, 16)
     shared_trunk: bool = True
     """Critic shares the actor's first two layers (the paper); only with ``ppo-central``."""
-    learning_rate: float = 1e-3
-    entropy_coef: float = 0.01
+    learning_rate: float = 3e-4
+    """Adam learning rate (rsl-rl adapts it to the KL target); 1e-3 learnt worse on 1 arm."""
+    entropy_coef: float = 0.001
+    """rsl-rl's default 0.01 kept the 1-arm policy near 50/50 where reaching and crawling cost
+    the same (an empty reach pays Phi = 1 = E_c)."""
     gamma: float = 0.99
     lam: float = 0.95
     num_learning_epochs: int = 5
     num_mini_batches: int = 4
-    obs_normalization: bool = True
+    obs_normalization: bool = False
     """Running mean/std normalisation of the actor's and critic's inputs (rsl-rl's)."""
     init_std: float = 1.0
     """Initial action std of the Gaussian (e2e only)."""
     seed: int = 0
 
     def __post_init__(self) -> None:
+        from baselines.common import EnvInfo
+        from baselines.registry import baseline
+
         if self.policy not in POLICIES:
             raise ValueError(f"PPOConfig.policy = {self.policy!r} is invalid: expected one of "
                              f"{sorted(POLICIES)}")
@@ -79,6 +85,8 @@ class PPOConfig:
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ValueError(f"PPOConfig.{name} = {getattr(self, name)!r} is invalid: "
                                  f"expected an integer >= 1")
+        if not baseline(self.policy).supports(EnvInfo.of(self.env_id)):
+            raise ValueError(f"PPOConfig: {self.policy} does not support {self.env_id}")
 
     @property
     def rows(self) -> str:
@@ -144,10 +152,19 @@ class TrainResult:
 
 def train(config: PPOConfig, out_dir: Path, progress: bool = True) -> TrainResult:
     """Train, write ``out_dir/checkpoint.pt`` (atomically) and TensorBoard logs under
-    ``out_dir/tensorboard``. Deterministic from ``config.seed`` on one torch thread."""
+    ``out_dir/tensorboard``. Runs on one torch thread, so it is deterministic from
+    ``config.seed``."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _train(config, Path(out_dir), progress)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
     from rsl_rl.runners import OnPolicyRunner
 
-    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(out_dir / "tensorboard", ignore_errors=True)  # one run per directory
     torch.manual_seed(config.seed)  # numpy: the envs draw from their own seeded generators
@@ -163,8 +180,11 @@ def train(config: PPOConfig, out_dir: Path, progress: bool = True) -> TrainResul
                                 log_dir=str(out_dir / "tensorboard"), device="cpu")
         if shared:
             _share_trunk(runner.alg)
+        runner.logger.git_status_repos = []  # rsl-rl would run git diff on our checkout
         env.bar = bar
         runner.learn(config.iterations)
+    for extra in (out_dir / "tensorboard").glob("model_*.pt"):  # rsl-rl's own, with optimizer
+        extra.unlink()
     wall = time.perf_counter() - start
     env_steps = total * config.num_envs
     stats = {"wall_s": wall, "env_steps": env_steps, "iterations": config.iterations}
@@ -250,6 +270,11 @@ class PPOPolicy:
             raise ValueError(f"{checkpoint}: the actor weights do not fit the network its "
                              f"config describes: {exc}") from exc
         self.actor.eval()
+        if not self.config.discrete:
+            import octobench.envs
+
+            space = octobench.envs.make(self.env_id).action_space("arm_0")
+            self._low, self._high = space.low, space.high
         self.deterministic = deterministic
         self.generator = torch.Generator().manual_seed(seed)
 
@@ -273,4 +298,4 @@ class PPOPolicy:
         out = out.numpy()
         if self.config.discrete:
             return out.reshape(b, i).astype(np.int64)
-        return out.reshape(b, i, -1)
+        return np.clip(out.reshape(b, i, -1), self._low, self._high)  # as the training adapter

@@ -190,7 +190,7 @@ def _render(args: argparse.Namespace) -> None:
         result = render_episode(args.env_id, args.policy, args.seed, Path(out),
                                 max_steps=args.max_steps, fps=args.fps)
     except (KeyError, ValueError) as exc:
-        raise SystemExit(str(exc.args[0] if exc.args else exc)) from None
+        raise SystemExit(_message(exc)) from None
     _print(result, args.json)
 
 
@@ -211,6 +211,12 @@ def _add_env_commands(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(handler=_render)
 
 
+def _message(exc: Exception) -> str:
+    """The text of an error for the user (KeyError's str() adds quotes; OSError's args[0] is
+    the errno)."""
+    return str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
+
+
 def _bench(args: argparse.Namespace) -> None:
     from octobench.bench import bench_commands
     from octobench.bench.runner import BenchConfig
@@ -221,7 +227,7 @@ def _bench(args: argparse.Namespace) -> None:
         config = BenchConfig(episodes=args.episodes, **kwargs)
         print(bench_commands.bench(config, run_id=args.run_id, resume=args.resume))
     except (KeyError, ValueError, FileExistsError) as exc:
-        raise SystemExit(str(exc.args[0] if exc.args else exc)) from None
+        raise SystemExit(_message(exc)) from None
 
 
 def _bench_action(args: argparse.Namespace) -> None:
@@ -247,7 +253,7 @@ def _bench_action(args: argparse.Namespace) -> None:
             if not ok:
                 raise SystemExit(1)
     except (KeyError, ValueError, FileNotFoundError) as exc:
-        raise SystemExit(str(exc.args[0] if exc.args else exc)) from None
+        raise SystemExit(_message(exc)) from None
 
 
 def _add_bench_commands(commands: argparse._SubParsersAction) -> None:
@@ -263,7 +269,8 @@ def _add_bench_commands(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("policy")
     sub.add_argument("env_id", metavar="ID")
     sub.add_argument("--seed", type=int, default=0)
-    sub.add_argument("--iterations", type=int, default=200, help="PPO iterations (the budget)")
+    sub.add_argument("--iterations", type=int, default=None,
+                     help="PPO iterations, the budget (default: PPOConfig's, 500)")
     sub.add_argument("--out", default=None, help="run directory (default: results/train/...)")
     sub.add_argument("--ship", action="store_true", help="copy into the shipped checkpoints")
     sub.set_defaults(handler=_bench_action)

@@ -23,8 +23,11 @@ LEADERBOARDS = Path("leaderboards")
 
 
 def _run_dir(run_id: str, root: Path = RESULTS) -> Path:
-    path = Path(run_id)
-    return path if path.is_dir() and (path / "manifest.json").exists() else root / run_id
+    for path in (Path(run_id), root / run_id):
+        if (path / "manifest.json").is_file():
+            return path
+    raise FileNotFoundError(f"no run {run_id!r}: neither {run_id} nor {root / run_id} holds a "
+                            f"manifest.json (run `octobench bench --run-id {run_id}` first)")
 
 
 def format_tables(df: pd.DataFrame) -> str:
@@ -81,6 +84,9 @@ def bench(config: BenchConfig, run_id: str | None = None, resume: bool = False,
     run_dir = root / run_id
     store, manifest, skipped = run_bench(config, run_dir, resume=resume, progress=progress)
     df = store.frame()
+    if df.empty:
+        return "\n".join([f"run {run_id}: nothing to evaluate (no compatible policy and env, or no "
+                           f"checkpoint)", *[f"skipped: {s}" for s in skipped]])
     export_marl_eval(df, run_dir / "marl_eval.json")
     written = write_plots(df, run_dir / "plots")
     lines = [f"run {run_id}: {len(df) // len(df['metric'].unique())} episodes in "
@@ -109,21 +115,31 @@ def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path = LEAD
 def eval_policy(policy: str, env_id: str, checkpoint: str | None, episodes: int, seed: int) -> str:
     from octobench.bench.metrics import long_format
 
+    from baselines.common import EnvInfo
+    from baselines.registry import baseline
+
+    spec = baseline(policy)
+    if not spec.supports(EnvInfo.of(env_id)):
+        raise ValueError(f"{policy} does not support {env_id}; see `octobench envs` and the "
+                         f"baselines registry")
     ckpt = Path(checkpoint) if checkpoint else None
-    if ckpt is None and policy.startswith(("ppo", "e2e")):
+    if ckpt is None and spec.trains:
         ckpt = checkpoint_path(policy, env_id, seed)
+        if not ckpt.is_file():
+            raise FileNotFoundError(f"no shipped checkpoint {ckpt}; pass --checkpoint")
     unit = Unit(env_id, policy, seed if ckpt else -1, ckpt)
     records = evaluate(unit, BenchConfig(envs=(env_id,), policies=(policy,),
                                          episodes=episodes).episode_seeds)
     return format_tables(long_format(records))
 
 
-def train(policy: str, env_id: str, seed: int, iterations: int, out: Path | None, ship: bool,
+def train(policy: str, env_id: str, seed: int, iterations: int | None, out: Path | None, ship: bool,
           progress: bool = True) -> str:
     """Train one PPO baseline; with ``ship`` copy it into the shipped checkpoints."""
     from baselines.ppo import PPOConfig, read_curves
     from baselines.ppo import train as train_ppo
 
+    iterations = iterations or PPOConfig().iterations
     config = PPOConfig(policy=policy, env_id=env_id, seed=seed, iterations=iterations)
     out = out or RESULTS / "train" / policy / env_id.split("/", 1)[-1] / f"seed_{seed}"
     result = train_ppo(config, out, progress=progress)

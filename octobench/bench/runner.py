@@ -2,7 +2,9 @@
 
 Every (env id, policy, training seed) is evaluated on the same fixed episode seeds
 (``EPISODE_SEED_BASE + k``; training draws from other seeds, see ``baselines.ppo``), in batches
-of the batched core, acting deterministically. Each unit's records are stored atomically as soon
+of the batched core. Stochastic policies (random, PPO) sample from one seeded generator per
+batch, so their episodes repeat exactly for the same batch size (``BenchConfig.batch_size``,
+100; ``octobench check`` uses its own fixed size) but not across batch sizes. Each unit's records are stored atomically as soon
 as it finishes, so an interrupted run resumes where it stopped (``--resume``).
 
 Decisions: an episode's ``wall_time_s`` is its batch's wall time divided by the batch's episodes
@@ -51,8 +53,10 @@ class BenchConfig:
             octobench.envs.spec(env_id)  # KeyError naming the registered ids
         for name in self.policies:
             baseline(name)
-        if not (isinstance(self.episodes, int) and self.episodes >= 1):
-            raise ValueError(f"episodes = {self.episodes!r} is invalid: expected an integer >= 1")
+        for name in ("episodes", "batch_size"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+                raise ValueError(f"{name} = {value!r} is invalid: expected an integer >= 1")
 
     @property
     def episode_seeds(self) -> list[int]:

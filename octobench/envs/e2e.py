@@ -64,7 +64,7 @@ class EndToEndBatch(ForagingBatch):
                           | (a > self.action_space.high).any(axis=2))
         if bad.size:
             row, arm = bad[0]
-            raise ValueError(f"action of arm_{arm} (episode {row}) is not in {self.action_space}: "
+            raise ValueError(f"action of arm_{arm} (episode {row}) is not in Box{self.action_space.shape}: "
                              f"expected finite coefficients in [-{E2E_COEFFICIENT_BOUND:g}, "
                              f"{E2E_COEFFICIENT_BOUND:g}] and a crawl score in [-1, 1]")
         return a.astype(np.float64)

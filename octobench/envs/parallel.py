@@ -7,7 +7,6 @@ only in the batch (a test checks a batch of one against this env bit for bit).
 from __future__ import annotations
 
 import copy
-import functools
 
 import numpy as np
 from gymnasium import spaces
@@ -99,18 +98,24 @@ class OctopusParallelEnv(ParallelEnv):
         self.possible_agents = [f"arm_{i}" for i in range(self.config.n_arms)]
         self.agents: list[str] = []
         self.state_space = self.batch.state_space
+        self._agent_spaces: dict[str, tuple[spaces.Space, spaces.Space]] = {}
         self._renderer = None
 
     # ---- spaces (one cached object per agent, PettingZoo convention) -------------------------
-    @functools.cache  # noqa: B019 - one env holds few agents; the cache is the point
     def observation_space(self, agent: str) -> spaces.Space:
-        self._index(agent)
-        return copy.deepcopy(self.batch.observation_space)
+        return self._spaces(agent)[0]
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Space:
+        return self._spaces(agent)[1]
+
+    def _spaces(self, agent: str) -> tuple[spaces.Space, spaces.Space]:
+        """The agent's own (observation, action) spaces, made once per env (not a class-level
+        cache, which would keep every env alive)."""
         self._index(agent)
-        return copy.deepcopy(self.batch.action_space)
+        if agent not in self._agent_spaces:
+            self._agent_spaces[agent] = (copy.deepcopy(self.batch.observation_space),
+                                         copy.deepcopy(self.batch.action_space))
+        return self._agent_spaces[agent]
 
     def _index(self, agent: str) -> int:
         if agent not in self.possible_agents:
@@ -132,7 +137,8 @@ class OctopusParallelEnv(ParallelEnv):
     # ---- episode -----------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None
               ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
-        if seed is not None and not (isinstance(seed, (int, np.integer)) and seed >= 0):
+        if seed is not None and (isinstance(seed, (bool, np.bool_))
+                                 or not (isinstance(seed, (int, np.integer)) and seed >= 0)):
             raise ValueError(f"seed = {seed!r} is invalid: expected None or an integer >= 0")
         self.batch.reset(seeds=[None if seed is None else int(seed)])
         if seed is not None:
@@ -161,9 +167,8 @@ class OctopusParallelEnv(ParallelEnv):
             value = actions[agent]
             space = self.action_space(agent)
             if not _in_space(space, value):
-                raise ValueError(f"action {value!r} for agent {agent!r} is not in its action "
-                                 f"space {space}" + (" (0 = reach all, 1 = crawl)"
-                                                     if isinstance(space, spaces.Discrete) else ""))
+                raise ValueError(f"action {_short(value)} for agent {agent!r} is not in its "
+                                 f"action space {_describe(space)}")
         stacked = np.stack([np.asarray(actions[a]) for a in self.agents])[None]
         if isinstance(self.action_space(self.agents[0]), spaces.Discrete):
             stacked = stacked.astype(np.int64)
@@ -208,10 +213,24 @@ class OctopusParallelEnv(ParallelEnv):
             self._renderer = None
 
 
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _describe(space: spaces.Space) -> str:
+    if isinstance(space, spaces.Discrete):
+        return f"{space} (0 = reach all, 1 = crawl)"
+    return (f"Box{space.shape} {space.dtype} (finite floats within [{float(space.low.min()):g}, "
+            f"{float(space.high.max()):g}] per component; see env.action_space(agent).low/high)")
+
+
 def _in_space(space: spaces.Space, value: object) -> bool:
     """Membership that also rejects what ``space.contains`` would coerce (bools, wrong dtypes,
     NaN, wrong shapes)."""
     if isinstance(space, spaces.Discrete):
+        if isinstance(value, np.ndarray) and value.shape == () and np.issubdtype(value.dtype, np.integer):
+            value = value[()]  # a 0-d integer array, as gymnasium accepts
         return (isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
                 and space.contains(value))
     arr = np.asarray(value)

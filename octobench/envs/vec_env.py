@@ -13,10 +13,15 @@ critic sees exactly what the actors see together (SPEC 5.5).
 
 Discrete actions arrive as floats holding 0 or 1 (what a categorical distribution samples); any
 other value raises. End-to-end actions are clipped to the action space (a Gaussian policy is
-unbounded; clipping is this adapter's job). Finished rows are reset inside ``step`` from their own
+unbounded; clipping is this adapter's job); NaN or inf raises. Finished rows are reset inside ``step`` from their own
 generators (row k of an env seeded s starts from seed s + k); ``extras["time_outs"]`` marks
 truncations so PPO bootstraps them, and ``extras["log"]`` carries the finished episodes' team
-metrics under ``Episode/...``.
+metrics under ``Episode/...`` (``net_energy`` is gamma x food - muscle energy, without Phi).
+
+``episode_length_buf`` reports each row's step count; truncation follows the task's own counter,
+so rsl-rl's ``init_at_random_ep_len`` has no effect. Row k of an adapter seeded s uses env seed
+s + k, so adapters seeded s and s + 1 share B - 1 episodes: space run seeds apart (the PPO
+baselines use multiples of a large prime).
 """
 
 from __future__ import annotations
@@ -81,8 +86,10 @@ class RslRlVecEnv(VecEnv):
                 bad = a[(a != 0) & (a != 1)][0]
                 raise ValueError(f"discrete actions must be 0 (reach all) or 1 (crawl), got {bad!r}")
             return a[..., 0].astype(np.int64)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("end-to-end actions must be finite (the policy produced NaN or inf)")
         space = self.batch.action_space
-        return np.clip(np.nan_to_num(a, nan=0.0), space.low, space.high)
+        return np.clip(a, space.low, space.high)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         out = self.batch.step(self._actions(actions))

@@ -90,14 +90,15 @@ class ForagingConfig:
             fail("food_layout", f"one of {FOOD_LAYOUTS}")
         if self.physics not in PHYSICS_MODES:
             fail("physics", f"one of {PHYSICS_MODES}")
+        def number(v: object) -> bool:
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
         for name in ("band_length", "capture_radius", "dynamic_budget_s", "settle_speed",
                      "plane_tolerance"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (number(getattr(self, name)) and getattr(self, name) > 0):
                 fail(name, "a finite number > 0")
         for name in ("gamma", "phi", "crawl_energy"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            if not (number(getattr(self, name)) and getattr(self, name) >= 0):
                 fail(name, "a finite number >= 0")
         def finite_pair(v: object) -> bool:
             return (isinstance(v, tuple) and len(v) == 2

@@ -121,6 +121,10 @@ class ForagingTask:
             seeds = [None] * idx.size
         if len(seeds) != idx.size:
             raise ValueError(f"seeds has {len(seeds)} entries for {idx.size} rows")
+        for seed in seeds:  # all checked before any row changes
+            if seed is not None and (isinstance(seed, (bool, np.bool_))
+                                     or not isinstance(seed, (int, np.integer)) or seed < 0):
+                raise ValueError(f"seed {seed!r} is invalid: expected None or an integer >= 0")
         for row, seed in zip(idx, seeds, strict=True):
             if seed is not None or self._rngs[row] is None:
                 self._rngs[row] = np.random.default_rng(seed)

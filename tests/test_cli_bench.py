@@ -1,0 +1,154 @@
+"""The benchmark commands through ``octobench.cli.main``: bench, table, plot, leaderboard update,
+eval and speed env. Each test runs in its own tmp directory (results/ and leaderboards/ land there)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from octobench import cli
+from octobench.bench import results
+from octobench.bench.leaderboard import leaderboard_file, validate_leaderboard
+
+ONE = "octobench/forage-1arm-v0"
+E2E = "octobench/forage-1arm-e2e-v0"
+BENCH = ["bench", "--envs", ONE, "--policies", "greedy", "random", "--episodes", "3", "--run-id", "r1"]
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(results, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
+
+
+@pytest.fixture
+def run(capsys):
+    cli.main(BENCH)
+    return capsys.readouterr().out
+
+
+def test_bench_prints_a_table_with_both_policies(run, tmp_path):
+    assert "run r1: 6 episodes" in run
+    assert f"## {ONE}" in run
+    rows = [line for line in run.splitlines() if line.startswith("| ")]
+    assert any(line.startswith("| greedy") for line in rows)
+    assert any(line.startswith("| random") for line in rows)
+    assert "food_collected_pct" in run and "net_energy" in run
+    run_dir = tmp_path / "results" / "r1"
+    assert (run_dir / "manifest.json").is_file() and (run_dir / "marl_eval.json").is_file()
+    assert len(results.EpisodeStore(run_dir).records()) == 6
+    marl = json.loads((run_dir / "marl_eval.json").read_text())
+    assert set(marl["octobench"]["forage-1arm-v0"]) == {"greedy", "random"}
+
+
+def test_table_reprints_the_run(run, capsys):
+    cli.main(["table", "r1"])
+    out = capsys.readouterr().out
+    table = [line for line in out.splitlines() if line.startswith("| ")]
+    assert table == [line for line in run.splitlines() if line.startswith("| ")]
+
+
+def test_table_takes_a_run_directory(run, tmp_path, capsys):
+    cli.main(["table", str(tmp_path / "results" / "r1")])
+    assert "| greedy" in capsys.readouterr().out
+
+
+def test_plot_writes_pngs(run, tmp_path, capsys):
+    box = tmp_path / "results" / "r1" / "plots" / "forage-1arm-v0-box.png"
+    box.unlink()
+    cli.main(["plot", "r1"])
+    out = capsys.readouterr().out.split()
+    assert out == [str(box.relative_to(tmp_path))]
+    assert box.read_bytes()[:8] == PNG
+
+
+def test_leaderboard_update_writes_valid_files(run, tmp_path, capsys):
+    cli.main(["leaderboard", "update", "r1"])
+    out = capsys.readouterr().out
+    csv = leaderboard_file(tmp_path / "leaderboards", ONE)
+    assert csv.name == "octobench__forage-1arm-v0.csv"
+    assert csv.is_file() and csv.with_suffix(".md").is_file()
+    assert "octobench__forage-1arm-v0.csv" in out
+    board = validate_leaderboard(csv)
+    assert sorted(board["policy"]) == ["greedy", "random"]
+    assert set(board["run_id"]) == {"r1"} and set(board["episodes"]) == {3}
+    assert "greedy" in csv.with_suffix(".md").read_text()
+    # updating again replaces the rows rather than repeating them
+    cli.main(["leaderboard", "update", "r1"])
+    assert len(validate_leaderboard(csv)) == 2
+
+
+def test_bench_into_an_existing_run_exits_naming_resume(run):
+    with pytest.raises(SystemExit) as err:
+        cli.main(BENCH)
+    assert "--resume" in str(err.value.code)
+
+
+def test_bench_resume_of_a_finished_run_prints_it_again(run, capsys):
+    cli.main([*BENCH, "--resume"])
+    assert "| greedy" in capsys.readouterr().out
+
+
+def test_bench_resume_with_other_arguments_exits(run):
+    with pytest.raises(SystemExit) as err:
+        cli.main([*BENCH[:-4], "--episodes", "4", "--run-id", "r1", "--resume"])
+    assert "another config" in str(err.value.code)
+
+
+@pytest.mark.parametrize(("args", "match"), [
+    (["--envs", "octobench/forage-9arm-v0"], "is not registered"),
+    (["--envs", ONE, "--policies", "greedier"], "greedier"),
+    (["--envs", ONE, "--episodes", "0"], "episodes"),
+])
+def test_bench_bad_arguments_exit_with_a_message(args, match):
+    with pytest.raises(SystemExit) as err:
+        cli.main(["bench", *args, "--run-id", "bad"])
+    assert match in str(err.value.code)
+
+
+@pytest.mark.parametrize("args", [["--envs", E2E, "--policies", "greedy"],
+                                  ["--envs", ONE, "--policies", "ppo-central", "--seeds", "99"]])
+def test_bench_with_nothing_to_evaluate_says_so(args, capsys):
+    cli.main(["bench", *args, "--episodes", "2", "--run-id", "empty"])
+    assert "nothing to evaluate" in capsys.readouterr().out
+
+
+def test_eval_prints_a_table(capsys):
+    cli.main(["eval", "greedy", ONE, "--episodes", "2"])
+    out = capsys.readouterr().out
+    assert f"## {ONE}" in out and "| greedy" in out
+
+
+def test_eval_of_a_missing_checkpoint_exits_naming_the_file(tmp_path):
+    with pytest.raises(SystemExit) as err:
+        cli.main(["eval", "ppo-central", ONE, "--episodes", "1", "--checkpoint", str(tmp_path / "no.pt")])
+    assert "no.pt" in str(err.value.code)
+
+
+def test_eval_of_an_incompatible_pair_exits_naming_the_pair():
+    with pytest.raises(SystemExit) as err:
+        cli.main(["eval", "greedy", E2E, "--episodes", "2"])
+    message = str(err.value.code)
+    assert "greedy" in message and E2E in message
+
+
+@pytest.mark.parametrize("command", ["table", "plot"])
+def test_table_and_plot_of_a_missing_run_exit(command, tmp_path):
+    with pytest.raises(SystemExit):
+        cli.main([command, "nope"])
+
+
+def test_leaderboard_update_of_a_missing_run_names_the_run():
+    with pytest.raises(SystemExit) as err:
+        cli.main(["leaderboard", "update", "nope"])
+    assert "nope" in str(err.value.code)
+
+
+def test_speed_env_quick_json(capsys):
+    cli.main(["speed", "env", "--quick", "--json"])
+    result = json.loads(capsys.readouterr().out)
+    for key in ("batched_static_agent_steps_per_s", "pettingzoo_static_steps_per_s", "dynamic_reach_ms"):
+        assert isinstance(result[key], float) and result[key] > 0
+    assert result["batch_size"] == 16
