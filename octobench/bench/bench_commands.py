@@ -113,10 +113,9 @@ def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path = LEAD
 
 
 def eval_policy(policy: str, env_id: str, checkpoint: str | None, episodes: int, seed: int) -> str:
-    from octobench.bench.metrics import long_format
-
     from baselines.common import EnvInfo
     from baselines.registry import baseline
+    from octobench.bench.metrics import long_format
 
     spec = baseline(policy)
     if not spec.supports(EnvInfo.of(env_id)):

@@ -4,8 +4,9 @@ Every (env id, policy, training seed) is evaluated on the same fixed episode see
 (``EPISODE_SEED_BASE + k``; training draws from other seeds, see ``baselines.ppo``), in batches
 of the batched core. Stochastic policies (random, PPO) sample from one seeded generator per
 batch, so their episodes repeat exactly for the same batch size (``BenchConfig.batch_size``,
-100; ``octobench check`` uses its own fixed size) but not across batch sizes. Each unit's records are stored atomically as soon
-as it finishes, so an interrupted run resumes where it stopped (``--resume``).
+100; ``octobench check`` uses its own fixed size) but not across batch sizes. Each unit's
+records are stored atomically as soon as it finishes, so an interrupted run resumes where it
+stopped (``--resume``).
 
 Decisions: an episode's ``wall_time_s`` is its batch's wall time divided by the batch's episodes
 (episodes run together); finished episodes wait, reaching with nothing to reach, until their batch
