@@ -14,8 +14,9 @@ critic sees exactly what the actors see together (SPEC 5.5).
 Discrete actions arrive as floats holding 0 or 1 (what a categorical distribution samples); any
 other value raises. End-to-end actions are clipped to the action space (a Gaussian policy is
 unbounded; clipping is this adapter's job); NaN or inf raises. Finished rows are reset inside
-``step`` from their own generators (row k of an env seeded s starts from seed s + k); ``extras["time_outs"]`` marks
-truncations so PPO bootstraps them, and ``extras["log"]`` carries the finished episodes' team
+``step`` from their own generators (row k of an env seeded s starts from seed s + k);
+``extras["time_outs"]`` marks truncations so PPO bootstraps them, and ``extras["log"]`` carries
+the finished episodes' team
 metrics under ``Episode/...`` (``net_energy`` is gamma x food - muscle energy, without Phi).
 
 ``episode_length_buf`` reports each row's step count; truncation follows the task's own counter,
