@@ -1,0 +1,16 @@
+"""Shared helpers of the env tests."""
+
+import numpy as np
+from gymnasium import spaces
+
+
+def random_actions(env, rng: np.random.Generator) -> dict:
+    """A random valid action for every live agent, drawn from ``rng`` (not the spaces' own)."""
+    actions = {}
+    for agent in env.agents:
+        space = env.action_space(agent)
+        if isinstance(space, spaces.Discrete):
+            actions[agent] = int(rng.integers(2))
+        else:
+            actions[agent] = rng.uniform(space.low, space.high).astype(np.float32)
+    return actions

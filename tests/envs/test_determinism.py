@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from gymnasium import spaces
 
 from baselines.common import EnvInfo, act_on_dict
 from baselines.greedy import GreedyPolicy
 from octobench.envs import REGISTRY, make
+from tests.envs import random_actions
 
 STATIC_IDS = sorted(i for i in REGISTRY if REGISTRY[i].config().physics == "static")
 REPO = Path(__file__).resolve().parents[2]
@@ -40,13 +40,7 @@ def rollout(env_id: str, seed: int, n_steps: int = N_STEPS, policy_seed: int = 1
             episode += 1
             obs, infos = env.reset(seed=seed + episode)
             record += [_stack(env, obs), infos, env.state()]
-        actions = {}
-        for agent in env.agents:
-            space = env.action_space(agent)
-            if isinstance(space, spaces.Discrete):
-                actions[agent] = int(rng.integers(2))
-            else:
-                actions[agent] = rng.uniform(space.low, space.high).astype(np.float32)
+        actions = random_actions(env, rng)
         obs, rewards, terminations, truncations, infos = env.step(actions)
         record += [_stack(env, obs), rewards, terminations, truncations, infos, env.state()]
     return record

@@ -19,6 +19,7 @@ from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, state_
 from pettingzoo.utils import parallel_to_aec
 
 from octobench.envs import REGISTRY, OctopusParallelEnv, make
+from tests.envs import random_actions
 
 ENV_IDS = sorted(REGISTRY)
 
@@ -121,13 +122,7 @@ def test_observations_and_state_stay_in_their_spaces(env_id):
     for _ in range(n_steps):
         if not env.agents:
             break
-        actions = {}
-        for agent in env.agents:
-            space = env.action_space(agent)
-            if isinstance(space, spaces.Discrete):
-                actions[agent] = int(rng.integers(2))
-            else:
-                actions[agent] = rng.uniform(space.low, space.high).astype(np.float32)
+        actions = random_actions(env, rng)
         obs, rewards, terminations, truncations, infos = env.step(actions)
         assert all(isinstance(r, float) for r in rewards.values())
         assert sum(rewards.values()) == pytest.approx(infos[env.possible_agents[0]]["team_reward"])

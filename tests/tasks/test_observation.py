@@ -11,20 +11,11 @@ from octobench.tasks import (
     forage_1arm,
     forage_2arm,
 )
+from tests.tasks import Box
 
 S = forage_1arm().crawl_step
 
 
-class Box:
-    """A rectangle [x0, x1] x [y0, y1] of the arm's plane (L0)."""
-
-    def __init__(self, x0, x1, y0, y1):
-        self.extent = (x0, x1, y0, y1)
-
-    def contains(self, points):
-        p = np.asarray(points)
-        x0, x1, y0, y1 = self.extent
-        return (p[..., 0] >= x0) & (p[..., 0] <= x1) & (p[..., 1] >= y0) & (p[..., 1] <= y1)
 
 
 W = Box(0.0, 0.6, 0.0, 1.0)

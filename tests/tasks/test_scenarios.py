@@ -7,6 +7,7 @@ from octobench.control import default_workspace
 from octobench.tasks import ForagingConfig, forage_1arm, forage_2arm, forage_4arm, sample_food, scenarios
 from octobench.tasks.geometry import inside_polygon
 from octobench.tasks.scenarios import grid_points_in_arena
+from tests.tasks import Box
 
 W = default_workspace()
 SEEDS = range(6)
@@ -107,16 +108,6 @@ def test_heights_are_in_range_and_reachable_from_some_column(name):
         assert W.contains(points).any(axis=1).all()
 
 
-class _Box:
-    """A rectangle [x0, x1] x [y0, y1] of the arm's plane (a stand-in for W)."""
-
-    def __init__(self, x0, x1, y0, y1):
-        self.extent = (x0, x1, y0, y1)
-
-    def contains(self, points):
-        p = np.asarray(points)
-        x0, x1, y0, y1 = self.extent
-        return (p[..., 0] >= x0) & (p[..., 0] <= x1) & (p[..., 1] >= y0) & (p[..., 1] <= y1)
 
 
 def test_band_too_short_for_an_unreachable_column_raises_naming_the_field(monkeypatch):
@@ -124,7 +115,7 @@ def test_band_too_short_for_an_unreachable_column_raises_naming_the_field(monkey
     # Column 1 (0.28 L0) is the only one of the band and lies in W at every height. (With the
     # shipped W, band_length 0.5 also raises, after the full MAX_DRAWS loop: about 18 s.)
     with pytest.raises(ValueError, match="band_length = 0.5"):
-        sample_food(forage_1arm(band_length=0.5), _Box(0.0, 0.6, 0.0, 1.0), np.random.default_rng(0))
+        sample_food(forage_1arm(band_length=0.5), Box(0.0, 0.6, 0.0, 1.0), np.random.default_rng(0))
 
 
 def test_band_shorter_than_one_crawl_step_raises_naming_the_field():
