@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all lint clean clean-cache
+.PHONY: demo check test test-all lint clean clean-cache
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -13,8 +13,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -e '.[dev]'
 	touch $(STAMP)
 
+# The benchmark on its shipped defaults: every baseline and shipped checkpoint on the static ids,
+# 100 episodes each; prints the tables and writes results/<timestamp>/ (records, manifest, plots).
 demo: $(STAMP)
-	$(BIN)/octobench demo sim --out results/demo-sim.png
+	$(BIN)/octobench bench
+
+# CI regression on metrics (leaderboards/reference.json).
+check: $(STAMP)
+	$(BIN)/octobench check
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

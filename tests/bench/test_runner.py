@@ -76,7 +76,7 @@ def test_units_skip_incompatible_pairs():
 
 
 def test_units_report_missing_checkpoints(tmp_path):
-    config = BenchConfig(envs=(ONE,), policies=("greedy", "ppo-central"), train_seeds=(0, 7))
+    config = BenchConfig(envs=(ONE,), policies=("greedy", "ppo-central"), train_seeds=(97, 7))
     todo, notes = units(config)
     assert [(u.policy, u.train_seed) for u in todo] == [("greedy", -1)]
     assert len(notes) == 2
@@ -184,7 +184,7 @@ def test_run_bench_writes_records_and_manifest(tmp_path):
 
 
 def test_run_bench_notes_missing_checkpoints_in_the_manifest(tmp_path):
-    config = BenchConfig(envs=(ONE,), policies=("greedy", "ppo-central"), episodes=2, train_seeds=(0,))
+    config = BenchConfig(envs=(ONE,), policies=("greedy", "ppo-central"), episodes=2, train_seeds=(97,))
     _, manifest, skipped = run_bench(config, tmp_path / "run", progress=False)
     assert len(skipped) == 1 and "ppo-central" in skipped[0]
     assert manifest["skipped"] == skipped
