@@ -42,6 +42,20 @@ TRAIN_SEED_BASE = 1_000_003
 POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 
 
+#: Per (policy, env id) settings that differ from the :class:`PPOConfig` defaults, applied by
+#: :meth:`PPOConfig.for_env` (what ``octobench train`` uses). Chosen from 500-iteration runs
+#: (food collected, sampled, 100 episodes): 1 arm, lr 3e-4 / entropy 0.001: 97% (lr 1e-3 / 0.003:
+#: 96%); 4 arms decentral, lr 3e-4 / 0.001: 14% (seed 0) against lr 1e-3 / 0.01: 69%, the extra
+#: exploration letting the arms find that only one of them should crawl; 4 arms central, seeds
+#: 0-2: 23%, 51%, 100% with the defaults against 25%, 20%, 28%; 2 arms, lr 1e-3 / 0.01: 62%
+#: (decentral) and 61% (central) against 59% and 47%.
+SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float]] = {
+    ("ppo-central", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
+    ("ppo-decentral", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
+    ("ppo-decentral", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
+}
+
+
 @dataclass(frozen=True)
 class PPOConfig:
     """One PPO training run; the defaults are the paper's network with rsl-rl's PPO defaults."""
@@ -87,6 +101,13 @@ class PPOConfig:
                                  f"expected an integer >= 1")
         if not baseline(self.policy).supports(EnvInfo.of(self.env_id)):
             raise ValueError(f"PPOConfig: {self.policy} does not support {self.env_id}")
+
+    @classmethod
+    def for_env(cls, policy: str, env_id: str, **overrides: object) -> PPOConfig:
+        """The config ``octobench train`` uses: the defaults, then :data:`SCENARIO_SETTINGS`
+        for (``policy``, ``env_id``), then ``overrides``."""
+        settings = SCENARIO_SETTINGS.get((policy, env_id), {})
+        return cls(policy=policy, env_id=env_id, **{**settings, **overrides})
 
     @property
     def rows(self) -> str:

@@ -6,7 +6,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import octobench.envs
 from baselines.common import EnvInfo
 from baselines.greedy import GreedyPolicy
 from baselines.q_policy import MAX_ARMS as Q_MAX_ARMS
@@ -65,7 +64,3 @@ def compatible(env_id: str) -> list[str]:
     """Baselines that can act in ``env_id``."""
     info = EnvInfo.of(env_id)
     return [name for name, spec in BASELINES.items() if spec.supports(info)]
-
-
-def all_env_ids() -> list[str]:
-    return sorted(octobench.envs.REGISTRY)

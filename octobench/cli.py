@@ -10,6 +10,14 @@
     octobench envs [--json]             every registered env id: scenario, control, physics, spaces
     octobench render ID [--policy random|greedy] [--seed S] [--out FILE.gif|.mp4] [--max-steps N]
                                         one episode rendered to an animation (.mp4 needs ffmpeg)
+    octobench speed env [--json]        env throughput: batched, PettingZoo, dynamic reach/episode
+    octobench bench [--envs ...] [--policies ...] [--episodes N] [--seeds ...] [--resume]
+                                        the benchmark: tables, plots and results/<run id>/
+    octobench train POLICY ID --seed S  train a PPO baseline (--ship: into the shipped checkpoints)
+    octobench eval POLICY ID            one policy on one env id
+    octobench table|plot RUN            the tables / figures of a run
+    octobench leaderboard update RUN    leaderboards/<env id>.csv and .md from a run
+    octobench check [--update]          CI regression of metrics against leaderboards/reference.json
 
 Arm parameters are overridden with ``--set FIELD=VALUE`` (fields of ``ArmConfig``), e.g.
 ``octobench demo sim --set damping_rate=5 --set drag=true``.

@@ -139,7 +139,7 @@ def train(policy: str, env_id: str, seed: int, iterations: int | None, out: Path
     from baselines.ppo import train as train_ppo
 
     iterations = iterations or PPOConfig().iterations
-    config = PPOConfig(policy=policy, env_id=env_id, seed=seed, iterations=iterations)
+    config = PPOConfig.for_env(policy, env_id, seed=seed, iterations=iterations)
     out = out or RESULTS / "train" / policy / env_id.split("/", 1)[-1] / f"seed_{seed}"
     result = train_ppo(config, out, progress=progress)
     curves = read_curves(out / "tensorboard")

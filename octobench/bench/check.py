@@ -38,8 +38,15 @@ def current_values() -> dict[str, dict[str, float]]:
     for unit in todo:
         df = long_format(evaluate(unit, config.episode_seeds, batch_size=CHECK_EPISODES))
         key = f"{unit.env_id}|{unit.policy}|{unit.train_seed}"
-        out[key] = {m: float(np.nanmean(df[df["metric"] == m]["value"])) for m in TOLERANCES}
+        out[key] = {m: _nanmean(df[df["metric"] == m]["value"].to_numpy()) for m in TOLERANCES}
     return out
+
+
+def _nanmean(values: np.ndarray) -> float:
+    """Mean of the finite values; NaN when there are none (e.g. steps per food of a policy that
+    never collects)."""
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size else math.nan
 
 
 def _within(reference: float, value: float, tolerance: tuple[float, float]) -> bool:

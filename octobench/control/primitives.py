@@ -14,8 +14,9 @@ repeats until every target in W was attempted. Each arm starts straight (alpha =
   depend on the other arms of the batch); a target is captured when the simulated tip comes within the
   radius at any sampled instant (every ``DYNAMIC_SAMPLE_S``).
 
-*crawl* (SPEC 4.2) has a fixed cost and moves the head on the grid, so the task applies it; its
-motion is simulated only for pictures (:func:`crawl_motion`).
+*crawl* (SPEC 4.2) has a fixed cost and moves the head on the grid, so the task applies it and
+its motion is not simulated (SPEC 5.6 allows this; a simulated crawl release needs a slow ramp,
+see :meth:`octobench.sim.ArmBatch.set_clamped_end`).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import torch
 
 from octobench.control.cost import activation_energy_weights
 from octobench.control.nnes import NNESController
-from octobench.sim import TM, ArmBatch, ArmConfig, rod_parameters, static_map
+from octobench.sim import ArmBatch, ArmConfig, rod_parameters, static_map
 
 #: Dynamic physics: how often the simulated tip is checked against the targets (s).
 DYNAMIC_SAMPLE_S = 0.005
@@ -36,8 +37,6 @@ DYNAMIC_SAMPLE_S = 0.005
 #: episodes share its batch. From 6 rows on a row's result is independent of the batch
 #: (``tests/control/test_primitives.py`` checks it).
 MIN_QUERY_ROWS = 8
-#: Dynamic crawl release: relaxing full TM with the tip clamped needs a slow ramp (sim.batch).
-CRAWL_RELEASE_RAMP_S = 0.5
 
 
 class ReachOutcome(NamedTuple):
@@ -141,25 +140,3 @@ class Reacher:
             sim_time[a] += elapsed[row[a]]
         shape[moving] = batch.centrelines / length
         return ReachOutcome(captured, energy, alpha, shape, sim_time)
-
-
-def crawl_motion(arm: ArmConfig, n_frames: int = 20, extend_s: float = 1.0,
-                 release_s: float = 1.5) -> np.ndarray:
-    """One crawl in the simulator, for pictures (SPEC 4.2): full TM extends the base-clamped arm,
-    the tip then holds (clamp switched to the tip) and TM relaxes over ``CRAWL_RELEASE_RAMP_S``,
-    pulling the base forward. Returns (n_frames, 2, N+1) centrelines in L0, base start at 0."""
-    batch = ArmBatch(arm, 1)
-    alpha = np.zeros((3, arm.n_voronoi))
-    alpha[TM] = 1.0
-    batch.set_activations(alpha)
-    frames = []
-    half = n_frames // 2
-    for _ in range(half):
-        batch.advance(extend_s / half)
-        frames.append(batch.centrelines[0])
-    batch.set_clamped_end("tip")
-    batch.set_activations(np.zeros_like(alpha), ramp_time=CRAWL_RELEASE_RAMP_S)
-    for _ in range(n_frames - half):
-        batch.advance(release_s / (n_frames - half))
-        frames.append(batch.centrelines[0])
-    return np.stack(frames) / arm.length
