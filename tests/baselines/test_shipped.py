@@ -1,0 +1,51 @@
+"""The shipped PPO checkpoints: loadable, described, and rebuilt by the command they record."""
+
+import dataclasses
+import json
+
+import pytest
+import torch
+
+from baselines.checkpoints import CHECKPOINTS, checkpoint_path, shipped_seeds, train_command
+from baselines.ppo import PPOConfig, PPOPolicy, load_checkpoint, train
+from baselines.registry import BASELINES
+
+SHIPPED = [(name, path.parent.name, int(path.stem.split("_")[1]))
+           for name in BASELINES if BASELINES[name].trains
+           for path in sorted((CHECKPOINTS / name).glob("*/seed_*.pt"))]
+
+
+def test_every_trained_baseline_ships_three_seeds_per_supported_env():
+    expected = {"ppo-central": ["forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0"],
+                "ppo-decentral": ["forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0"],
+                "e2e": ["forage-1arm-e2e-v0"]}
+    for name, envs in expected.items():
+        for env in envs:
+            assert shipped_seeds(name, f"octobench/{env}") == [0, 1, 2], (name, env)
+
+
+@pytest.mark.parametrize(("name", "env", "seed"), SHIPPED)
+def test_a_shipped_checkpoint_records_the_command_that_rebuilds_it(name, env, seed):
+    env_id = f"octobench/{env}"
+    path = checkpoint_path(name, env_id, seed)
+    payload = load_checkpoint(path)
+    info = json.loads(path.with_suffix(".json").read_text())
+    config = PPOConfig.for_env(name, env_id, seed=seed, iterations=info["iterations"])
+    # the command's config (defaults + SCENARIO_SETTINGS) is the one the weights were trained with
+    stored = {k: tuple(v) if isinstance(v, list) else v for k, v in payload["config"].items()}
+    assert stored == dataclasses.asdict(config)
+    assert info["command"] == train_command(name, env_id, seed, info["iterations"])
+    assert info["env_steps"] == config.iterations * config.num_envs * config.num_steps_per_env
+    assert path.with_name(f"seed_{seed}.curves.csv").is_file()
+    PPOPolicy(path, env_id)  # loads against its env
+
+
+@pytest.mark.slow
+def test_retraining_reproduces_a_shipped_checkpoint_bit_for_bit(tmp_path):
+    env_id = "octobench/forage-1arm-e2e-v0"
+    shipped = load_checkpoint(checkpoint_path("e2e", env_id, 0))
+    result = train(PPOConfig.for_env("e2e", env_id, seed=0, iterations=shipped["stats"]["iterations"]),
+                   tmp_path, progress=False)
+    again = load_checkpoint(result.checkpoint)["actor_state_dict"]
+    for key, value in shipped["actor_state_dict"].items():
+        assert torch.equal(value, again[key]), key
