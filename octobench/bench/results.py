@@ -75,7 +75,10 @@ def _jsonable(obj: Any) -> Any:
 
 
 def git_info(repo_dir: str | os.PathLike[str] = REPO_ROOT) -> dict[str, Any]:
-    """{"commit": HEAD hash or None, "dirty": bool or None}; None when git or a repository is absent."""
+    """{"commit": HEAD hash or None, "dirty": bool or None}; None when git or a repository is absent.
+
+    "dirty" ignores `results/` and `leaderboards/`, which runs write themselves (a run directory
+    is tracked when a leaderboard cites it)."""
     env = {**os.environ, "GIT_OPTIONAL_LOCKS": "0"}  # `git status` must not take the index lock
 
     def git(*args: str) -> str | None:
@@ -89,7 +92,7 @@ def git_info(repo_dir: str | os.PathLike[str] = REPO_ROOT) -> dict[str, Any]:
     commit = git("rev-parse", "HEAD")
     if commit is None:
         return {"commit": None, "dirty": None}
-    status = git("status", "--porcelain")
+    status = git("status", "--porcelain", "--", ".", ":(exclude)results", ":(exclude)leaderboards")
     return {"commit": commit.strip(), "dirty": None if status is None else bool(status.strip())}
 
 
