@@ -63,8 +63,15 @@ def write_plots(df: pd.DataFrame, directory: Path) -> list[Path]:
     return written
 
 
+#: Learning curves are averaged over bins of this many PPO iterations before plotting, so every
+#: seed has a value at every plotted step (the logs have one where an episode ended) and the
+#: bootstrap band is computed at 50 points, not thousands (67 s -> about 1 s for 21 runs).
+CURVE_BIN = 10
+
+
 def learning_curve_frame(policies: list[str], env_ids: list[str]) -> pd.DataFrame:
-    """The shipped checkpoints' learning curves (``seed_<s>.curves.csv``) in long format."""
+    """The shipped checkpoints' learning curves (``seed_<s>.curves.csv``) in long format,
+    averaged per seed over bins of :data:`CURVE_BIN` iterations."""
     from baselines.checkpoints import checkpoint_dir
 
     frames = []
@@ -72,6 +79,10 @@ def learning_curve_frame(policies: list[str], env_ids: list[str]) -> pd.DataFram
         for env_id in env_ids:
             for path in sorted(checkpoint_dir(policy, env_id).glob("seed_*.curves.csv")):
                 frame = pd.read_csv(path)
+                # team metrics only: rsl-rl's mean_reward is per row, so per arm for decentral
+                frame = frame[frame["metric"].isin(["food_collected_pct", "net_energy"])]
+                frame["step"] = (frame["step"] // CURVE_BIN) * CURVE_BIN
+                frame = frame.groupby(["step", "metric"], as_index=False)["value"].mean()
                 frame["policy"], frame["env_id"] = policy, env_id
                 frame["train_seed"] = int(path.name.split("_")[1].split(".")[0])
                 frames.append(frame)
