@@ -31,6 +31,12 @@ def activation_energy(alpha: np.ndarray, alpha0: np.ndarray, weights: np.ndarray
     return ((alpha - alpha0) ** 2 * weights).sum(axis=(-2, -1))
 
 
+def activation_increase(alpha: np.ndarray, alpha_prev: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The motor-step cost of SPEC 4.1 (paper eq. Ereach), (1/L0) integral sum_m
+    max(alpha - alpha_prev, 0)^2 ds: only increases cost, relaxing is free. (..., 3, P) -> (...,)."""
+    return (np.maximum(alpha - alpha_prev, 0.0) ** 2 * weights).sum(axis=(-2, -1))
+
+
 def cost_torch(alpha: torch.Tensor, alpha0: torch.Tensor, tip: torch.Tensor, target: torch.Tensor,
                weights: torch.Tensor, length: float) -> torch.Tensor:
     """J for a batch: ``alpha``, ``alpha0`` (B, 3, N-1), ``tip``, ``target`` (B, 2) in m -> (B,)."""

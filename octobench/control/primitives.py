@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from octobench.control.cost import activation_energy_weights
+from octobench.control.cost import activation_energy_weights, activation_increase
 from octobench.control.nnes import NNESController
 from octobench.sim import ArmBatch, ArmConfig, rod_parameters, static_map
 
@@ -80,7 +80,7 @@ class Reacher:
         """For every arm with targets left: (arm, item, new activation, cost) of the cheapest."""
         a, m = np.nonzero(remaining)
         new = row_stable(self.controller.solve_torch, targets[a, m], alpha[a])
-        cost = (np.maximum(new - alpha[a], 0.0) ** 2 * self.weights).sum(axis=(1, 2))
+        cost = activation_increase(new, alpha[a], self.weights)
         order = np.lexsort((m, cost, a))              # by arm, then cost, then item (ties)
         first = order[np.r_[True, a[order][1:] != a[order][:-1]]]
         return a[first], m[first], new[first], cost[first]

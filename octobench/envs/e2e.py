@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from octobench.control import NNESController, Workspace
+from octobench.control.cost import activation_increase
 from octobench.control.primitives import ReachOutcome, row_stable
 from octobench.envs.core import ForagingBatch
 from octobench.envs.spaces import E2E_COEFFICIENT_BOUND, box, coefficient_bounds, stack_box
@@ -76,7 +77,7 @@ class EndToEndBatch(ForagingBatch):
         env, arm = candidates.env, candidates.arm
         new = row_stable(self._decoder.decode, a[env, arm, :-1])
         old = self.activation[env, arm]
-        energy = (np.maximum(new - old, 0.0) ** 2 * self.reacher.weights).sum(axis=(1, 2))
+        energy = activation_increase(new, old, self.reacher.weights)
         shape = static_map(self.reacher.params, new).centreline / self.config.arm.length \
             if len(env) else np.zeros((0, 2, self.config.arm.n_elements + 1))
         tip = shape[:, :, -1]

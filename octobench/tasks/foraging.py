@@ -145,10 +145,18 @@ class ForagingTask:
                     & (forward > self.config.plane_tolerance))
         return forward, height, in_plane
 
+    @staticmethod
+    def _in_region(region: Region, forward: np.ndarray, height: np.ndarray,
+                   in_plane: np.ndarray) -> np.ndarray:
+        """(B, I, T) bool: in the plane and inside ``region``; the region is only asked about the
+        in-plane items (most items lie in no arm's plane)."""
+        inside = np.zeros(in_plane.shape, dtype=bool)
+        inside[in_plane] = region.contains(np.stack([forward[in_plane], height[in_plane]], axis=-1))
+        return inside
+
     def reachable(self) -> np.ndarray:
         """(B, I, T) bool: uncollected food in arm i's plane inside its workspace W."""
-        forward, height, in_plane = self.arm_coordinates()
-        return in_plane & self.workspace.contains(np.stack([forward, height], axis=-1))
+        return self._in_region(self.workspace, *self.arm_coordinates())
 
     def wall_flags(self) -> np.ndarray:
         """(B, I) bool: arm i's crawl alone would leave the arena."""
@@ -164,7 +172,7 @@ class ForagingTask:
         forward, height, in_plane = self.arm_coordinates()
         mask = in_plane & np.asarray(reaching, dtype=bool)[:, :, None]
         if within_workspace:
-            mask &= self.workspace.contains(np.stack([forward, height], axis=-1))
+            mask = self._in_region(self.workspace, forward, height, mask)
         env, arm = np.nonzero(np.asarray(reaching, dtype=bool))
         rows = mask[env, arm]                          # (A, T)
         m = int(rows.sum(axis=1).max()) if len(env) else 0  # M may be 0
@@ -226,7 +234,7 @@ class ForagingTask:
         cfg, lay = self.config, self.layout
         b, i, f = self.num_envs, cfg.n_arms, cfg.observed_food
         forward, height, in_plane = self.arm_coordinates()
-        visible = in_plane & self.attention.contains(np.stack([forward, height], axis=-1))
+        visible = self._in_region(self.attention, forward, height, in_plane)
         distance = np.where(visible, np.hypot(forward, height), np.inf)
         order = np.argsort(distance, axis=2, kind="stable")[:, :, :f]
         near = np.take_along_axis(distance, order, axis=2)
