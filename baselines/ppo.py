@@ -13,7 +13,8 @@ Training seeds torch; the training episodes are drawn from env seeds ``TRAIN_SEE
 seeded generator. Decision: not the mode, because a deterministic policy that reaches with nothing
 in reach sees the same observation again and repeats itself until the episode ends (an empty reach
 leaves the state unchanged); the trained policies lean on their randomness there (measured on
-1 arm: 98% of the food sampled, 54% with the mode). ``deterministic=True`` gives the mode.
+one 500-iteration 1-arm run: 97% of the food sampled, 35% with the mode). ``deterministic=True``
+gives the mode.
 Checkpoints are small dicts of our own format
 (:data:`FORMAT_VERSION`, env id, full config, actor weights, training statistics).
 """
@@ -43,12 +44,14 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 
 
 #: Per (policy, env id) settings that differ from the :class:`PPOConfig` defaults, applied by
-#: :meth:`PPOConfig.for_env` (what ``octobench train`` uses). Chosen from 500-iteration runs
-#: (food collected, sampled, 100 episodes): 1 arm, lr 3e-4 / entropy 0.001: 97% (lr 1e-3 / 0.003:
-#: 96%); 4 arms decentral, lr 3e-4 / 0.001: 14% (seed 0) against lr 1e-3 / 0.01: 69%, the extra
-#: exploration letting the arms find that only one of them should crawl; 4 arms central, seeds
-#: 0-2: 23%, 51%, 100% with the defaults against 25%, 20%, 28%; 2 arms, lr 1e-3 / 0.01: 62%
-#: (decentral) and 61% (central) against 59% and 47%.
+#: :meth:`PPOConfig.for_env` (what ``octobench train`` uses). Chosen from single runs, seed 0 unless
+#: said, food collected by the sampled policy on evaluation seeds 0-99 (throwaway scripts):
+#: 1 arm central, 500 iterations x 64 episodes, lr 3e-4 / entropy 0.001: 97%; lr 1e-3 / 0.003 with
+#: 300 iterations x 256 episodes: 96%. 4 arms decentral: lr 3e-4 / 0.001 (500 iterations): 14%;
+#: lr 1e-3 / 0.01 (400 iterations): 69%, the extra exploration letting the arms find that only one
+#: of them should crawl. 4 arms central, seeds 0-2, 500 iterations: 23%, 51%, 100% with the
+#: defaults against 25%, 20%, 28%. 2 arms, 500 iterations, lr 1e-3 / 0.01: 62% (decentral) and
+#: 61% (central) against 59% and 47% with the defaults.
 SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float]] = {
     ("ppo-central", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
     ("ppo-decentral", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
