@@ -50,6 +50,23 @@ class ReachOutcome(NamedTuple):
     """(A, 2, N+1) the arm's final shape in its frame (L0)."""
     sim_time: np.ndarray
     """(A,) simulated seconds (0 in static physics)."""
+    contact: ReachContact | None = None
+    """Dynamic physics with obstacles: what the arms felt."""
+
+
+class ReachContact(NamedTuple):
+    """Per reaching arm (A,), over its whole *reach all* (dynamic physics with obstacles)."""
+
+    encounters: np.ndarray
+    """Motor steps (one per target) in which the arm touched an obstacle."""
+    overcome: np.ndarray
+    """Those of the encounters whose target was captured anyway."""
+    reflex: np.ndarray
+    """bool: the reflex fired."""
+    force: np.ndarray
+    """Largest total contact force (N), 0 without contact."""
+    contact_s: np.ndarray
+    """Most proximal point that touched, arc length from the base in L0; NaN without contact."""
 
 
 def row_stable(fn, *arrays: np.ndarray) -> np.ndarray:
@@ -112,20 +129,30 @@ class Reacher:
         return batch
 
     def dynamic(self, targets: np.ndarray, valid: np.ndarray, capture_radius: float,
-                budget_s: float, settle_speed: float) -> ReachOutcome:
+                budget_s: float, settle_speed: float, obstacles: np.ndarray | None = None,
+                reflex: bool = False, reflex_increase: float = 0.5, reflex_time: float = 0.5
+                ) -> ReachOutcome:
         """Dynamic physics: the same greedy sequence executed in the simulator (all A arms in
         one :class:`ArmBatch`). ``settle_speed`` in L0/s, ``budget_s`` per motor step.
-        A :class:`~octobench.sim.SimulationDivergedError` propagates (nothing is changed)."""
+        ``obstacles`` (A, K, 5): the sections each arm's plane cuts, in its frame (L0; rows as
+        in :mod:`octobench.sim.contact`), felt through the penalty contact, with the sensory
+        ``reflex`` if asked (SPEC 6). A :class:`~octobench.sim.SimulationDivergedError`
+        propagates (nothing is changed)."""
         alpha, energy, captured, remaining = self._start(valid)
-        length = self.arm.length
-        sim_time = np.zeros(len(alpha))
-        shape = np.zeros((len(alpha), 2, self.arm.n_elements + 1))
+        n_arms, length = len(alpha), self.arm.length
+        sim_time = np.zeros(n_arms)
+        shape = np.zeros((n_arms, 2, self.arm.n_elements + 1))
         shape[:, 0] = np.linspace(0.0, 1.0, self.arm.n_elements + 1)
+        felt = obstacles is not None and obstacles.shape[1] > 0 and (obstacles[..., 0] != 0).any()
+        contact = _no_contact(n_arms) if felt else None
         moving = np.flatnonzero(valid.any(axis=1))  # arms with nothing to reach stay straight
         if moving.size == 0:
-            return ReachOutcome(captured, energy, alpha, shape, sim_time)
+            return ReachOutcome(captured, energy, alpha, shape, sim_time, contact)
         batch = self._batch(moving.size)
-        row = np.full(len(alpha), -1)
+        if felt:
+            batch.set_obstacles(_sections_in_m(obstacles[moving], length))
+            batch.set_reflex(bool(reflex), reflex_increase, reflex_time)
+        row = np.full(n_arms, -1)
         row[moving] = np.arange(moving.size)
         ramp = self.arm.activation_ramp_time
         while remaining.any():
@@ -133,10 +160,38 @@ class Reacher:
             alpha[a], remaining[a, m] = new, False
             energy[a] += cost
             batch.set_activations(new, indices=row[a])
+            batch.reset_contact_stats()
             tips, elapsed = batch.advance_until_settled(budget_s, DYNAMIC_SAMPLE_S,
                                                         settle_speed * length, ramp)
             miss = np.hypot(*np.moveaxis(tips[:, row[a]] / length - targets[a, m], -1, 0))
-            captured[a, m] |= (miss <= capture_radius).any(axis=0)
+            hit = (miss <= capture_radius).any(axis=0)
+            captured[a, m] |= hit
             sim_time[a] += elapsed[row[a]]
+            if felt:
+                _add_contact(contact, a, hit, batch.contact_stats, row[a], self.arm.n_elements)
         shape[moving] = batch.centrelines / length
-        return ReachOutcome(captured, energy, alpha, shape, sim_time)
+        return ReachOutcome(captured, energy, alpha, shape, sim_time, contact)
+
+
+def _sections_in_m(sections: np.ndarray, length: float) -> np.ndarray:
+    """Obstacle sections from L0 to m (the kind column is left alone)."""
+    out = sections * length
+    out[..., 0] = sections[..., 0]
+    return out
+
+
+def _no_contact(n_arms: int) -> ReachContact:
+    return ReachContact(np.zeros(n_arms, np.int64), np.zeros(n_arms, np.int64),
+                        np.zeros(n_arms, bool), np.zeros(n_arms), np.full(n_arms, np.nan))
+
+
+def _add_contact(contact: ReachContact, arms: np.ndarray, hit: np.ndarray, stats: dict,
+                 rows: np.ndarray, n_elements: int) -> None:
+    """Fold one motor step's contact statistics (batch rows ``rows``) into ``contact``."""
+    touched = stats["contact_steps"][rows] > 0
+    contact.encounters[arms] += touched
+    contact.overcome[arms] += touched & hit
+    contact.reflex[arms] |= stats["reflex_steps"][rows] > 0
+    contact.force[arms] = np.maximum(contact.force[arms], stats["max_force_n"][rows])
+    s = np.where(touched, stats["first_contact_node"][rows] / n_elements, np.nan)
+    contact.contact_s[arms] = np.fmin(contact.contact_s[arms], s)

@@ -22,12 +22,19 @@ import numpy as np
 
 from octobench.sim.config import ArmConfig
 from octobench.sim.constants import STABILITY_LIMIT_DT
+from octobench.sim.contact import CIRCLE, CONTACT_STATS, NO_SECTION, RECTANGLE
 from octobench.sim.errors import SimulationDivergedError
 from octobench.sim.kernels import HEALTH_QUANTITIES
 from octobench.sim.muscles import muscle_loads
 from octobench.sim.rod import rod_parameters
 from octobench.sim.statics import static_map
-from octobench.sim.stepper import advance_batch, blend, energies, ramp_fraction
+from octobench.sim.stepper import (
+    advance_batch,
+    blend,
+    contact_force_field,
+    energies,
+    ramp_fraction,
+)
 from octobench.sim.validation import as_batch, check_activations, check_finite, check_indices
 
 BASE, TIP = 0, 1
@@ -54,8 +61,9 @@ class ArmBatch:
     """B planar Cosserat arms (SPEC 1.3) with muscles, a clamped end and an optional tip force.
 
     Every arm starts straight and at rest, its base at ``base_position`` (m) pointing along
-    ``base_angle`` (rad). Activations, tip forces and the clamped end are held until changed;
-    :meth:`advance` integrates all arms over a duration in one compiled call.
+    ``base_angle`` (rad). Activations, tip forces, the clamped end, the obstacles and the reflex
+    are held until changed; :meth:`advance` integrates all arms over a duration in one compiled
+    call.
     """
 
     def __init__(self, config: ArmConfig | None = None, n_arms: int = 1,
@@ -74,6 +82,8 @@ class ArmBatch:
                                np.zeros((n_arms, n)), np.zeros((n_arms, n)))
         self._director = np.zeros((n_arms, 2, n))
         self._activations = np.zeros((n_arms, 3, n - 1))
+        self._activation_start = np.zeros((n_arms, 3, n - 1))  # the ramp's start, for the reflex
+        self._muscle = np.zeros((n_arms, 3, n - 1))  # the muscles' activation under the reflex
         # Muscle loads ramp from *_start to the target loads of the commanded activations.
         self._tension_start = np.zeros((n_arms, n))
         self._tension = np.zeros((n_arms, n))
@@ -84,12 +94,18 @@ class ArmBatch:
         self._tip_force = np.zeros((n_arms, 2))
         self._clamped_end = np.zeros(n_arms, dtype=np.int64)
         self._time = np.zeros(n_arms)
+        self._obstacles = np.zeros((n_arms, 0, 5))
+        self._reflex = np.zeros(n_arms, dtype=np.bool_)
+        self._reflex_increase = 0.0
+        self._reflex_time = 0.1
+        self._contact = np.zeros((n_arms, len(CONTACT_STATS)))
         self.reset(base_position=base_position, base_angle=base_angle)
 
     # ---- set-up -------------------------------------------------------------------------------
     def reset(self, indices: object = None, base_position: np.ndarray | None = None,
               base_angle: np.ndarray | float | None = None) -> None:
-        """Make the selected arms straight, at rest, unactivated, base-clamped, at time 0."""
+        """Make the selected arms straight, at rest, unactivated, base-clamped, at time 0, with
+        no obstacles, the reflex off and the contact statistics cleared."""
         idx = check_indices(indices, self.n_arms)
         k = idx.size
         pos = np.zeros((k, 2)) if base_position is None else check_finite(
@@ -105,6 +121,11 @@ class ArmBatch:
         self._state.theta[idx] = ang[:, None]
         self._state.omega[idx] = 0.0
         self._activations[idx] = 0.0
+        self._activation_start[idx] = 0.0
+        self._muscle[idx] = 0.0
+        self._obstacles[idx] = 0.0
+        self._reflex[idx] = False
+        self.reset_contact_stats(idx)
         for loads in (self._tension_start, self._tension, self._couple_start, self._couple):
             loads[idx] = 0.0
         self._ramp_elapsed[idx] = 0.0
@@ -133,6 +154,9 @@ class ArmBatch:
             fraction = ramp_fraction(self._ramp_elapsed[b], self._ramp_time[b])
             blend(self._tension_start[b], self._tension[b], fraction, self._tension_start[b])
             blend(self._couple_start[b], self._couple[b], fraction, self._couple_start[b])
+            for m in range(3):
+                blend(self._activation_start[b, m], self._activations[b, m], fraction,
+                      self._activation_start[b, m])
             muscle_loads(alpha[row], self.params.lm_force, self.params.tm_force,
                          self.params.lm_couple, self._tension[b], self._couple[b])
         self._ramp_elapsed[idx] = 0.0
@@ -143,6 +167,51 @@ class ArmBatch:
         """Hold an external force (B, 2) in N on each selected arm's tip node."""
         idx = check_indices(indices, self.n_arms)
         self._tip_force[idx] = check_finite(as_batch(force, "force", 1), "force", (idx.size, 2))
+
+    def set_obstacles(self, sections: np.ndarray, indices: object = None) -> None:
+        """Hold obstacle sections (K, 5), or (B, K, 5) one set per selected arm, in each arm's
+        plane coordinates (m); rows ``[kind, p0..p3]`` as in :mod:`octobench.sim.contact`
+        (circle: centre x, y, radius; rectangle: x_min, x_max, y_min, y_max; kind 0: none).
+        Arms not selected keep theirs (padded with empty rows when K grows)."""
+        idx = check_indices(indices, self.n_arms)
+        rows = np.asarray(sections, dtype=np.float64)
+        if rows.ndim == 2:
+            rows = np.broadcast_to(rows, (idx.size, *rows.shape))
+        if rows.ndim != 3 or rows.shape[0] != idx.size or rows.shape[2] != 5:
+            raise ValueError(f"sections have shape {np.shape(sections)}; expected (K, 5) or "
+                             f"({idx.size}, K, 5)")
+        check_finite(rows, "sections", rows.shape)
+        _check_sections(rows)
+        k = rows.shape[1]
+        if k > self._obstacles.shape[1]:
+            grown = np.zeros((self.n_arms, k, 5))
+            grown[:, : self._obstacles.shape[1]] = self._obstacles
+            self._obstacles = grown
+        self._obstacles[idx] = 0.0
+        self._obstacles[idx, :k] = rows
+
+    def set_reflex(self, enabled: bool, increase: float = 0.5, muscle_time: float = 0.5,
+                   indices: object = None) -> None:
+        """Switch the sensory reflex (SPEC 6) of the selected arms; ``increase`` in [0, 1] is
+        the extra activation of the contact-side longitudinal muscle and ``muscle_time`` (s) how
+        long the muscles take for a full swing when the reflex switches (one value each for the
+        batch)."""
+        if not isinstance(enabled, (bool, np.bool_)):
+            raise ValueError(f"enabled = {enabled!r} is invalid: expected True or False")
+        if not (isinstance(increase, (int, float)) and not isinstance(increase, bool)
+                and 0.0 <= increase <= 1.0):
+            raise ValueError(f"increase = {increase!r} is invalid: expected a number in [0, 1]")
+        _check_duration(muscle_time, "muscle_time")
+        idx = check_indices(indices, self.n_arms)
+        self._reflex[idx] = enabled
+        self._reflex_increase = float(increase)
+        self._reflex_time = float(muscle_time)
+
+    def reset_contact_stats(self, indices: object = None) -> None:
+        """Clear the contact statistics of the selected arms (see :attr:`contact_stats`)."""
+        idx = check_indices(indices, self.n_arms)
+        self._contact[idx] = 0.0
+        self._contact[idx, CONTACT_STATS.index("first_contact_node")] = self._n + 1
 
     def set_clamped_end(self, end: str, indices: object = None) -> None:
         """Clamp the ``"base"`` (reaching) or the ``"tip"`` (second half of a crawl, SPEC 4.2).
@@ -178,6 +247,8 @@ class ArmBatch:
         idx = check_indices(indices, self.n_arms)
         self._tension_start[idx] = self._tension[idx]
         self._couple_start[idx] = self._couple[idx]
+        self._activation_start[idx] = self._activations[idx]
+        self._muscle[idx] = self._activations[idx]
         shape = static_map(self.params, self._activations[idx],
                            self._state.position[idx, :, 0], self._state.theta[idx, 0])
         self.set_state(RodState(shape.centreline, np.zeros_like(shape.centreline),
@@ -229,10 +300,11 @@ class ArmBatch:
                     return tips[: k + 1], elapsed
         return tips, elapsed
 
-    def _backup(self) -> tuple[RodState, np.ndarray, np.ndarray]:
-        return self._state.copy(), self._time.copy(), self._ramp_elapsed.copy()
+    def _backup(self) -> tuple[RodState, np.ndarray, np.ndarray, np.ndarray]:
+        return self._state.copy(), self._time.copy(), self._ramp_elapsed.copy(), self._contact.copy()
 
-    def _integrate(self, duration: float, backup: tuple[RodState, np.ndarray, np.ndarray],
+    def _integrate(self, duration: float,
+                   backup: tuple[RodState, np.ndarray, np.ndarray, np.ndarray],
                    active: np.ndarray | None = None) -> None:
         """One compiled call over ``duration`` for the ``active`` arms (default all); on
         divergence restore ``backup`` and raise."""
@@ -245,16 +317,18 @@ class ArmBatch:
         advance_batch(self.params, s.position, s.velocity, s.theta, s.omega, self._director,
                       self._tension_start, self._tension, self._couple_start, self._couple,
                       self._ramp_elapsed, self._ramp_time, self._tip_force,
-                      self._clamped_end, n_steps, dt, status, active)
+                      self._clamped_end, n_steps, dt, status, active, self._obstacles,
+                      self._reflex, self._reflex_increase, self._reflex_time, self._activation_start,
+                      self._activations, self._muscle, self._contact)
         failed = np.flatnonzero(status[:, 0])
         if failed.size:
             arm = int(failed[np.argmin(status[failed, 1])])  # the earliest to diverge
             code, step, value = status[arm]
             t_fail = self._time[arm] + step * dt
-            state, time, ramp = backup
+            state, time, ramp, contact = backup
             for target, saved in zip(self._state, state, strict=True):
                 target[:] = saved
-            self._time[:], self._ramp_elapsed[:] = time, ramp
+            self._time[:], self._ramp_elapsed[:], self._contact[:] = time, ramp, contact
             raise SimulationDivergedError(
                 arm, float(t_fail), HEALTH_QUANTITIES[int(code)], float(value),
                 f"dt = {dt:.3g} s; the explicit stability limit of the default arm is about "
@@ -295,6 +369,25 @@ class ArmBatch:
         """(B, 2, N+1) node velocities (m/s)."""
         return self._state.velocity.copy()
 
+    @property
+    def obstacles(self) -> np.ndarray:
+        """(B, K, 5) the obstacle sections each arm feels (m)."""
+        return self._obstacles.copy()
+
+    @property
+    def contact_stats(self) -> dict[str, np.ndarray]:
+        """Per arm (B,), since :meth:`reset_contact_stats`: steps in contact, steps with the
+        reflex firing, the deepest overlap (m) and largest total contact force (N) seen, and the
+        most proximal node that touched (``n_elements + 1`` when none did)."""
+        return {name: self._contact[:, k].copy() for k, name in enumerate(CONTACT_STATS)}
+
+    def contact_forces(self) -> np.ndarray:
+        """(B, 2, N+1) the contact force on every node in the present state (N)."""
+        out = np.zeros((self.n_arms, 2, self._n + 1))
+        s = self._state
+        contact_force_field(self.params, s.position, s.velocity, s.theta, self._obstacles, out)
+        return out
+
     def energies(self) -> dict[str, np.ndarray]:
         """Per-arm energies (J): ``kinetic``, ``elastic`` and ``total`` (B,) each, plus the parts
         ``translational``, ``rotational``, ``stretch_shear`` and ``bending``."""
@@ -312,3 +405,15 @@ def _check_duration(value: object, name: str) -> None:
     if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
             and math.isfinite(value) and value >= 0):
         raise ValueError(f"{name} = {value!r} is invalid: expected a finite number >= 0 s")
+
+
+def _check_sections(rows: np.ndarray) -> None:
+    kind = rows[..., 0]
+    if not np.isin(kind, (NO_SECTION, CIRCLE, RECTANGLE)).all():
+        raise ValueError(f"sections have kinds {sorted(set(kind.ravel().tolist()))}; expected "
+                         f"{NO_SECTION} (none), {CIRCLE} (circle) or {RECTANGLE} (rectangle)")
+    if (rows[kind == CIRCLE][:, 3] <= 0).any():
+        raise ValueError("sections: a circle has a radius <= 0; expected a radius > 0 m")
+    rect = rows[kind == RECTANGLE]
+    if ((rect[:, 2] <= rect[:, 1]) | (rect[:, 4] <= rect[:, 3])).any():
+        raise ValueError("sections: a rectangle has x_max <= x_min or y_max <= y_min")

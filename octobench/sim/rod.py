@@ -51,7 +51,13 @@ class RodParameters(NamedTuple):
     element_damping_rate: np.ndarray
     """(N,) internal damping rate of the element rotations (1/s)."""
     element_radius: np.ndarray
-    """(N,) element radii (m), for drag and contact."""
+    """(N,) element radii (m), for drag."""
+    node_radius: np.ndarray
+    """(N+1,) node radii (m): a node touches an obstacle when it is closer than this."""
+    contact_stiffness: np.ndarray
+    """(N+1,) penalty stiffness of each node against an obstacle, m omega_c^2 (N/m)."""
+    contact_damping: np.ndarray
+    """(N+1,) contact damping of each node, 2 zeta m omega_c (N s/m)."""
     drag_normal: float
     """0.5 rho_w C_n 2: multiply by r l |v_n| v_n for the normal drag force (kg/m^3)."""
     drag_tangential: float
@@ -98,6 +104,9 @@ def rod_parameters(config: ArmConfig) -> RodParameters:
         node_damping_rate=rate_node,
         element_damping_rate=rate_el,
         element_radius=r_el,
+        node_radius=r_node,
+        contact_stiffness=node_mass * config.contact_frequency**2,
+        contact_damping=2.0 * config.contact_damping_ratio * node_mass * config.contact_frequency,
         drag_normal=drag_on * config.water_density * config.drag_normal,
         drag_tangential=drag_on * config.water_density * config.drag_tangential * math.pi,
     )

@@ -3,9 +3,11 @@
 Position Verlet (PyElastica's ``PositionVerlet``), per substep and per arm:
 
 1. drift half a step: x += dt/2 v, theta += dt/2 omega;
-2. loads at the midpoint: per element the strains, internal force (elastic + muscle tension),
-   shear couple and unsteady-dilatation torque; per Voronoi point the bending + muscle couple;
-   per node the external force (tip force, optional drag);
+2. loads at the midpoint: per node the external force (tip force, obstacle contact, optional
+   drag) and, with the reflex on, the muscle loads of the reflex's activation
+   (:mod:`octobench.sim.contact`); per element the strains, internal force (elastic + muscle
+   tension), shear couple and unsteady-dilatation torque; per Voronoi point the bending + muscle
+   couple;
 3. kick: v += dt F / m, omega += dt e tau / J, then analytic damping and the clamp;
 4. drift half a step; every HEALTH_CHECK_EVERY steps, the divergence check.
 
@@ -20,6 +22,7 @@ import numpy as np
 from numba import njit, prange
 
 from octobench.sim.constants import HEALTH_CHECK_EVERY
+from octobench.sim.contact import NO_SECTION, add_contact_forces, reflex_activation
 from octobench.sim.kernels import (
     add_fluid_drag,
     apply_clamp,
@@ -30,6 +33,7 @@ from octobench.sim.kernels import (
     sync_directors,
     voronoi_couples,
 )
+from octobench.sim.muscles import muscle_loads
 
 
 @njit(cache=True, error_model="numpy")
@@ -50,12 +54,18 @@ def blend(start, target, fraction, out):
 @njit(cache=True, error_model="numpy")
 def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, couple_start,
                 couple_target, ramp_elapsed, ramp_time, tip_force, clamped_end, n_steps, dt,
-                status):
+                status, obstacles, reflex, reflex_increase, reflex_time, alpha_start,
+                alpha_target, alpha_muscle, contact):
     """Advance one arm by ``n_steps`` steps of ``dt``; ``status`` receives (code, step, value).
 
     Muscle loads ramp linearly from ``*_start`` to ``*_target`` over ``ramp_time`` s, of which
-    ``ramp_elapsed`` have passed (evaluated at each step's midpoint). On a failed health check the
-    arm stops where it is (the caller restores the batch)."""
+    ``ramp_elapsed`` have passed (evaluated at each step's midpoint). With ``reflex`` the loads
+    follow ``alpha_muscle`` instead, which tracks the reflex's command for the ramped ``alpha_*``
+    at a full swing per ``reflex_time`` s: the reflex signal is instantaneous, the muscles are not
+    (a step change would whip the thin tip past the strain bounds). ``obstacles`` (K, 5) are the
+    sections in the arm's plane; ``contact`` accumulates
+    :data:`~octobench.sim.contact.CONTACT_STATS`.
+    On a failed health check the arm stops where it is (the caller restores the batch)."""
     n = theta.shape[0]
     muscle_tension = tension_target.copy()
     muscle_couple = couple_target.copy()
@@ -70,30 +80,63 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
     node_decay = np.exp(-0.5 * p.node_damping_rate * dt)
     element_decay = np.exp(-0.5 * p.element_damping_rate * dt)
     drag = p.drag_normal > 0.0 or p.drag_tangential > 0.0
+    touching = False
+    for k in range(obstacles.shape[0]):
+        touching |= obstacles[k, 0] != NO_SECTION
+    reflex = reflex and touching  # without obstacles the reflex never fires
+    alpha_now = alpha_target.copy()
+    alpha_reflex = alpha_target.copy()
+    max_change = dt / reflex_time if reflex_time > 0.0 else 1.0
+    tracking = True  # alpha_muscle differs from the reflex's command
     h = 0.5 * dt
     sync_directors(theta, director)
     status[0] = 0.0
     blended = False
     for step in range(n_steps):
-        if ramp_elapsed + step * dt < ramp_time:
+        ramping = ramp_elapsed + step * dt < ramp_time
+        if ramping:
             fraction = ramp_fraction(ramp_elapsed + (step + 0.5) * dt, ramp_time)
-            blend(tension_start, tension_target, fraction, muscle_tension)
-            blend(couple_start, couple_target, fraction, muscle_couple)
+            if reflex:
+                for m in range(3):
+                    blend(alpha_start[m], alpha_target[m], fraction, alpha_now[m])
+            else:
+                blend(tension_start, tension_target, fraction, muscle_tension)
+                blend(couple_start, couple_target, fraction, muscle_couple)
             blended = True
         elif blended:
-            muscle_tension[:] = tension_target
-            muscle_couple[:] = couple_target
-            blended = False
+            if reflex:
+                alpha_now[:] = alpha_target
+            else:
+                muscle_tension[:] = tension_target
+                muscle_couple[:] = couple_target
         drift(x, v, theta, omega, director, h)
+        if drag or touching or step == 0:
+            external_force[:] = 0.0
+            external_force[0, n] = tip_force[0]
+            external_force[1, n] = tip_force[1]
+        if touching:
+            first, side, deepest, total = add_contact_forces(
+                x, v, director, obstacles, p.node_radius, p.contact_stiffness, p.contact_damping,
+                external_force)
+            if first >= 0:
+                contact[0] += 1.0
+                contact[1] += 1.0 if reflex else 0.0
+                contact[2] = max(contact[2], deepest)
+                contact[3] = max(contact[3], total)
+                contact[4] = min(contact[4], first)
+            if reflex:
+                if first >= 0 or ramping or blended or tracking:
+                    reflex_activation(alpha_now, first, side, reflex_increase, alpha_reflex)
+                    tracking = follow(alpha_reflex, max_change, alpha_muscle)
+                    muscle_loads(alpha_muscle, p.lm_force, p.tm_force, p.lm_couple,
+                                 muscle_tension, muscle_couple)
+        if not ramping:
+            blended = False
         element_loads(x, v, omega, director, p.inv_rest_length, p.axial_stiffness,
                       p.shear_stiffness, p.inertia, muscle_tension, stress, length, dilatation,
                       element_torque)
         voronoi_couples(theta, length, p.inv_rest_voronoi_length, p.bend_stiffness,
                         muscle_couple, couple)
-        if drag or step == 0:
-            external_force[:] = 0.0
-            external_force[0, n] = tip_force[0]
-            external_force[1, n] = tip_force[1]
         if drag:
             add_fluid_drag(x, v, length, p.element_radius, p.drag_normal, p.drag_tangential,
                            external_force)
@@ -108,12 +151,36 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
                 status[1] = step + 1
                 status[2] = value
                 return
+    if not reflex:  # keep the muscles' state current for a reflex switched on later
+        fraction = ramp_fraction(ramp_elapsed + n_steps * dt, ramp_time)
+        for m in range(3):
+            blend(alpha_start[m], alpha_target[m], fraction, alpha_muscle[m])
+
+
+@njit(cache=True, error_model="numpy")
+def follow(command, max_change, state):
+    """Move ``state`` towards ``command`` by at most ``max_change`` per entry; True while some
+    entry has not arrived."""
+    behind = False
+    for m in range(command.shape[0]):
+        for k in range(command.shape[1]):
+            gap = command[m, k] - state[m, k]
+            if gap > max_change:
+                state[m, k] += max_change
+                behind = True
+            elif gap < -max_change:
+                state[m, k] -= max_change
+                behind = True
+            else:
+                state[m, k] = command[m, k]
+    return behind
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def advance_batch(p, x, v, theta, omega, director, tension_start, tension_target, couple_start,
                   couple_target, ramp_elapsed, ramp_time, tip_force, clamped_end, n_steps, dt,
-                  status, active):
+                  status, active, obstacles, reflex, reflex_increase, reflex_time, alpha_start,
+                  alpha_target, alpha_muscle, contact):
     """Advance every arm b of the batch (arrays with a leading batch axis) with ``active[b]`` by
     ``n_steps``; the others stay as they are."""
     for b in prange(x.shape[0]):
@@ -121,7 +188,20 @@ def advance_batch(p, x, v, theta, omega, director, tension_start, tension_target
             continue
         advance_arm(p, x[b], v[b], theta[b], omega[b], director[b], tension_start[b],
                     tension_target[b], couple_start[b], couple_target[b], ramp_elapsed[b],
-                    ramp_time[b], tip_force[b], clamped_end[b], n_steps, dt, status[b])
+                    ramp_time[b], tip_force[b], clamped_end[b], n_steps, dt, status[b],
+                    obstacles[b], reflex[b], reflex_increase, reflex_time, alpha_start[b],
+                    alpha_target[b], alpha_muscle[b], contact[b])
+
+
+@njit(cache=True, error_model="numpy")
+def contact_force_field(p, x, v, theta, obstacles, out):
+    """The contact force on every node (B, 2, N+1) in the present state (zero without contact)."""
+    director = np.empty((2, theta.shape[1]))
+    for b in range(x.shape[0]):
+        out[b] = 0.0
+        sync_directors(theta[b], director)
+        add_contact_forces(x[b], v[b], director, obstacles[b], p.node_radius,
+                           p.contact_stiffness, p.contact_damping, out[b])
 
 
 @njit(cache=True, error_model="numpy")
