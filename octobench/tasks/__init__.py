@@ -4,7 +4,7 @@ It knows food, arena, observation and reward; how an arm reaches is plugged in f
 (:mod:`octobench.envs` wires in the NN-ES primitives of :mod:`octobench.control`).
 """
 
-from octobench.tasks.config import ForagingConfig
+from octobench.tasks.config import OBSTACLE_SHAPES, ForagingConfig
 from octobench.tasks.foraging import (
     CRAWL,
     EPISODE_STATS,
@@ -15,10 +15,28 @@ from octobench.tasks.foraging import (
     StepOutput,
 )
 from octobench.tasks.observation import ObservationLayout
-from octobench.tasks.scenarios import forage_1arm, forage_2arm, forage_4arm, sample_food
+from octobench.tasks.obstacles import (
+    CIRCLE,
+    NO_SECTION,
+    RECTANGLE,
+    Obstacles,
+    in_footprint,
+    occluded,
+    plane_sections,
+    sample_obstacles,
+)
+from octobench.tasks.scenarios import (
+    forage_1arm,
+    forage_2arm,
+    forage_4arm,
+    forage_4arm_obstacles,
+    sample_food,
+)
 
 __all__ = [
-    "CRAWL", "EPISODE_STATS", "REACH", "ForagingConfig", "ForagingTask", "ObservationLayout",
-    "ReachCandidates", "ReachResult", "StepOutput", "forage_1arm", "forage_2arm", "forage_4arm",
-    "sample_food",
+    "CIRCLE", "CRAWL", "EPISODE_STATS", "NO_SECTION", "OBSTACLE_SHAPES", "REACH", "RECTANGLE",
+    "ForagingConfig", "ForagingTask", "ObservationLayout", "Obstacles", "ReachCandidates",
+    "ReachResult", "StepOutput", "forage_1arm", "forage_2arm", "forage_4arm",
+    "forage_4arm_obstacles", "in_footprint", "occluded", "plane_sections", "sample_food",
+    "sample_obstacles",
 ]

@@ -16,6 +16,7 @@ from octobench.sim import TM, ArmConfig, static_map
 
 PHYSICS_MODES = ("static", "dynamic")
 FOOD_LAYOUTS = ("band", "arena")
+OBSTACLE_SHAPES = ("sphere", "box")
 
 
 @functools.lru_cache(maxsize=16)
@@ -68,6 +69,26 @@ class ForagingConfig:
     """Dynamic physics: a motion has settled when no node moves faster than this (L0/s)."""
     plane_tolerance: float = 1e-6
     """An item is in an arm's plane when its lateral offset is at most this (L0)."""
+    n_obstacles: int = 0
+    """Obstacles per episode (SPEC 6); more than 0 needs ``physics = "dynamic"`` and an arena."""
+    obstacle_shapes: tuple[str, ...] = ("sphere", "box")
+    """Names from ``OBSTACLE_SHAPES``; each obstacle's shape is drawn uniformly from them."""
+    obstacle_size: tuple[float, float] = (0.15, 0.3)
+    """(min, max) of a sphere's radius and of each half-extent of a box (drawn independently;
+    boxes are axis-aligned in the world), L0."""
+    obstacle_clearance: float = 0.1
+    """Least gap (L0) between an obstacle and every food item (3D), between its footprint and the
+    start, and between its bottom and the top of the resting arm (obstacles float above it)."""
+    reflex: bool = False
+    """The sensory reflex of SPEC 6 (needs ``physics = "dynamic"``)."""
+    reflex_increase: float = 0.5
+    """Reflex: how much the contact-side longitudinal muscle's activation increases, in [0, 1]."""
+    reflex_muscle_time: float = 0.5
+    """Reflex: the muscles follow the reflex's switches at one full swing per this many seconds
+    (the waves themselves are instantaneous). On 27 arm-obstacle encounters of one arm (4
+    targets, circles of 0.1 L0 on a grid; /tmp scan while writing it), 0.1 s diverged in 16 of
+    them, 0.2 s in 2, 0.3 and 0.5 s in none; 0.5 s with an increase of 0.5 got the tip past 11 of
+    the 24 obstacles it was stuck on without the reflex (0.2: 7, 1.0: 13 with one divergence)."""
     arm: ArmConfig = field(default_factory=ArmConfig)
     """The arm of every agent (SPEC 1)."""
 
@@ -82,10 +103,14 @@ class ForagingConfig:
             fail("arm_directions_deg", "a non-empty tuple of finite angles in degrees")
         if len({round(d % 360.0, 9) for d in dirs}) != len(dirs):
             fail("arm_directions_deg", "distinct directions (two arms in one plane)")
+        def integer(v: object) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool)
+
         for name in ("n_food", "observed_food", "max_steps"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+            if not (integer(getattr(self, name)) and getattr(self, name) >= 1):
                 fail(name, "an integer >= 1")
+        if not (integer(self.n_obstacles) and self.n_obstacles >= 0):
+            fail("n_obstacles", "an integer >= 0")
         if self.food_layout not in FOOD_LAYOUTS:
             fail("food_layout", f"one of {FOOD_LAYOUTS}")
         if self.physics not in PHYSICS_MODES:
@@ -94,7 +119,7 @@ class ForagingConfig:
             return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
         for name in ("band_length", "capture_radius", "dynamic_budget_s", "settle_speed",
-                     "plane_tolerance"):
+                     "plane_tolerance", "obstacle_clearance", "reflex_muscle_time"):
             if not (number(getattr(self, name)) and getattr(self, name) > 0):
                 fail(name, "a finite number > 0")
         for name in ("gamma", "phi", "crawl_energy"):
@@ -113,6 +138,22 @@ class ForagingConfig:
                 fail("arena", "None or a tuple of >= 3 (x, z) vertices")
         if self.food_layout == "arena" and self.arena is None:
             fail("arena", "a polygon when food_layout is 'arena'")
+        shapes = self.obstacle_shapes
+        if not (isinstance(shapes, tuple) and shapes and all(s in OBSTACLE_SHAPES for s in shapes)):
+            fail("obstacle_shapes", f"a non-empty tuple of names from {OBSTACLE_SHAPES}")
+        size = self.obstacle_size
+        if not (finite_pair(size) and 0 < size[0] <= size[1]):
+            fail("obstacle_size", "a pair (min, max) of finite numbers with 0 < min <= max")
+        if not isinstance(self.reflex, bool):
+            fail("reflex", "True or False")
+        if not (number(self.reflex_increase) and 0 <= self.reflex_increase <= 1):
+            fail("reflex_increase", "a number in [0, 1]")
+        if self.n_obstacles and self.physics != "dynamic":
+            fail("n_obstacles", "0 unless physics is 'dynamic' (obstacles need the simulator)")
+        if self.n_obstacles and self.arena is None:
+            fail("n_obstacles", "0 when arena is None (obstacles are placed in the arena)")
+        if self.reflex and self.physics != "dynamic":
+            fail("reflex", "False unless physics is 'dynamic' (the reflex needs the simulator)")
         if not isinstance(self.arm, ArmConfig):
             fail("arm", "an ArmConfig")
         if self.food_layout == "band" and self.band_length < self.crawl_step:

@@ -12,9 +12,15 @@ layer above:
 Decisions where SPEC 5 is silent (also in the README):
 - "Ahead of the base" means a forward coordinate > 0: food at the head's own grid point lies in no
   arm's plane until the head moves off it.
-- Crawls move the head by the sum of the crawling arms' d_i; when that would leave the arena the
-  whole move is cancelled (the head stays) and the crawl cost is still paid. Phi is applied once
-  per step (it is 0 or Phi).
+- Crawls move the head by the sum of the crawling arms' d_i; when that would leave the arena or
+  end in an obstacle's footprint (SPEC 6) the whole move is cancelled (the head stays) and the
+  crawl cost is still paid. Phi is applied once per step (it is 0 or Phi).
+- Obstacles (SPEC 6, :mod:`octobench.tasks.obstacles`) hide the items behind them from the
+  observation only: ``reachable`` and ``reach_candidates`` still use W alone, so *reach all*
+  attempts every item in W, hidden or not (the low-level controller knows where the food is;
+  occlusion limits only what the policy sees). The nearest-item entry of the observation ignores
+  occlusion too. Each reaching arm's candidates carry the sections of its plane, for the
+  simulator; its encounters with obstacles are counted per episode when the executor reports them.
 - Per-arm reward = the arm's own term (-E_c, or -E_r + gamma x its items) - Phi / I; the team
   reward is their sum, so summing the agents' rewards gives paper eq. multi_arm_reward exactly.
 - A crawl step, for the metrics, is a step in which at least one arm crawled.
@@ -29,6 +35,7 @@ import numpy as np
 from octobench.tasks.config import ForagingConfig
 from octobench.tasks.geometry import arm_frames, inside_polygon
 from octobench.tasks.observation import ObservationLayout
+from octobench.tasks.obstacles import Obstacles, in_footprint, occluded, plane_sections, sample_obstacles
 from octobench.tasks.scenarios import Region, sample_food
 
 REACH, CRAWL = 0, 1
@@ -47,6 +54,8 @@ class ReachCandidates(NamedTuple):
     """(A, M) food index, -1 for padding."""
     valid: np.ndarray
     """(A, M) bool, False for padding."""
+    obstacles: np.ndarray
+    """(A, K, 5) the obstacle sections in the arm's plane (rows of :func:`plane_sections`)."""
 
 
 class ReachResult(NamedTuple):
@@ -56,6 +65,10 @@ class ReachResult(NamedTuple):
     """(A, M) bool: the tip came within the capture radius of that item."""
     energy: np.ndarray
     """(A,) muscle energy spent, E_r (paper eq. Ereach)."""
+    encounters: np.ndarray | None = None
+    """(A,) int, optional: motor steps of the reach in which the arm touched an obstacle."""
+    overcome: np.ndarray | None = None
+    """(A,) int, optional: of those, the ones whose target was captured anyway."""
 
 
 class StepOutput(NamedTuple):
@@ -74,14 +87,17 @@ class StepOutput(NamedTuple):
     phi: np.ndarray
     """(B,) bool: the penalty Phi was applied."""
     cancelled: np.ndarray
-    """(B,) bool: a crawl was cancelled by the arena boundary."""
+    """(B,) bool: a crawl was cancelled, by the arena boundary or by an obstacle."""
+    blocked: np.ndarray
+    """(B,) bool: a crawl was cancelled because the head would end in an obstacle's footprint."""
 
 
 class ForagingTask:
     """B foraging episodes of one :class:`ForagingConfig`.
 
     ``workspace`` (W) decides reachability and ``attention`` (V) observability; both are
-    :class:`~octobench.tasks.scenarios.Region` objects in the arm frame (L0).
+    :class:`~octobench.tasks.scenarios.Region` objects in the arm frame (L0). ``obstacles`` holds
+    each episode's obstacles (:class:`~octobench.tasks.obstacles.Obstacles`, arrays (B, K, ...)).
     """
 
     def __init__(self, config: ForagingConfig, num_envs: int, workspace: Region,
@@ -102,6 +118,9 @@ class ForagingTask:
         self.crawl_counts = np.zeros((b, i), dtype=np.int64)
         self.steps = np.zeros(b, dtype=np.int64)
         self.prev_actions = np.zeros((b, i), dtype=np.int64)
+        k = config.n_obstacles
+        self.obstacles = Obstacles(np.zeros((b, k), dtype=np.int64), np.zeros((b, k, 3)),
+                                   np.zeros((b, k, 3)))  # (B, K) of each row's episode
         self.episode = {name: np.zeros(b) for name in EPISODE_STATS}
         self._rngs: list[np.random.Generator | None] = [None] * b
         self.reset()
@@ -114,8 +133,8 @@ class ForagingTask:
 
     def reset(self, indices: object = None, seeds: list[int | None] | None = None) -> None:
         """Start new episodes in the selected rows. Row ``k`` with seed s draws its food from
-        ``numpy.random.default_rng(s)``; a None seed continues the row's generator (a fresh,
-        entropy-seeded one if it has none)."""
+        ``numpy.random.default_rng(s)``, then its obstacles from the same generator; a None seed
+        continues the row's generator (a fresh, entropy-seeded one if it has none)."""
         idx = _indices(indices, self.num_envs)
         if seeds is None:
             seeds = [None] * idx.size
@@ -129,6 +148,11 @@ class ForagingTask:
             if seed is not None or self._rngs[row] is None:
                 self._rngs[row] = np.random.default_rng(seed)
             self.food[row] = sample_food(self.config, self.workspace, self._rngs[row])
+            if self.config.n_obstacles:
+                drawn = sample_obstacles(self.config, self.food[row], self.workspace,
+                                         self._rngs[row])
+                for array, value in zip(self.obstacles, drawn, strict=True):
+                    array[row] = value
         self.alive[idx] = True
         self.crawl_counts[idx] = 0
         self.steps[idx] = 0
@@ -158,10 +182,21 @@ class ForagingTask:
         """(B, I, T) bool: uncollected food in arm i's plane inside its workspace W."""
         return self._in_region(self.workspace, *self.arm_coordinates())
 
+    def sections(self) -> np.ndarray:
+        """(B, I, K, 5) the obstacle sections cut by each arm's plane at the current head
+        (:func:`~octobench.tasks.obstacles.plane_sections`)."""
+        return plane_sections(self.obstacles, self.head, self._directions)
+
+    def _blocked(self, heads: np.ndarray) -> np.ndarray:
+        """(B, ...) bool: heads (B, ..., 2) that lie in an obstacle's footprint."""
+        if not self.config.n_obstacles:
+            return np.zeros(heads.shape[:-1], dtype=bool)
+        return in_footprint(self.obstacles, heads)
+
     def wall_flags(self) -> np.ndarray:
-        """(B, I) bool: arm i's crawl alone would leave the arena."""
+        """(B, I) bool: arm i's crawl alone would leave the arena or enter an obstacle's footprint."""
         ahead = self.head[:, None, :] + self._step * self._directions[None, :, :]
-        return ~inside_polygon(ahead, self._arena)
+        return ~inside_polygon(ahead, self._arena) | self._blocked(ahead)
 
     # ---- the two halves of a step ----------------------------------------------------------
     def reach_candidates(self, reaching: np.ndarray, within_workspace: bool = True
@@ -181,7 +216,10 @@ class ForagingTask:
         food = np.where(valid, order, -1)
         targets = np.stack([np.take_along_axis(forward[env, arm], order, axis=1),
                             np.take_along_axis(height[env, arm], order, axis=1)], axis=-1)
-        return ReachCandidates(env, arm, np.where(valid[..., None], targets, 0.0), food, valid)
+        sections = (self.sections()[env, arm] if self.config.n_obstacles
+                    else np.zeros((len(env), 0, 5)))
+        return ReachCandidates(env, arm, np.where(valid[..., None], targets, 0.0), food, valid,
+                               sections)
 
     def step(self, actions: np.ndarray, candidates: ReachCandidates, result: ReachResult
              ) -> StepOutput:
@@ -207,7 +245,9 @@ class ForagingTask:
         displacement = crawl.astype(np.float64) @ self._directions
         cancelled_out = any_crawl & np.all(np.abs(displacement) < 1e-12, axis=1)
         new_head = np.asarray(cfg.start) + self._step * (counts @ self._directions)
-        cancelled = any_crawl & ~cancelled_out & ~inside_polygon(new_head, self._arena)
+        tried = any_crawl & ~cancelled_out
+        blocked = tried & self._blocked(new_head)
+        cancelled = (tried & ~inside_polygon(new_head, self._arena)) | blocked
         moves = any_crawl & ~cancelled_out & ~cancelled
         self.crawl_counts[moves] = counts[moves]
 
@@ -226,7 +266,12 @@ class ForagingTask:
         ep["muscle_energy"] += energy.sum(axis=1)
         ep["crawl_steps"] += any_crawl
         ep["steps"] += 1
-        return StepOutput(rewards, team, terminated, truncated, collected, energy, phi, cancelled)
+        for name, value in (("obstacle_encounters", result.encounters),
+                            ("encounters_overcome", result.overcome)):
+            if value is not None:
+                np.add.at(ep[name], candidates.env, value)
+        return StepOutput(rewards, team, terminated, truncated, collected, energy, phi, cancelled,
+                          blocked)
 
     # ---- observation -----------------------------------------------------------------------
     def observations(self) -> np.ndarray:
@@ -235,6 +280,8 @@ class ForagingTask:
         b, i, f = self.num_envs, cfg.n_arms, cfg.observed_food
         forward, height, in_plane = self.arm_coordinates()
         visible = self._in_region(self.attention, forward, height, in_plane)
+        if cfg.n_obstacles:  # items behind an obstacle are hidden (SPEC 6)
+            visible &= ~occluded(self.sections(), forward, height)
         distance = np.where(visible, np.hypot(forward, height), np.inf)
         order = np.argsort(distance, axis=2, kind="stable")[:, :, :f]
         near = np.take_along_axis(distance, order, axis=2)
@@ -271,7 +318,8 @@ class ForagingTask:
 
 
 #: Per-episode accumulators kept in ``ForagingTask.episode``.
-EPISODE_STATS = ("return", "food_collected", "muscle_energy", "crawl_steps", "steps")
+EPISODE_STATS = ("return", "food_collected", "muscle_energy", "crawl_steps", "steps",
+                 "obstacle_encounters", "encounters_overcome")
 
 
 def _indices(indices: object, n: int) -> np.ndarray:

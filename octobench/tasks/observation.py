@@ -3,8 +3,9 @@
 Layout for F observed items and I arms (length 2 F + 1 + I + 2, float32):
 
 - ``food``: F pairs (distance, elevation / pi) of the closest uncollected items in the arm's plane
-  inside its attention space V, relative to the arm's base, sorted by distance; (0, 0) if missing.
-- ``wall``: 1 when the arm's crawl alone would leave the arena.
+  inside its attention space V and not hidden behind an obstacle, relative to the arm's base, sorted
+  by distance; (0, 0) if missing.
+- ``wall``: 1 when the arm's crawl alone would leave the arena or end in an obstacle's footprint.
 - ``previous_actions``: the previous action of every arm (0 reach all, 1 crawl; 0 at the start).
 - ``nearest``: (forward, lateral) in the arm's frame (L0) of the nearest uncollected item anywhere
   but at the head's own grid point ((0, 0) when none is left), so an arm with nothing in view can

@@ -51,6 +51,14 @@ def forage_4arm(**overrides: object) -> ForagingConfig:
                              **overrides})
 
 
+def forage_4arm_obstacles(**overrides: object) -> ForagingConfig:
+    """:func:`forage_4arm` with 8 obstacles (SPEC 6), in dynamic physics, with a motor step
+    budget of 5 s: a free reach settles within 2.9 s (``octobench.sim.ArmConfig``), while an arm
+    the reflex keeps moving along an obstacle would otherwise run the full 8 s on every attempt."""
+    return forage_4arm(**{"physics": "dynamic", "n_obstacles": 8, "dynamic_budget_s": 5.0,
+                          **overrides})
+
+
 def _reachable_somewhere(heights: np.ndarray, workspace: Region, crawl_step: float) -> np.ndarray:
     x_max = workspace.extent[1]
     k = np.arange(1, int(np.floor(x_max / crawl_step)) + 1)
