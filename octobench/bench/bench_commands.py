@@ -15,6 +15,7 @@ import pandas as pd
 from baselines.checkpoints import checkpoint_path, train_command
 from octobench.bench import plots, tables
 from octobench.bench.leaderboard import leaderboard_rows, update_leaderboard
+from octobench.bench.metrics import OBSTACLE_METRIC_NAMES
 from octobench.bench.results import EpisodeStore, atomic_write_text, export_marl_eval, read_manifest
 from octobench.bench.runner import BenchConfig, Unit, evaluate, run_bench
 
@@ -38,6 +39,12 @@ def format_tables(df: pd.DataFrame) -> str:
     for env_id in sorted(df["env_id"].unique()):
         out.append(f"\n## {env_id}\n")
         out.append(tables.format_table(summary, env_id))
+        if summary[(summary["env_id"] == env_id)]["metric"].isin(OBSTACLE_METRIC_NAMES).any():
+            out.append("\narm-obstacle encounters per episode (motor steps that touched an "
+                       "obstacle, and those that still captured their target):\n")
+            out.append(tables.format_table(summary, env_id, OBSTACLE_METRIC_NAMES))
+            out.append("\ntotal over all episodes:\n")
+            out.append(tables.markdown_table(tables.obstacle_totals(df, env_id)))
         rows = seeds[seeds["env_id"] == env_id] if len(seeds) else seeds
         if len(rows):
             rows = rows[rows["metric"].isin(["food_collected_pct", "net_energy"])]

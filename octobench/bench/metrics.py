@@ -43,8 +43,15 @@ METRICS: tuple[Metric, ...] = (
     Metric("return", "undiscounted sum of team rewards", True),
     Metric("wall_time_s", "wall-clock time of the episode (s)", False),
 )
+#: Metrics only the obstacle envs have (SPEC 6); a record holds both or neither.
+OBSTACLE_METRICS: tuple[Metric, ...] = (
+    Metric("obstacle_encounters", "motor steps in which an arm touched an obstacle (count)", False),
+    Metric("encounters_overcome", "of those, motor steps that still captured their target (count)",
+           True),
+)
 METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS)
-METRIC_BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS}
+OBSTACLE_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in OBSTACLE_METRICS)
+METRIC_BY_NAME: dict[str, Metric] = {m.name: m for m in (*METRICS, *OBSTACLE_METRICS)}
 KEY_COLUMNS: tuple[str, ...] = ("env_id", "policy", "train_seed", "episode_seed")
 LONG_COLUMNS: tuple[str, ...] = (*KEY_COLUMNS, "metric", "value")
 RECORD_KEYS: tuple[str, ...] = (*KEY_COLUMNS, *METRIC_NAMES)
@@ -103,9 +110,13 @@ def validate_record(record: Mapping[str, Any]) -> dict[str, Any]:
     missing = [k for k in RECORD_KEYS if k not in record]
     if missing:
         raise KeyError(f"episode record lacks {missing} (has {sorted(record)})")
-    unknown = sorted(set(record) - set(RECORD_KEYS))
+    unknown = sorted(set(record) - set(RECORD_KEYS) - set(OBSTACLE_METRIC_NAMES))
     if unknown:
-        raise KeyError(f"episode record has unknown keys {unknown}; allowed: {list(RECORD_KEYS)}")
+        raise KeyError(f"episode record has unknown keys {unknown}; allowed: {list(RECORD_KEYS)} "
+                       f"and, in obstacle envs, {list(OBSTACLE_METRIC_NAMES)}")
+    optional = [k for k in OBSTACLE_METRIC_NAMES if k in record]
+    if optional and len(optional) != len(OBSTACLE_METRIC_NAMES):
+        raise KeyError(f"episode record has {optional} but not all of {list(OBSTACLE_METRIC_NAMES)}")
     out: dict[str, Any] = {}
     for key in ("env_id", "policy"):
         if not isinstance(record[key], str) or not record[key]:
@@ -116,7 +127,7 @@ def validate_record(record: Mapping[str, Any]) -> dict[str, Any]:
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
             raise TypeError(f"episode record {key} must be an int, got {value!r}")
         out[key] = int(value)
-    for key in METRIC_NAMES:
+    for key in (*METRIC_NAMES, *optional):
         try:
             out[key] = float(record[key])
         except (TypeError, ValueError) as err:
@@ -128,7 +139,7 @@ def _metric_order(column: pd.Series) -> pd.Series:
     """Sort key: metrics in `METRICS` order, any other column unchanged."""
     if column.name != "metric":
         return column
-    order = {name: i for i, name in enumerate(METRIC_NAMES)}
+    order = {name: i for i, name in enumerate((*METRIC_NAMES, *OBSTACLE_METRIC_NAMES))}
     return column.map(lambda m: order.get(m, len(order)))
 
 
@@ -146,11 +157,15 @@ def long_format(records: Iterable[Mapping[str, Any]]) -> pd.DataFrame:
             "train_seed": pd.Series(dtype="int64"), "episode_seed": pd.Series(dtype="int64"),
             "metric": pd.Series(dtype=str), "value": pd.Series(dtype="float64"),
         })
-    wide = pd.DataFrame(rows, columns=list(RECORD_KEYS))
+    optional = [k for k in OBSTACLE_METRIC_NAMES if any(k in r for r in rows)]
+    wide = pd.DataFrame(rows, columns=[*RECORD_KEYS, *optional])
     if wide.duplicated(list(KEY_COLUMNS)).any():
         dup = wide.loc[wide.duplicated(list(KEY_COLUMNS)), list(KEY_COLUMNS)].iloc[0].tolist()
         raise ValueError(f"duplicate episode record for {dup}")
-    long = wide.melt(id_vars=list(KEY_COLUMNS), value_vars=list(METRIC_NAMES), var_name="metric")
+    long = wide.melt(id_vars=list(KEY_COLUMNS), value_vars=[*METRIC_NAMES, *optional],
+                     var_name="metric")
+    if optional:  # records of envs without obstacles have none
+        long = long[~(long["metric"].isin(optional) & long["value"].isna())]
     long = long.astype({"train_seed": "int64", "episode_seed": "int64", "value": "float64"})
     return sort_long(long[list(LONG_COLUMNS)])
 

@@ -27,7 +27,7 @@ import octobench.envs
 from baselines.checkpoints import checkpoint_path, shipped_seeds
 from baselines.common import EnvInfo
 from baselines.registry import BASELINES, baseline
-from octobench.bench.metrics import episode_metrics
+from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, episode_metrics
 from octobench.bench.results import EpisodeStore, read_manifest, write_manifest
 
 EPISODE_SEED_BASE = 0
@@ -127,12 +127,14 @@ def _run_batch(unit: Unit, info: EnvInfo, policy, seeds: list[int]) -> list[dict
         done |= newly
     wall = (time.perf_counter() - start) / len(seeds)
     cfg = info.config
+    obstacle_metrics = OBSTACLE_METRIC_NAMES if cfg.n_obstacles else ()
     return [{"env_id": unit.env_id, "policy": unit.policy, "train_seed": unit.train_seed,
              "episode_seed": int(seed),
              **episode_metrics(int(stats["food_collected"][k]), cfg.n_food,
                                float(stats["muscle_energy"][k]), int(stats["steps"][k]),
                                int(stats["crawl_steps"][k]), float(stats["return"][k]), cfg.gamma,
-                               wall)}
+                               wall),
+             **{name: int(stats[name][k]) for name in obstacle_metrics}}
             for k, seed in enumerate(seeds)]
 
 

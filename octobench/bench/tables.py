@@ -146,3 +146,17 @@ def format_table(summary: pd.DataFrame, env_id: str, metrics: Sequence[str] = TA
         ]
     return markdown_table(table)
 
+
+
+def obstacle_totals(df: pd.DataFrame, env_id: str) -> pd.DataFrame:
+    """Per policy of ``env_id``: arm-obstacle encounters and those overcome, summed over every
+    episode and training seed, and the share overcome (%)."""
+    _check_long(df)
+    sub = df[(df["env_id"] == env_id) & df["metric"].isin(["obstacle_encounters",
+                                                           "encounters_overcome"])]
+    totals = sub.pivot_table(index="policy", columns="metric", values="value", aggfunc="sum",
+                             sort=False).reset_index()
+    totals.columns.name = None
+    totals["overcome_pct"] = (100.0 * totals["encounters_overcome"]
+                              / totals["obstacle_encounters"].where(totals["obstacle_encounters"] > 0))
+    return totals[["policy", "obstacle_encounters", "encounters_overcome", "overcome_pct"]].round(1)

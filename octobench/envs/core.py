@@ -17,11 +17,19 @@ import numpy as np
 from gymnasium import spaces
 
 from octobench.control import NNESController, Workspace, default_controller
-from octobench.control.primitives import Reacher, ReachOutcome
+from octobench.control.primitives import ReachContact, Reacher, ReachOutcome
 from octobench.control.workspace import default_workspace_path
 from octobench.envs.spaces import box, observation_bounds, stack_box
 from octobench.sim import ArmConfig
-from octobench.tasks import CRAWL, REACH, ForagingConfig, ForagingTask, ReachResult, StepOutput
+from octobench.tasks import (
+    CRAWL,
+    REACH,
+    ForagingConfig,
+    ForagingTask,
+    ReachCandidates,
+    ReachResult,
+    StepOutput,
+)
 
 
 @functools.lru_cache(maxsize=4)
@@ -59,6 +67,12 @@ class ForagingBatch:
         self.state_space = stack_box(self.observation_space, config.n_arms)
         #: (B, I, 2, N+1) each arm's shape after the last step, in its frame (L0), for rendering.
         self.shapes = np.zeros((num_envs, config.n_arms, 2, config.arm.n_elements + 1))
+        #: What each arm felt of the obstacles in the last step, (B, I) each (see
+        #: :class:`~octobench.control.primitives.ReachContact`; zeros and NaN without contact).
+        shape = (num_envs, config.n_arms)
+        self.contact = {"encounters": np.zeros(shape, np.int64),
+                        "overcome": np.zeros(shape, np.int64), "reflex": np.zeros(shape, bool),
+                        "force": np.zeros(shape), "contact_s": np.full(shape, np.nan)}
         self._rest_shape()
 
     def _rest_shape(self, indices: object = None) -> None:
@@ -93,17 +107,31 @@ class ForagingBatch:
         so reset them first (the trainer adapters do)."""
         actions = self.check_actions(actions)
         candidates = self.task.reach_candidates(actions == REACH)
-        outcome = self._reach(candidates.targets, candidates.valid)
-        out = self.task.step(actions, candidates, ReachResult(outcome.captured, outcome.energy))
+        outcome = self._reach(candidates)
+        contact = outcome.contact
+        result = ReachResult(outcome.captured, outcome.energy,
+                             None if contact is None else contact.encounters,
+                             None if contact is None else contact.overcome)
+        out = self.task.step(actions, candidates, result)
         self._store_shapes(candidates.env, candidates.arm, outcome, actions)
+        self._store_contact(candidates.env, candidates.arm, contact)
         return out
 
-    def _reach(self, targets: np.ndarray, valid: np.ndarray) -> ReachOutcome:
+    def _reach(self, candidates: ReachCandidates) -> ReachOutcome:
         cfg = self.config
         if cfg.physics == "dynamic":
-            return self.reacher.dynamic(targets, valid, cfg.capture_radius, cfg.dynamic_budget_s,
-                                        cfg.settle_speed)
-        return self.reacher.static(targets, valid, cfg.capture_radius)
+            return self.reacher.dynamic(candidates.targets, candidates.valid, cfg.capture_radius,
+                                        cfg.dynamic_budget_s, cfg.settle_speed,
+                                        candidates.obstacles, cfg.reflex, cfg.reflex_increase,
+                                        cfg.reflex_muscle_time)
+        return self.reacher.static(candidates.targets, candidates.valid, cfg.capture_radius)
+
+    def _store_contact(self, env: np.ndarray, arm: np.ndarray, contact: ReachContact | None) -> None:
+        for name, value in self.contact.items():
+            value[:] = np.nan if name == "contact_s" else 0
+        if contact is not None:
+            for name, value in self.contact.items():
+                value[env, arm] = getattr(contact, name)
 
     def _store_shapes(self, env: np.ndarray, arm: np.ndarray, outcome: ReachOutcome,
                       actions: np.ndarray) -> None:

@@ -152,6 +152,18 @@ class OctopusParallelEnv(ParallelEnv):
             self.render()
         return {agent: obs[i] for i, agent in enumerate(self.agents)}, infos
 
+    def _contact_info(self, arm: int) -> dict[str, object]:
+        """Obstacle envs: what arm ``arm`` felt in the step (SPEC 6): ``contact`` (it touched an
+        obstacle), ``contact_s`` (the most proximal point that touched, L0 from the base; None),
+        ``contact_force`` (largest total contact force, N), ``reflex`` (the reflex fired),
+        ``encounters`` and ``overcome`` (motor steps that touched, and those that still
+        captured their target)."""
+        c = {name: value[0, arm] for name, value in self.batch.contact.items()}
+        return {"contact": bool(c["encounters"] > 0),
+                "contact_s": None if np.isnan(c["contact_s"]) else float(c["contact_s"]),
+                "contact_force": float(c["force"]), "reflex": bool(c["reflex"]),
+                "encounters": int(c["encounters"]), "overcome": int(c["overcome"])}
+
     def step(self, actions: dict[str, object]):
         if not self.agents:
             raise RuntimeError("step() called with no live agents: the episode ended; call reset()")
@@ -182,6 +194,8 @@ class OctopusParallelEnv(ParallelEnv):
                             "energy": float(out.energy[0, i]),
                             "team_reward": float(out.team_reward[0]),
                             "phi": bool(out.phi[0]), "cancelled": bool(out.cancelled[0])}
+            if self.batch.config.n_obstacles:
+                infos[agent].update(self._contact_info(i))
             if done_t or done_f:
                 infos[agent]["episode"] = {k: float(v[0]) for k, v in self.batch.task.episode.items()}
         result = ({a: obs[i] for i, a in enumerate(agents)},

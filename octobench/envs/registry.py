@@ -14,9 +14,16 @@ import pettingzoo
 from octobench.envs.core import ForagingBatch
 from octobench.envs.e2e import EndToEndBatch
 from octobench.envs.parallel import OctopusParallelEnv
-from octobench.tasks import ForagingConfig, forage_1arm, forage_2arm, forage_4arm
+from octobench.tasks import (
+    ForagingConfig,
+    forage_1arm,
+    forage_2arm,
+    forage_4arm,
+    forage_4arm_obstacles,
+)
 
-SCENARIOS = {"1arm": forage_1arm, "2arm": forage_2arm, "4arm": forage_4arm}
+SCENARIOS = {"1arm": forage_1arm, "2arm": forage_2arm, "4arm": forage_4arm,
+             "4arm-obstacles": forage_4arm_obstacles}
 #: Keyword arguments of ``make`` that are not ForagingConfig fields.
 ENV_ARGUMENTS = ("render_mode", "max_cycles")
 
@@ -92,6 +99,11 @@ def _register_defaults() -> None:
         register(EnvSpec(f"octobench/forage-{arms}-dynamic-v0", arms,
                          config_overrides={"physics": "dynamic"},
                          description=f"{arms[0]} arm(s), every motion in the simulator (SPEC 5.6)"))
+    register(EnvSpec("octobench/forage-4arm-obstacles-v0", "4arm-obstacles",
+                     description="4 arms among obstacles, dynamic physics, no reflex (SPEC 6)"))
+    register(EnvSpec("octobench/forage-4arm-obstacles-reflex-v0", "4arm-obstacles",
+                     config_overrides={"reflex": True},
+                     description="4 arms among obstacles, dynamic physics, sensory reflex (SPEC 6)"))
     register(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end",
                      description="1 arm, end-to-end: muscle-activation coefficients + crawl (SPEC 7)"))
 

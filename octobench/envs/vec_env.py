@@ -38,19 +38,23 @@ from tensordict import TensorDict
 from octobench.envs.registry import make_batch
 
 ROW_LAYOUTS = ("joint", "per_arm")
+REWARDS = ("own", "team")
 
 
 class RslRlVecEnv(VecEnv):
     """``num_envs`` episodes of ``env_id`` as rsl-rl rows (see the module docstring)."""
 
     def __init__(self, env_id: str, num_envs: int, rows: str = "joint", seed: int = 0,
-                 device: str = "cpu", **overrides: object) -> None:
+                 device: str = "cpu", reward: str = "own", **overrides: object) -> None:
         if rows not in ROW_LAYOUTS:
             raise ValueError(f"rows = {rows!r} is invalid: expected one of {ROW_LAYOUTS}")
+        if reward not in REWARDS:
+            raise ValueError(f"reward = {reward!r} is invalid: expected one of {REWARDS}")
         self.batch = make_batch(env_id, num_envs, **overrides)
         self.env_id, self.rows, self.seed = env_id, rows, seed
         self.n_episodes, self.n_arms = num_envs, self.batch.n_arms
         self.per_arm = rows == "per_arm"
+        self.team_rows = self.per_arm and reward == "team"
         self.num_envs = num_envs * self.n_arms if self.per_arm else num_envs
         self.discrete = isinstance(self.batch.action_space, spaces.Discrete)
         self.action_width = 1 if self.discrete else self.batch.action_space.shape[0]
@@ -58,7 +62,7 @@ class RslRlVecEnv(VecEnv):
         self.max_episode_length = self.batch.config.max_steps
         self.device = device
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=device)
-        self.cfg = {"env_id": env_id, "rows": rows, "seed": seed,
+        self.cfg = {"env_id": env_id, "rows": rows, "seed": seed, "reward": reward,
                     "config": dataclasses.asdict(self.batch.config)}
         self.batch.reset(seeds=[seed + k for k in range(num_envs)])
 
@@ -95,7 +99,10 @@ class RslRlVecEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         out = self.batch.step(self._actions(actions))
         done = out.terminated | out.truncated
-        rewards = out.rewards.reshape(-1) if self.per_arm else out.team_reward
+        if self.team_rows:
+            rewards = self._rows(out.team_reward)
+        else:
+            rewards = out.rewards.reshape(-1) if self.per_arm else out.team_reward
         log = self._finished_metrics(done)
         finished = np.flatnonzero(done)
         if finished.size:
