@@ -51,11 +51,15 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 #: lr 1e-3 / 0.01 (400 iterations): 69%, the extra exploration letting the arms find that only one
 #: of them should crawl. 4 arms central, seeds 0-2, 500 iterations: 23%, 51%, 100% with the
 #: defaults against 25%, 20%, 28%. 2 arms, 500 iterations, lr 1e-3 / 0.01: 62% (decentral) and
-#: 61% (central) against 59% and 47% with the defaults.
+#: 61% (central) against 59% and 47% with the defaults. Team reward on every arm's row (rather
+#: than the arm's own share), measured on validation episodes 10000-10099: 4 arms decentral
+#: seeds 0 and 1, 100% and 100% (the shipped own-share runs: 57.5% median on the benchmark
+#: seeds); 2 arms decentral seed 0, 58.7% (kept off there).
 SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float]] = {
     ("ppo-central", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
     ("ppo-decentral", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
-    ("ppo-decentral", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
+    ("ppo-decentral", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
+                                                    "team_reward": True},
 }
 
 
@@ -87,6 +91,9 @@ class PPOConfig:
     num_mini_batches: int = 4
     obs_normalization: bool = False
     """Running mean/std normalisation of the actor's and critic's inputs (rsl-rl's)."""
+    team_reward: bool = False
+    """``ppo-decentral``: train every arm's row on the team reward instead of its own share
+    (:class:`~octobench.envs.vec_env.RslRlVecEnv` ``reward="team"``)."""
     init_std: float = 1.0
     """Initial action std of the Gaussian (e2e only)."""
     seed: int = 0
@@ -193,7 +200,8 @@ def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
     shutil.rmtree(out_dir / "tensorboard", ignore_errors=True)  # one run per directory
     torch.manual_seed(config.seed)  # numpy: the envs draw from their own seeded generators
     env = _ProgressVecEnv(config.env_id, config.num_envs, rows=config.rows,
-                          seed=TRAIN_SEED_BASE * (config.seed + 1))
+                          seed=TRAIN_SEED_BASE * (config.seed + 1),
+                          reward="team" if config.team_reward else "own")
     shared = config.shared_trunk and config.policy == "ppo-central"
     start = time.perf_counter()
     total = config.iterations * config.num_steps_per_env
