@@ -6,6 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import octobench.envs
 from baselines.common import EnvInfo
 from baselines.greedy import GreedyPolicy
 from baselines.q_policy import MAX_ARMS as Q_MAX_ARMS
@@ -34,7 +35,7 @@ def _ppo(info: EnvInfo, checkpoint: Path | None, seed: int):
 
     if checkpoint is None:
         raise ValueError(f"a trained policy needs a checkpoint for {info.env_id}")
-    return PPOPolicy(checkpoint, info.env_id, seed=seed)
+    return PPOPolicy(checkpoint, octobench.envs.spec(info.env_id).checkpoint_env, seed=seed)
 
 
 BASELINES: dict[str, BaselineSpec] = {spec.name: spec for spec in (

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
+import octobench.envs
 from baselines.checkpoints import checkpoint_path, train_command
 from octobench.bench import plots, tables
 from octobench.bench.leaderboard import leaderboard_rows, update_leaderboard
@@ -141,7 +142,7 @@ def eval_policy(policy: str, env_id: str, checkpoint: str | None, episodes: int,
                          f"baselines registry")
     ckpt = Path(checkpoint) if checkpoint else None
     if ckpt is None and spec.trains:
-        ckpt = checkpoint_path(policy, env_id, seed)
+        ckpt = checkpoint_path(policy, octobench.envs.spec(env_id).checkpoint_env, seed)
         if not ckpt.is_file():
             raise FileNotFoundError(f"no shipped checkpoint {ckpt}; pass --checkpoint")
     unit = Unit(env_id, policy, seed if ckpt else -1, ckpt)

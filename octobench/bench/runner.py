@@ -84,11 +84,13 @@ def units(config: BenchConfig) -> tuple[list[Unit], list[str]]:
             if not spec.trains:
                 out.append(Unit(env_id, name, -1, None))
                 continue
-            seeds = config.train_seeds if config.train_seeds is not None else shipped_seeds(name, env_id)
+            trained_on = octobench.envs.spec(env_id).checkpoint_env
+            seeds = config.train_seeds if config.train_seeds is not None else \
+                shipped_seeds(name, trained_on)
             for seed in seeds:
                 key = f"{name}|{env_id}|{seed}"
                 path = Path(config.checkpoints[key]) if key in config.checkpoints else \
-                    checkpoint_path(name, env_id, seed)
+                    checkpoint_path(name, trained_on, seed)
                 if path.is_file():
                     out.append(Unit(env_id, name, seed, path))
                 else:

@@ -37,6 +37,14 @@ class EnvSpec:
     """``"hierarchical"`` (reach all / crawl) or ``"end-to-end"``."""
     config_overrides: dict = field(default_factory=dict)
     description: str = ""
+    policies_from: str = ""
+    """The id whose trained checkpoints are evaluated here (same observation and action
+    spaces): the static ids for their dynamic and obstacle variants, which are for evaluation
+    (SPEC 6: PPO is trained without obstacles). Empty: the id itself."""
+
+    @property
+    def checkpoint_env(self) -> str:
+        return self.policies_from or self.id
 
     def config(self, **overrides: object) -> ForagingConfig:
         return SCENARIOS[self.scenario](**{**self.config_overrides, **overrides})
@@ -98,11 +106,13 @@ def _register_defaults() -> None:
     for arms in ("1arm", "2arm", "4arm"):
         register(EnvSpec(f"octobench/forage-{arms}-dynamic-v0", arms,
                          config_overrides={"physics": "dynamic"},
+                         policies_from=f"octobench/forage-{arms}-v0",
                          description=f"{arms[0]} arm(s), every motion in the simulator (SPEC 5.6)"))
     register(EnvSpec("octobench/forage-4arm-obstacles-v0", "4arm-obstacles",
+                     policies_from="octobench/forage-4arm-v0",
                      description="4 arms among obstacles, dynamic physics, no reflex (SPEC 6)"))
     register(EnvSpec("octobench/forage-4arm-obstacles-reflex-v0", "4arm-obstacles",
-                     config_overrides={"reflex": True},
+                     config_overrides={"reflex": True}, policies_from="octobench/forage-4arm-v0",
                      description="4 arms among obstacles, dynamic physics, sensory reflex (SPEC 6)"))
     register(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end",
                      description="1 arm, end-to-end: muscle-activation coefficients + crawl (SPEC 7)"))
