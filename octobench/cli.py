@@ -193,6 +193,15 @@ def _envs(args: argparse.Namespace) -> None:
 def _render(args: argparse.Namespace) -> None:
     from octobench.bench.render_command import render_episode
 
+    if args.env_id == "reflex-demo":
+        from octobench.bench.reflex_demo import render_reflex_demo
+
+        try:
+            result = render_reflex_demo(Path(args.out or "results/render/reflex-demo.gif"))
+        except ValueError as exc:
+            raise SystemExit(_message(exc)) from None
+        _print(result, args.json)
+        return
     out = args.out or f"results/render/{args.env_id.rpartition('/')[2]}-{args.policy}-seed{args.seed}.gif"
     try:
         result = render_episode(args.env_id, args.policy, args.seed, Path(out),
@@ -207,7 +216,8 @@ def _add_env_commands(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--json", action="store_true", help="print one JSON object")
     sub.set_defaults(handler=_envs)
     sub = commands.add_parser("render", help="render one episode of an env id to a .gif or .mp4")
-    sub.add_argument("env_id", metavar="ID", help="a registered env id (see: octobench envs)")
+    sub.add_argument("env_id", metavar="ID", help="a registered env id (see: octobench envs), or "
+                     "reflex-demo: one arm reaching past an obstacle without and with the reflex")
     sub.add_argument("--policy", default="random", help="baseline to act: random or greedy "
                      "(greedy: hierarchical ids only)")
     sub.add_argument("--seed", type=int, default=0, help="reset seed (and the random policy's)")
