@@ -31,8 +31,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PatchCollection
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Rectangle
+
+from octobench.tasks import CIRCLE, NO_SECTION
+from octobench.tasks.obstacles import SPHERE
 
 if TYPE_CHECKING:
     from octobench.envs.core import ForagingBatch
@@ -55,6 +60,7 @@ FOOD_CMAP = "viridis"
 ARM_COLOURS = ("#0173b2", "#de8f05", "#029e73", "#cc78bc", "#d55e00", "#ca9161", "#fbafe4", "#949494")
 W_COLOUR, V_COLOUR = "#555555", "#999999"
 ACTION_NAMES = ("reach all", "crawl")
+OBSTACLE_COLOUR = "#9a9a9a"
 
 
 class Renderer:
@@ -106,6 +112,7 @@ class Renderer:
             half, centre = 0.5 * float(np.max(hi - lo)), 0.5 * (lo + hi)
             ax.set_xlim(centre[0] - half, centre[0] + half)
             ax.set_ylim(centre[1] - half, centre[1] + half)
+        self.footprints = self._obstacle_artist(ax)
         none = np.zeros(0)  # the changing artists are drawn in creation order: arms under food
         self.arms = [self._animated(ax.plot([], [], color=self._colour(i), lw=2.5, zorder=2,
                                             solid_capstyle="round")[0])
@@ -134,6 +141,7 @@ class Renderer:
         w_lines = [line[::2] for line in batch.workspace.boundary()]
         v_lines = [line[::2] for line in batch.attention.boundary()]
         self.sides, self.shapes, self.side_food, self.captions = [], [], [], []
+        self.side_obstacles: list[PatchCollection | None] = []
         for i in range(self.n_arms):
             r, c = divmod(i, cols)
             ax = self.figure.add_subplot(sub[r, c])
@@ -150,6 +158,7 @@ class Renderer:
                 ax.set_xlabel("forward (L0)", fontsize=7, labelpad=1)
             if c == 0:
                 ax.set_ylabel("height (L0)", fontsize=7, labelpad=1)
+            self.side_obstacles.append(self._obstacle_artist(ax))
             self.side_food.append(self._animated(ax.scatter(
                 np.zeros(0), np.zeros(0), s=14, c=np.zeros(0), cmap=FOOD_CMAP, norm=self.norm,
                 edgecolors="black", linewidths=0.3, zorder=3)))
@@ -158,6 +167,13 @@ class Renderer:
             self.captions.append(self._animated(ax.text(0.0, 1.03, "", transform=ax.transAxes,
                                                         fontsize=7, va="bottom", ha="left")))
             self.sides.append(ax)
+
+    def _obstacle_artist(self, ax) -> PatchCollection | None:
+        """Obstacle envs: a grey patch collection updated per frame (footprints or sections)."""
+        if not self.batch.config.n_obstacles:
+            return None
+        return self._animated(ax.add_collection(PatchCollection([], color=OBSTACLE_COLOUR,
+                                                                zorder=1)))
 
     def _colour(self, i: int) -> str:
         return ARM_COLOURS[i % len(ARM_COLOURS)]
@@ -192,6 +208,13 @@ class Renderer:
         self.food.set_offsets(food[alive][:, (0, 2)])
         self.food.set_array(food[alive, 1])
         self.eaten.set_offsets(food[~alive][:, (0, 2)])
+        if self.footprints is not None:
+            obstacles = task.obstacles
+            self.footprints.set_paths([
+                Circle((c[0], c[2]), h[0]) if kind == SPHERE else
+                Rectangle((c[0] - h[0], c[2] - h[2]), 2 * h[0], 2 * h[2])
+                for kind, c, h in zip(obstacles.shape[row], obstacles.centre[row],
+                                      obstacles.half_size[row], strict=True)])
         if self._arena is None:  # centred on the head snapped to WINDOW_SNAP: fewer redraws
             centre = WINDOW_SNAP * np.round(head / WINDOW_SNAP)
             xlim = (centre[0] - WINDOW_HALF_WIDTH, centre[0] + WINDOW_HALF_WIDTH)
@@ -204,7 +227,13 @@ class Renderer:
         batch, task = self.batch, self.batch.task
         forward, height, in_plane = task.arm_coordinates()
         started = task.steps[row] > 0
+        sections = task.sections()[row] if self.batch.config.n_obstacles else None
         for i in range(self.n_arms):
+            if sections is not None:
+                self.side_obstacles[i].set_paths([
+                    Circle((p[1], p[2]), p[3]) if p[0] == CIRCLE else
+                    Rectangle((p[1], p[3]), p[2] - p[1], p[4] - p[3])
+                    for p in sections[i] if p[0] != NO_SECTION])
             shape = batch.shapes[row, i]
             self.shapes[i].set_data(shape[0], shape[1])
             mask = in_plane[row, i]
