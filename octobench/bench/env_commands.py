@@ -25,6 +25,7 @@ from octobench.sim import ArmConfig
 
 SPEED_ENV_ID = "octobench/forage-4arm-v0"
 DYNAMIC_ENV_ID = "octobench/forage-4arm-dynamic-v0"
+OBSTACLE_ENV_ID = "octobench/forage-4arm-obstacles-reflex-v0"
 
 
 @contextlib.contextmanager
@@ -94,10 +95,10 @@ def dynamic_reaches(n_targets: int, seed: int = 0) -> dict:
             "dynamic_reach_capture_rate": float(np.mean(captured))}
 
 
-def dynamic_episode(seed: int = 0) -> dict:
-    """A whole 4-arm dynamic episode with the greedy baseline."""
-    env = octobench.envs.make(DYNAMIC_ENV_ID)
-    policy = GreedyPolicy(EnvInfo.of(DYNAMIC_ENV_ID))
+def dynamic_episode(seed: int = 0, env_id: str = DYNAMIC_ENV_ID, name: str = "dynamic") -> dict:
+    """A whole 4-arm dynamic episode of ``env_id`` with the greedy baseline."""
+    env = octobench.envs.make(env_id)
+    policy = GreedyPolicy(EnvInfo.of(env_id))
     obs, _ = env.reset(seed=seed)
     start, steps, food = time.perf_counter(), 0, 0
     while env.agents:
@@ -105,8 +106,8 @@ def dynamic_episode(seed: int = 0) -> dict:
         obs, _, _, _, infos = env.step(act_on_dict(policy, obs, agents))
         steps += 1
         food += sum(infos[a]["collected"] for a in agents)
-    return {"dynamic_episode_s": time.perf_counter() - start, "dynamic_episode_steps": steps,
-            "dynamic_episode_food": food}
+    return {f"{name}_episode_s": time.perf_counter() - start, f"{name}_episode_steps": steps,
+            f"{name}_episode_food": food}
 
 
 def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dict:
@@ -118,7 +119,10 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
         batched_1arm = batched_static("octobench/forage-1arm-v0", num_envs, steps)
         pz = pettingzoo_static(SPEED_ENV_ID, 20 if quick else 400)
         reaches = dynamic_reaches(3 if quick else 20)
-        episode = dynamic_episode() if not quick else {}
+        episode = {} if quick else {
+            **dynamic_episode(),
+            **dynamic_episode(env_id=OBSTACLE_ENV_ID, name="obstacle_reflex"),
+            **dynamic_episode(env_id=OBSTACLE_ENV_ID.replace("-reflex", ""), name="obstacle")}
     n_arms = 4
     return {
         "env_id": SPEED_ENV_ID,

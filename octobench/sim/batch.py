@@ -16,6 +16,7 @@ units; positions are in each arm's own plane (x forward along the straight arm, 
 from __future__ import annotations
 
 import math
+import numbers
 from typing import NamedTuple
 
 import numpy as np
@@ -83,7 +84,7 @@ class ArmBatch:
         self._director = np.zeros((n_arms, 2, n))
         self._activations = np.zeros((n_arms, 3, n - 1))
         self._activation_start = np.zeros((n_arms, 3, n - 1))  # the ramp's start, for the reflex
-        self._muscle = np.zeros((n_arms, 3, n - 1))  # the muscles' activation under the reflex
+        self._reflex_offset = np.zeros((n_arms, 3, n - 1))  # the reflex's change to the muscles
         # Muscle loads ramp from *_start to the target loads of the commanded activations.
         self._tension_start = np.zeros((n_arms, n))
         self._tension = np.zeros((n_arms, n))
@@ -122,7 +123,7 @@ class ArmBatch:
         self._state.omega[idx] = 0.0
         self._activations[idx] = 0.0
         self._activation_start[idx] = 0.0
-        self._muscle[idx] = 0.0
+        self._reflex_offset[idx] = 0.0
         self._obstacles[idx] = 0.0
         self._reflex[idx] = False
         self.reset_contact_stats(idx)
@@ -198,7 +199,7 @@ class ArmBatch:
         batch)."""
         if not isinstance(enabled, (bool, np.bool_)):
             raise ValueError(f"enabled = {enabled!r} is invalid: expected True or False")
-        if not (isinstance(increase, (int, float)) and not isinstance(increase, bool)
+        if not (isinstance(increase, numbers.Real) and not isinstance(increase, (bool, np.bool_))
                 and 0.0 <= increase <= 1.0):
             raise ValueError(f"increase = {increase!r} is invalid: expected a number in [0, 1]")
         _check_duration(muscle_time, "muscle_time")
@@ -248,7 +249,6 @@ class ArmBatch:
         self._tension_start[idx] = self._tension[idx]
         self._couple_start[idx] = self._couple[idx]
         self._activation_start[idx] = self._activations[idx]
-        self._muscle[idx] = self._activations[idx]
         shape = static_map(self.params, self._activations[idx],
                            self._state.position[idx, :, 0], self._state.theta[idx, 0])
         self.set_state(RodState(shape.centreline, np.zeros_like(shape.centreline),
@@ -300,11 +300,12 @@ class ArmBatch:
                     return tips[: k + 1], elapsed
         return tips, elapsed
 
-    def _backup(self) -> tuple[RodState, np.ndarray, np.ndarray, np.ndarray]:
-        return self._state.copy(), self._time.copy(), self._ramp_elapsed.copy(), self._contact.copy()
+    def _backup(self) -> tuple:
+        """What a call changes: restored when it diverges."""
+        return (self._state.copy(), self._time.copy(), self._ramp_elapsed.copy(),
+                self._contact.copy(), self._reflex_offset.copy())
 
-    def _integrate(self, duration: float,
-                   backup: tuple[RodState, np.ndarray, np.ndarray, np.ndarray],
+    def _integrate(self, duration: float, backup: tuple,
                    active: np.ndarray | None = None) -> None:
         """One compiled call over ``duration`` for the ``active`` arms (default all); on
         divergence restore ``backup`` and raise."""
@@ -319,16 +320,18 @@ class ArmBatch:
                       self._ramp_elapsed, self._ramp_time, self._tip_force,
                       self._clamped_end, n_steps, dt, status, active, self._obstacles,
                       self._reflex, self._reflex_increase, self._reflex_time, self._activation_start,
-                      self._activations, self._muscle, self._contact)
+                      self._activations, self._reflex_offset, self._contact)
         failed = np.flatnonzero(status[:, 0])
         if failed.size:
             arm = int(failed[np.argmin(status[failed, 1])])  # the earliest to diverge
             code, step, value = status[arm]
             t_fail = self._time[arm] + step * dt
-            state, time, ramp, contact = backup
+            state, *arrays = backup
             for target, saved in zip(self._state, state, strict=True):
                 target[:] = saved
-            self._time[:], self._ramp_elapsed[:], self._contact[:] = time, ramp, contact
+            for target, saved in zip((self._time, self._ramp_elapsed, self._contact,
+                                      self._reflex_offset), arrays, strict=True):
+                target[:] = saved
             raise SimulationDivergedError(
                 arm, float(t_fail), HEALTH_QUANTITIES[int(code)], float(value),
                 f"dt = {dt:.3g} s; the explicit stability limit of the default arm is about "

@@ -55,14 +55,16 @@ def blend(start, target, fraction, out):
 def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, couple_start,
                 couple_target, ramp_elapsed, ramp_time, tip_force, clamped_end, n_steps, dt,
                 status, obstacles, reflex, reflex_increase, reflex_time, alpha_start,
-                alpha_target, alpha_muscle, contact):
+                alpha_target, reflex_offset, contact):
     """Advance one arm by ``n_steps`` steps of ``dt``; ``status`` receives (code, step, value).
 
     Muscle loads ramp linearly from ``*_start`` to ``*_target`` over ``ramp_time`` s, of which
     ``ramp_elapsed`` have passed (evaluated at each step's midpoint). With ``reflex`` the loads
-    follow ``alpha_muscle`` instead, which tracks the reflex's command for the ramped ``alpha_*``
-    at a full swing per ``reflex_time`` s: the reflex signal is instantaneous, the muscles are not
-    (a step change would whip the thin tip past the strain bounds). ``obstacles`` (K, 5) are the
+    follow the ramped ``alpha_*`` plus ``reflex_offset``, the reflex's change to it, which
+    tracks the reflex's command at a full swing per ``reflex_time`` s (the reflex signal is
+    instantaneous, the muscles are not: a step change would whip the thin tip past the strain
+    bounds); without contact the offset decays to 0 at that rate and the prescribed ramp runs
+    unchanged. ``obstacles`` (K, 5) are the
     sections in the arm's plane; ``contact`` accumulates
     :data:`~octobench.sim.contact.CONTACT_STATS`.
     On a failed health check the arm stops where it is (the caller restores the batch)."""
@@ -83,11 +85,15 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
     touching = False
     for k in range(obstacles.shape[0]):
         touching |= obstacles[k, 0] != NO_SECTION
-    reflex = reflex and touching  # without obstacles the reflex never fires
+    offset = False
+    for m in range(3):
+        for k in range(reflex_offset.shape[1]):
+            offset |= reflex_offset[m, k] != 0.0
+    reflex = reflex and (touching or offset)  # without obstacles the reflex never fires
     alpha_now = alpha_target.copy()
     alpha_reflex = alpha_target.copy()
     max_change = dt / reflex_time if reflex_time > 0.0 else 1.0
-    tracking = True  # alpha_muscle differs from the reflex's command
+    tracking = True  # the offset differs from the reflex's command
     h = 0.5 * dt
     sync_directors(theta, director)
     status[0] = 0.0
@@ -127,8 +133,8 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
             if reflex:
                 if first >= 0 or ramping or blended or tracking:
                     reflex_activation(alpha_now, first, side, reflex_increase, alpha_reflex)
-                    tracking = follow(alpha_reflex, max_change, alpha_muscle)
-                    muscle_loads(alpha_muscle, p.lm_force, p.tm_force, p.lm_couple,
+                    tracking = follow(alpha_reflex, alpha_now, max_change, reflex_offset)
+                    muscle_loads(alpha_reflex, p.lm_force, p.tm_force, p.lm_couple,
                                  muscle_tension, muscle_couple)
         if not ramping:
             blended = False
@@ -151,28 +157,26 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
                 status[1] = step + 1
                 status[2] = value
                 return
-    if not reflex:  # keep the muscles' state current for a reflex switched on later
-        fraction = ramp_fraction(ramp_elapsed + n_steps * dt, ramp_time)
-        for m in range(3):
-            blend(alpha_start[m], alpha_target[m], fraction, alpha_muscle[m])
 
 
 @njit(cache=True, error_model="numpy")
-def follow(command, max_change, state):
-    """Move ``state`` towards ``command`` by at most ``max_change`` per entry; True while some
-    entry has not arrived."""
+def follow(command, prescribed, max_change, offset):
+    """Move ``offset`` towards ``command - prescribed`` by at most ``max_change`` per entry and
+    overwrite ``command`` with the muscles' activation, ``prescribed + offset`` in [0, 1]; True
+    while some entry has not arrived."""
     behind = False
     for m in range(command.shape[0]):
         for k in range(command.shape[1]):
-            gap = command[m, k] - state[m, k]
+            gap = command[m, k] - prescribed[m, k] - offset[m, k]
             if gap > max_change:
-                state[m, k] += max_change
+                offset[m, k] += max_change
                 behind = True
             elif gap < -max_change:
-                state[m, k] -= max_change
+                offset[m, k] -= max_change
                 behind = True
             else:
-                state[m, k] = command[m, k]
+                offset[m, k] = command[m, k] - prescribed[m, k]
+            command[m, k] = min(1.0, max(0.0, prescribed[m, k] + offset[m, k]))
     return behind
 
 
@@ -180,7 +184,7 @@ def follow(command, max_change, state):
 def advance_batch(p, x, v, theta, omega, director, tension_start, tension_target, couple_start,
                   couple_target, ramp_elapsed, ramp_time, tip_force, clamped_end, n_steps, dt,
                   status, active, obstacles, reflex, reflex_increase, reflex_time, alpha_start,
-                  alpha_target, alpha_muscle, contact):
+                  alpha_target, reflex_offset, contact):
     """Advance every arm b of the batch (arrays with a leading batch axis) with ``active[b]`` by
     ``n_steps``; the others stay as they are."""
     for b in prange(x.shape[0]):
@@ -190,7 +194,7 @@ def advance_batch(p, x, v, theta, omega, director, tension_start, tension_target
                     tension_target[b], couple_start[b], couple_target[b], ramp_elapsed[b],
                     ramp_time[b], tip_force[b], clamped_end[b], n_steps, dt, status[b],
                     obstacles[b], reflex[b], reflex_increase, reflex_time, alpha_start[b],
-                    alpha_target[b], alpha_muscle[b], contact[b])
+                    alpha_target[b], reflex_offset[b], contact[b])
 
 
 @njit(cache=True, error_model="numpy")
