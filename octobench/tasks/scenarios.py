@@ -52,11 +52,10 @@ def forage_4arm(**overrides: object) -> ForagingConfig:
 
 
 def forage_4arm_obstacles(**overrides: object) -> ForagingConfig:
-    """:func:`forage_4arm` with 8 obstacles (SPEC 6), in dynamic physics, with a motor step
-    budget of 5 s: a free reach settles within 2.9 s (``octobench.sim.ArmConfig``), while an arm
-    the reflex keeps moving along an obstacle would otherwise run the full 8 s on every attempt."""
-    return forage_4arm(**{"physics": "dynamic", "n_obstacles": 8, "dynamic_budget_s": 5.0,
-                          **overrides})
+    """:func:`forage_4arm` with 8 obstacles (SPEC 6), in dynamic physics (the default 8 s motor
+    step budget: reaches to the edge of W take up to about 7 s; a 5 s budget halved the food
+    greedy collected in 30 steps of a dynamic episode)."""
+    return forage_4arm(**{"physics": "dynamic", "n_obstacles": 8, **overrides})
 
 
 def _reachable_somewhere(heights: np.ndarray, workspace: Region, crawl_step: float) -> np.ndarray:

@@ -1,0 +1,79 @@
+"""The obstacle ids (SPEC 6) as environments: same food as without obstacles, contact in the infos,
+the reflex getting greedy past an obstacle that stops it without, determinism over a whole
+episode. (The PettingZoo API tests cover these ids through the registry.)"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from baselines.common import EnvInfo, act_on_dict
+from baselines.greedy import GreedyPolicy
+from octobench.envs import make
+
+PLAIN, REFLEX = "octobench/forage-4arm-obstacles-v0", "octobench/forage-4arm-obstacles-reflex-v0"
+#: Greedy on this seed touches an obstacle from step 90 on: stuck without the reflex (27 food,
+#: 46 arm-steps in contact), past it with the reflex (all 40 food).
+SEED = 1
+CONTACT_KEYS = {"contact", "contact_s", "contact_force", "reflex", "encounters", "overcome"}
+
+
+def _episode(env_id: str, seed: int = SEED) -> tuple[list, dict]:
+    env = make(env_id)
+    policy = GreedyPolicy(EnvInfo.of(env_id))
+    obs, _ = env.reset(seed=seed)
+    record, totals = [], {"food": 0, "contact": 0, "reflex": 0}
+    while env.agents:
+        obs, rewards, terms, truncs, infos = env.step(act_on_dict(policy, obs, env.agents))
+        record += [{a: o.copy() for a, o in obs.items()}, rewards, infos]
+        for info in infos.values():
+            totals["food"] += info["collected"]
+            totals["contact"] += info["contact"]
+            totals["reflex"] += info["reflex"]
+    totals["episode"] = infos["arm_0"]["episode"]
+    return record, totals
+
+
+@pytest.fixture(scope="module")
+def runs() -> dict:
+    return {"plain": _episode(PLAIN), "reflex": _episode(REFLEX), "reflex_again": _episode(REFLEX)}
+
+
+def test_same_seed_same_food_with_and_without_obstacles():
+    with_obstacles, without = make(PLAIN), make("octobench/forage-4arm-dynamic-v0")
+    with_obstacles.reset(seed=5)
+    without.reset(seed=5)
+    np.testing.assert_array_equal(with_obstacles.batch.task.food, without.batch.task.food)
+    assert with_obstacles.batch.task.obstacles.centre.shape == (1, 8, 3)
+
+
+def test_the_reflex_gets_greedy_past_the_obstacle_that_stops_it(runs):
+    plain, reflex = runs["plain"][1], runs["reflex"][1]
+    assert plain["contact"] > 10 and plain["reflex"] == 0
+    assert reflex["reflex"] >= 1
+    assert plain["food"] < 40 == reflex["food"]
+    assert plain["episode"]["obstacle_encounters"] >= plain["contact"]
+    assert reflex["episode"]["encounters_overcome"] >= 1
+
+
+def test_contact_infos(runs):
+    infos = [item for item in runs["plain"][0] if isinstance(item, dict)
+             and "arm_0" in item and isinstance(item["arm_0"], dict)]
+    touched = [i for step in infos for i in step.values() if i["contact"]]
+    assert touched and all(CONTACT_KEYS <= set(i) for step in infos for i in step.values())
+    assert all(0.0 <= i["contact_s"] <= 1.0 and i["contact_force"] > 0 and i["encounters"] >= 1
+               for i in touched)
+    untouched = [i for step in infos for i in step.values() if not i["contact"]]
+    assert all(i["contact_s"] is None and i["contact_force"] == 0.0 for i in untouched)
+
+
+def test_a_whole_obstacle_episode_is_deterministic(runs):
+    first, second = runs["reflex"][0], runs["reflex_again"][0]
+    assert len(first) == len(second)
+    for a, b in zip(first, second, strict=True):
+        assert a.keys() == b.keys()
+        for key in a:
+            if isinstance(a[key], np.ndarray):
+                np.testing.assert_array_equal(a[key], b[key])
+            else:
+                assert a[key] == b[key]
