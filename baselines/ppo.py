@@ -85,6 +85,8 @@ class PPOConfig:
     entropy_coef: float = 0.001
     """rsl-rl's default 0.01 kept the 1-arm policy near 50/50 where reaching and crawling cost
     the same (an empty reach pays Phi = 1 = E_c)."""
+    value_loss_coef: float = 1.0
+    """Weight of the value loss (rsl-rl's default 1.0)."""
     gamma: float = 0.99
     lam: float = 0.95
     num_learning_epochs: int = 5
@@ -139,6 +141,7 @@ def _train_cfg(config: PPOConfig, critic_group: str) -> dict:
         "logger": "tensorboard",
         "algorithm": {"class_name": "PPO", "learning_rate": config.learning_rate,
                       "entropy_coef": config.entropy_coef, "gamma": config.gamma,
+                      "value_loss_coef": config.value_loss_coef,
                       "lam": config.lam, "num_learning_epochs": config.num_learning_epochs,
                       "num_mini_batches": config.num_mini_batches},
         "actor": {"class_name": "MLPModel", "hidden_dims": list(config.actor_hidden),

@@ -62,6 +62,10 @@ def write_plots(df: pd.DataFrame, directory: Path) -> list[Path]:
         path = directory / f"{env_id.split('/', 1)[-1]}-box.png"
         fig.savefig(path, dpi=110, bbox_inches="tight")
         written.append(path)
+    if df.loc[df["env_id"].isin(plots.OBSTACLE_CONDITIONS), "env_id"].nunique() >= 2:
+        path = directory / "obstacles-food.png"
+        plots.obstacle_bars(df).savefig(path, dpi=110, bbox_inches="tight")
+        written.append(path)
     curves = learning_curve_frame(sorted(df["policy"].unique()), sorted(df["env_id"].unique()))
     if len(curves):
         fig = plots.learning_curves(curves)

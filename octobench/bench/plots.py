@@ -83,3 +83,32 @@ def learning_curves(curves_df: pd.DataFrame, metrics: Sequence[str] | None = Non
             ax.set_ylabel(metric)
             ax.set_xlabel("step" if i == len(rows) - 1 else "")
     return fig
+
+
+#: The conditions of the obstacle experiment (SPEC 6, the paper's Fig. 4arm-demo b), left to right.
+OBSTACLE_CONDITIONS: dict[str, str] = {
+    "octobench/forage-4arm-v0": "no obstacles (static)",
+    "octobench/forage-4arm-dynamic-v0": "no obstacles",
+    "octobench/forage-4arm-obstacles-v0": "obstacles, no reflex",
+    "octobench/forage-4arm-obstacles-reflex-v0": "obstacles + reflex",
+}
+
+
+def obstacle_bars(df: pd.DataFrame, metric: str = "food_collected_pct",
+                  size: tuple[float, float] = (6.4, 3.4)) -> Figure:
+    """% food collected per policy under each condition of :data:`OBSTACLE_CONDITIONS` present in
+    `df`: mean over episodes (all training seeds pooled) with a 95% bootstrap CI (seaborn, seed 0)."""
+    sub = df[df["env_id"].isin(OBSTACLE_CONDITIONS) & (df["metric"] == metric)].copy()
+    if sub["env_id"].nunique() < 2:
+        raise ValueError(f"need at least two of {list(OBSTACLE_CONDITIONS)} in df")
+    sub["condition"] = sub["env_id"].map(OBSTACLE_CONDITIONS)
+    order = [c for e, c in OBSTACLE_CONDITIONS.items() if e in set(sub["env_id"])]
+    fig = Figure(figsize=size, layout="constrained")
+    ax = fig.subplots()
+    sns.barplot(data=sub, x="policy", y="value", hue="condition", hue_order=order,
+                errorbar=("ci", 95), seed=0, ax=ax)
+    ax.set_ylabel(BOX_LABELS.get(metric, metric))
+    ax.set_xlabel("")
+    ax.set_ylim(0, 105 if metric == "food_collected_pct" else None)
+    ax.legend(fontsize=8, loc="lower right")
+    return fig

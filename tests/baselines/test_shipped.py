@@ -33,7 +33,12 @@ def test_a_shipped_checkpoint_records_the_command_that_rebuilds_it(name, env, se
     config = PPOConfig.for_env(name, env_id, seed=seed, iterations=info["iterations"])
     # the command's config (defaults + SCENARIO_SETTINGS) is the one the weights were trained with
     stored = {k: tuple(v) if isinstance(v, list) else v for k, v in payload["config"].items()}
-    assert stored == dataclasses.asdict(config)
+    current = dataclasses.asdict(config)
+    assert {k: current[k] for k in stored} == stored
+    # fields added after the checkpoint was trained must default to the behaviour it had
+    defaults = {f.name: f.default for f in dataclasses.fields(PPOConfig)}
+    assert {k: current[k] for k in current.keys() - stored.keys()} == \
+        {k: defaults[k] for k in current.keys() - stored.keys()}
     assert info["command"] == train_command(name, env_id, seed, info["iterations"])
     assert info["env_steps"] == config.iterations * config.num_envs * config.num_steps_per_env
     assert path.with_name(f"seed_{seed}.curves.csv").is_file()

@@ -6,7 +6,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from octobench.bench.metrics import long_format
-from octobench.bench.plots import BOX_METRICS, box_plots, learning_curves
+from octobench.bench.plots import BOX_METRICS, box_plots, learning_curves, obstacle_bars
 from tests.bench import synthetic_records
 
 ENV = "octobench/forage-1arm-v0"
@@ -45,3 +45,20 @@ def test_learning_curves_grid():
     assert len(fig.axes[0].collections) == 2  # one CI band per policy
     with pytest.raises(KeyError, match="train_seed"):
         learning_curves(pd.DataFrame(rows).drop(columns="train_seed"))
+
+
+def test_obstacle_bars_one_bar_per_policy_and_condition():
+    df = long_format(synthetic_records(episodes=6, env_ids=("octobench/forage-1arm-v0",
+                                                            "octobench/forage-2arm-v0")))
+    env_ids = {"octobench/forage-1arm-v0": "octobench/forage-4arm-dynamic-v0",
+               "octobench/forage-2arm-v0": "octobench/forage-4arm-obstacles-v0"}
+    df = df[df["env_id"].isin(env_ids)].assign(env_id=lambda d: d["env_id"].map(env_ids))
+    fig = obstacle_bars(df)
+    ax = fig.axes[0]
+    n_policies, n_conditions = df["policy"].nunique(), df["env_id"].nunique()
+    bars = [p for p in ax.patches if p.get_height() > 0]
+    assert len(bars) == n_policies * n_conditions
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["no obstacles",
+                                                                   "obstacles, no reflex"]
+    with pytest.raises(ValueError, match="at least two"):
+        obstacle_bars(df[df["env_id"] == "octobench/forage-4arm-dynamic-v0"])
