@@ -18,12 +18,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from octobench.sim import CIRCLE, NO_SECTION, RECTANGLE
 from octobench.tasks.config import OBSTACLE_SHAPES, ForagingConfig
 from octobench.tasks.geometry import arm_frames, inside_polygon
 from octobench.tasks.scenarios import MAX_DRAWS, Region
 
 SPHERE, BOX = OBSTACLE_SHAPES.index("sphere"), OBSTACLE_SHAPES.index("box")
-NO_SECTION, CIRCLE, RECTANGLE = 0, 1, 2
 _FLAT = 1e-12  # a direction component below this is parallel to the slab
 
 
