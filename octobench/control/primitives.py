@@ -21,6 +21,7 @@ see :meth:`octobench.sim.ArmBatch.set_clamped_end`).
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import NamedTuple
 
 import numpy as np
@@ -37,6 +38,8 @@ DYNAMIC_SAMPLE_S = 0.005
 #: episodes share its batch. From 6 rows on a row's result is independent of the batch
 #: (``tests/control/test_primitives.py`` checks it).
 MIN_QUERY_ROWS = 8
+#: Dynamic physics: how many arm outcomes :meth:`Reacher.dynamic` remembers (about 4 kB each).
+DYNAMIC_MEMO_SIZE = 8192
 
 
 class ReachOutcome(NamedTuple):
@@ -90,6 +93,7 @@ class Reacher:
         self.params = rod_parameters(self.arm)
         self.weights = activation_energy_weights(self.params)
         self._batches: dict[int, ArmBatch] = {}
+        self._memo: OrderedDict[bytes, tuple] = OrderedDict()
 
     # ---- the greedy choice, shared by both physics modes -----------------------------------
     def _next_targets(self, alpha: np.ndarray, targets: np.ndarray, remaining: np.ndarray
@@ -137,7 +141,38 @@ class Reacher:
         ``obstacles`` (A, K, 5): the sections each arm's plane cuts, in its frame (L0; rows as
         in :mod:`octobench.sim.contact`), felt through the penalty contact, with the sensory
         ``reflex`` if asked (SPEC 6). A :class:`~octobench.sim.SimulationDivergedError`
-        propagates (nothing is changed)."""
+        propagates (nothing is changed).
+
+        Every arm starts straight and moves on its own (see :meth:`_simulate`), so an arm's
+        outcome is a function of its own targets, obstacles and settings: outcomes are memoised
+        (the last :data:`DYNAMIC_MEMO_SIZE`), and a reach repeated from the same place, an arm
+        stuck on an obstacle tried again, costs nothing and returns the same numbers."""
+        n_arms = len(targets)
+        if obstacles is None:
+            obstacles = np.zeros((n_arms, 0, 5))
+        settings = np.array([capture_radius, budget_s, settle_speed, float(bool(reflex)),
+                             reflex_increase, reflex_time]).tobytes()
+        keys = [b"".join((np.flatnonzero(valid[i]).tobytes(), targets[i][valid[i]].tobytes(),
+                          obstacles[i].tobytes(), settings)) for i in range(n_arms)]
+        new = [i for i, key in enumerate(keys) if key not in self._memo]
+        if new:
+            fresh = self._simulate(targets[new], valid[new], capture_radius, budget_s,
+                                   settle_speed, obstacles[new], reflex, reflex_increase,
+                                   reflex_time)
+            for j, i in enumerate(new):
+                self._memo[keys[i]] = _memo_row(fresh, j, valid[i])
+        for key in keys:
+            self._memo.move_to_end(key)
+        while len(self._memo) > DYNAMIC_MEMO_SIZE:
+            self._memo.popitem(last=False)
+        return _from_memo([self._memo[key] for key in keys], valid, self.arm.n_elements)
+
+    def _simulate(self, targets: np.ndarray, valid: np.ndarray, capture_radius: float,
+                  budget_s: float, settle_speed: float, obstacles: np.ndarray, reflex: bool,
+                  reflex_increase: float, reflex_time: float) -> ReachOutcome:
+        """:meth:`dynamic` without the memo. An arm's shape is taken when its last motor step
+        ends (the batch holds it while the others go on), so nothing of an arm's outcome
+        depends on the other arms of the batch."""
         alpha, energy, captured, remaining = self._start(valid)
         n_arms, length = len(alpha), self.arm.length
         sim_time = np.zeros(n_arms)
@@ -169,8 +204,36 @@ class Reacher:
             sim_time[a] += elapsed[row[a]]
             if felt:
                 _add_contact(contact, a, hit, batch.contact_stats, row[a], self.arm.n_elements)
-        shape[moving] = batch.centrelines / length
+            finished = a[~remaining[a].any(axis=1)]
+            shape[finished] = batch.centrelines[row[finished]] / length
         return ReachOutcome(captured, energy, alpha, shape, sim_time, contact)
+
+
+def _memo_row(outcome: ReachOutcome, j: int, valid: np.ndarray) -> tuple:
+    """Arm ``j`` of ``outcome``: (captured of its valid items, energy, activation, shape, sim
+    time, contact values or None)."""
+    c = outcome.contact
+    return (outcome.captured[j][valid], outcome.energy[j], outcome.activation[j],
+            outcome.centreline[j], outcome.sim_time[j],
+            None if c is None else tuple(field[j] for field in c))
+
+
+def _from_memo(rows: list[tuple], valid: np.ndarray, n_elements: int) -> ReachOutcome:
+    n_arms = len(rows)
+    captured = np.zeros(valid.shape, dtype=bool)
+    for i, row in enumerate(rows):
+        captured[i][valid[i]] = row[0]
+    energy, sim_time = (np.array([row[k] for row in rows], dtype=np.float64) for k in (1, 4))
+    activation = np.array([row[2] for row in rows]).reshape(n_arms, 3, n_elements - 1)
+    shape = np.array([row[3] for row in rows]).reshape(n_arms, 2, n_elements + 1)
+    contact = None
+    if any(row[5] is not None for row in rows):
+        contact = _no_contact(n_arms)
+        for i, row in enumerate(rows):
+            if row[5] is not None:
+                for field, value in zip(contact, row[5], strict=True):
+                    field[i] = value
+    return ReachOutcome(captured, energy, activation, shape, sim_time, contact)
 
 
 def _sections_in_m(sections: np.ndarray, length: float) -> np.ndarray:
