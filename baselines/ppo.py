@@ -53,12 +53,13 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 #: defaults against 25%, 20%, 28%. 2 arms, 500 iterations, lr 1e-3 / 0.01: 62% (decentral) and
 #: 61% (central) against 59% and 47% with the defaults. Team reward on every arm's row (rather
 #: than the arm's own share), measured on validation episodes 10000-10099: 4 arms decentral
-#: seeds 0 and 1, 100% and 100% (the shipped own-share runs: 57.5% median on the benchmark
-#: seeds); 2 arms decentral seed 0, 58.7% (kept off there). 4 arms central, seed 0, same
-#: validation episodes: the shared trunk with the value loss weighted 0.1 (the critic's large
-#: returns otherwise dominate the shared layers) and lr 1e-3 / entropy 0.01: 100% (0.1 alone:
-#: 94.3%; without the shared trunk: 99.0%, and 100% with lr 1e-3 / 0.01). 2 arms central with the value loss
-#: weighted 0.1 as well, seeds 0-2: 69.3%, 51.3%, 38.9% (no better than without; kept off).
+#: seeds 0-2, 100%, 100%, 99.9% (the own-share runs: 57.5% median on the benchmark seeds);
+#: 2 arms decentral seed 0, 58.7% (kept off there). 4 arms central, same validation episodes:
+#: the shared trunk with the value loss weighted 0.1 (the critic's large returns otherwise
+#: dominate the shared layers) and lr 1e-3 / entropy 0.01, seeds 0-2: 100%, 57.9%, 99.7%
+#: (seed 0 with 0.1 alone: 94.3%; without the shared trunk: 99.0%, 100% with lr 1e-3 / 0.01).
+#: 2 arms central with the value loss weighted 0.1 as well, seeds 0-2: 69.3%, 51.3%, 38.9% (no
+#: better than without; kept off).
 SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float]] = {
     ("ppo-central", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
                                                   "value_loss_coef": 0.1},
