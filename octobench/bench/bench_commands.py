@@ -112,7 +112,8 @@ def bench(config: BenchConfig, run_id: str | None = None, resume: bool = False,
                            f"checkpoint)", *[f"skipped: {s}" for s in skipped]])
     export_marl_eval(df, run_dir / "marl_eval.json")
     written = write_plots(df, run_dir / "plots")
-    lines = [f"run {run_id}: {len(df) // len(df['metric'].unique())} episodes in "
+    episodes = len(df.drop_duplicates(["env_id", "policy", "train_seed", "episode_seed"]))
+    lines = [f"run {run_id}: {episodes} episodes in "
              f"{manifest['wall_time_s']:.1f} s -> {run_dir}", format_tables(df)]
     lines += [f"skipped: {s}" for s in skipped]
     lines += [f"plot: {p}" for p in written]
