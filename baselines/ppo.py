@@ -59,7 +59,9 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 #: dominate the shared layers) and lr 1e-3 / entropy 0.01, seeds 0-2: 100%, 57.9%, 99.7%
 #: (seed 0 with 0.1 alone: 94.3%; without the shared trunk: 99.0%, 100% with lr 1e-3 / 0.01).
 #: 2 arms central with the value loss weighted 0.1 as well, seeds 0-2: 69.3%, 51.3%, 38.9% (no
-#: better than without; kept off).
+#: better than without; kept off). 2 arms decentral, against the shipped seeds' 63.2%, 69.6%,
+#: 61.0% on the validation episodes: gamma 0.995, 66.1%, 65.8%, 62.0%; 1000 iterations, seed 0,
+#: 62.2% (both kept off).
 SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float]] = {
     ("ppo-central", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
                                                   "value_loss_coef": 0.1},
