@@ -174,6 +174,11 @@ class ArmBatch:
         plane coordinates (m); rows ``[kind, p0..p3]`` as in :mod:`octobench.sim.contact`
         (circle: centre x, y, radius; rectangle: x_min, x_max, y_min, y_max; kind 0: none).
         Arms not selected keep theirs (padded with empty rows when K grows)."""
+        cfg = self.config
+        if cfg.contact_frequency * cfg.dt >= 1.0:
+            raise ValueError(f"ArmConfig.contact_frequency = {cfg.contact_frequency} is invalid with "
+                             f"dt = {cfg.dt} s: expected contact_frequency * dt < 1, or the "
+                             f"contact spring is unstable")
         idx = check_indices(indices, self.n_arms)
         rows = np.asarray(sections, dtype=np.float64)
         if rows.ndim == 2:

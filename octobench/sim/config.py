@@ -79,8 +79,8 @@ class ArmConfig:
     """Penalty contact with obstacles (SPEC 6): a node that overlaps an obstacle by delta is pushed
     out along the surface normal by k delta - c v_n with k = m omega_c^2 (m its mass), so every
     node in contact rings at omega_c (rad/s) whatever its radius; omega_c dt must stay below 1
-    (explicit stability). 2000 rad/s at dt = 2e-4 s is 0.4; the penetration it leaves is
-    measured in ``tests/sim/test_contact.py``."""
+    (explicit stability; ``ArmBatch.set_obstacles`` refuses otherwise). 2000 rad/s at dt = 2e-4 s
+    is 0.4; the penetration it leaves is measured in ``tests/sim/test_contact.py``."""
     contact_damping_ratio: float = 0.7
     """Damping of the contact spring as a fraction of critical, c = 2 zeta m omega_c; the damper
     never pulls the node towards the obstacle."""
@@ -115,8 +115,6 @@ class ArmConfig:
         _require("tip_radius", self.tip_radius, self.tip_radius <= self.base_radius,
                  f"at most base_radius = {self.base_radius}")
         _require("drag", self.drag, isinstance(self.drag, bool), "True or False")
-        _require("contact_frequency", self.contact_frequency, self.contact_frequency * self.dt < 1.0,
-                 f"contact_frequency * dt < 1 (dt = {self.dt} s), or the contact spring is unstable")
         # A net compressive muscle force of E A or more would collapse an element (e <= 0 in the
         # static map e = 1 / (1 + f / (E A))); the muscles must stay weaker than the tissue.
         strength = (2 * self.lm_max_force + self.tm_max_force) / (

@@ -381,3 +381,10 @@ def test_contact_and_reflex_are_deterministic_and_batch_independent():
     for name, value in runs[0].contact_stats.items():
         np.testing.assert_array_equal(value, runs[1].contact_stats[name])
         np.testing.assert_array_equal(value[0], pair.contact_stats[name][0])
+
+
+def test_an_unstable_contact_spring_is_refused():
+    arms = ArmBatch(ArmConfig(dt=6e-4), n_arms=1)  # contact_frequency 2000 rad/s: 1.2 > 1
+    with pytest.raises(ValueError, match=r"contact_frequency = 2000.0 is invalid with dt = 0.0006"):
+        arms.set_obstacles(np.array([[1.0, 0.1, 0.05, 0.02, 0.0]]))
+    assert arms.obstacles.shape[1] == 0
