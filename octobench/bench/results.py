@@ -113,7 +113,8 @@ def write_manifest(run_dir: str | os.PathLike[str], manifest: Mapping[str, Any],
 
     `manifest` must hold "config" (the full run config) and "seeds"; "wall_time_s" defaults to None
     (write again at the end of the run) and "run_id" to the folder name. Added: "created" (UTC ISO
-    8601, unless given), "git" (`git_info(repo_dir)`), "python", "platform", "packages".
+    8601, unless given), "git" (`git_info(repo_dir)`, unless given: a run records the commit it
+    started from), "python", "platform", "packages".
     """
     run_dir = Path(run_dir)
     for key in ("config", "seeds"):
@@ -123,8 +124,8 @@ def write_manifest(run_dir: str | os.PathLike[str], manifest: Mapping[str, Any],
         "run_id": run_dir.name,
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "wall_time_s": None,
+        "git": git_info(repo_dir) if "git" not in manifest else manifest["git"],
         **manifest,
-        "git": git_info(repo_dir),
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "packages": package_versions(),

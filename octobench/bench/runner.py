@@ -157,15 +157,18 @@ def run_bench(config: BenchConfig, run_dir: Path, resume: bool = False, progress
     store = EpisodeStore(run_dir)
     todo, skipped = units(config)
     seeds = config.episode_seeds
-    write_manifest(run_dir, {"config": manifest_config, "seeds": seeds, "skipped": skipped})
+    started = write_manifest(run_dir, {"config": manifest_config, "seeds": seeds,
+                                       "skipped": skipped})
     start = time.perf_counter()
     done = store.done_keys()
     for unit in tqdm(todo, desc="bench", unit="unit", disable=not progress):
         missing = [s for s in seeds if (unit.env_id, unit.policy, unit.train_seed, s) not in done]
         if missing:
             store.append(evaluate(unit, missing, config.batch_size))
+    # The commit and time the run started from: the tree may change while it runs.
     manifest = write_manifest(run_dir, {"config": manifest_config, "seeds": seeds,
-                                        "skipped": skipped,
+                                        "skipped": skipped, "git": started["git"],
+                                        "created": started["created"],
                                         "wall_time_s": time.perf_counter() - start,
                                         "units": [dataclasses.asdict(u) | {"checkpoint": str(u.checkpoint)}
                                                   for u in todo]})

@@ -98,7 +98,7 @@ class ArmBatch:
         self._obstacles = np.zeros((n_arms, 0, 5))
         self._reflex = np.zeros(n_arms, dtype=np.bool_)
         self._reflex_increase = 0.0
-        self._reflex_time = 0.1
+        self._reflex_time = 0.5
         self._contact = np.zeros((n_arms, len(CONTACT_STATS)))
         self.reset(base_position=base_position, base_angle=base_angle)
 

@@ -183,6 +183,15 @@ def test_run_bench_writes_records_and_manifest(tmp_path):
     assert _same(results.EpisodeStore(run_dir).records(), records)
 
 
+def test_the_manifest_keeps_the_commit_the_run_started_from(tmp_path, monkeypatch):
+    commits = iter(["start01", "later02", "later03"])
+    monkeypatch.setattr(results, "git_info",
+                        lambda repo_dir=None: {"commit": next(commits), "dirty": False})
+    _, manifest, _ = run_bench(CONFIG, tmp_path / "run", progress=False)
+    assert manifest["git"]["commit"] == "start01"
+    assert json.loads((tmp_path / "run" / "manifest.json").read_text())["git"]["commit"] == "start01"
+
+
 def test_run_bench_notes_missing_checkpoints_in_the_manifest(tmp_path):
     config = BenchConfig(envs=(ONE,), policies=("greedy", "ppo-central"), episodes=2, train_seeds=(97,))
     _, manifest, skipped = run_bench(config, tmp_path / "run", progress=False)
