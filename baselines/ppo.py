@@ -60,8 +60,8 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 #: (seed 0 with 0.1 alone: 94.3%; without the shared trunk: 99.0%, 100% with lr 1e-3 / 0.01).
 #: 2 arms central with the value loss weighted 0.1 as well, seeds 0-2: 69.3%, 51.3%, 38.9% (no
 #: better than without; kept off). 2 arms decentral, against the shipped seeds' 63.2%, 69.6%,
-#: 61.0% on the validation episodes: gamma 0.995, 66.1%, 65.8%, 62.0%; 1000 iterations, seed 0,
-#: 62.2% (both kept off).
+#: 61.0% on the validation episodes: gamma 0.995, 66.1%, 65.8%, 62.0%; seed 0 with 1000
+#: iterations 62.2%, entropy 0.03 65.1%, observation normalisation 62.7% (all kept off).
 SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float]] = {
     ("ppo-central", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
                                                   "value_loss_coef": 0.1},

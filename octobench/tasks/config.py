@@ -86,9 +86,9 @@ class ForagingConfig:
     reflex_muscle_time: float = 0.5
     """Reflex: the muscles follow the reflex's switches at one full swing per this many seconds
     (the waves themselves are instantaneous). On 27 arm-obstacle encounters of one arm (4
-    targets, circles of 0.1 L0 on a grid; /tmp scan while writing it), 0.1 s diverged in 16 of
-    them, 0.2 s in 2, 0.3 and 0.5 s in none; 0.5 s with an increase of 0.5 got the tip past 11 of
-    the 24 obstacles it was stuck on without the reflex (0.2: 7, 1.0: 13 with one divergence)."""
+    targets, circles of 0.1 L0 on a grid; a throwaway scan), 0.1 s diverged in 17 of them, 0.2 s
+    in 3, 0.3 and 0.5 s in none; 0.5 s with an increase of 0.5 got the tip past 11 of the 24
+    obstacles it was stuck on without the reflex (increase 0.2: 7, 1.0: 13)."""
     arm: ArmConfig = field(default_factory=ArmConfig)
     """The arm of every agent (SPEC 1)."""
 
