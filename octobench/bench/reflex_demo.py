@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from octobench.bench.render_command import SUFFIXES, _write_atomically
+from octobench.bench.render_command import SUFFIXES, write_frames
 from octobench.control.primitives import row_stable
 from octobench.envs.core import shipped_controller
 from octobench.sim import ArmBatch, ArmConfig
@@ -45,7 +45,7 @@ def render_reflex_demo(out: Path, duration_s: float = 5.0, frame_s: float = 0.05
                                    OBSTACLE[2] * length, 0.0]]))
     batch.set_reflex(True, REFLEX_INCREASE, REFLEX_MUSCLE_TIME, indices=[1])
     batch.set_activations(np.repeat(alpha, 2, axis=0))
-    figure, axes, lines, texts = _figure()
+    figure, lines, texts = _figure()
     canvas = FigureCanvasAgg(figure)
     captured = np.zeros(2, dtype=bool)
     reflex_steps = np.zeros(2)
@@ -66,7 +66,7 @@ def render_reflex_demo(out: Path, duration_s: float = 5.0, frame_s: float = 0.05
             texts[i].set_text(f"t = {k * frame_s:.2f} s   {state}")
         canvas.draw()
         frames.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
-    _write_atomically(out, frames, fps)
+    write_frames(out, frames, fps)
     return {"out": str(out), "frames": len(frames), "wall_s": round(time.perf_counter() - start, 2),
             "captured_without_reflex": bool(captured[0]), "captured_with_reflex": bool(captured[1]),
             "reflex_fired": bool(reflex_steps[1] > 0)}
@@ -89,4 +89,4 @@ def _figure():
         axes.append(ax)
     axes[0].set_ylabel("height (L0)")
     figure.tight_layout()
-    return figure, axes, lines, texts
+    return figure, lines, texts

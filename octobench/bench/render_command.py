@@ -82,7 +82,7 @@ def render_episode(env_id: str, policy: str, seed: int, out: Path, max_steps: in
         total = int(env.config.n_food)
     finally:
         env.close()
-    _write_atomically(out, frames, fps)
+    write_frames(out, frames, fps)
     return {"env_id": env_id, "policy": policy, "seed": seed, "frames": len(frames), "steps": steps,
             "food_collected": int(food), "food_total": total, "return": float(team_return),
             "terminated": bool(terminated), "ms_first_frame": 1e3 * first_s,
@@ -137,7 +137,8 @@ def _policy(env_id: str, env: octobench.envs.OctopusParallelEnv, name: str, seed
     return lambda obs, agents: act_on_dict(policy, obs, agents)
 
 
-def _write_atomically(out: Path, frames: list[np.ndarray], fps: float) -> None:
+def write_frames(out: Path, frames: list[np.ndarray], fps: float) -> None:
+    """Write RGB ``frames`` as a .gif or .mp4 at ``out``, atomically (temporary file, rename)."""
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=out.suffix, dir=out.parent)
     os.close(fd)

@@ -71,6 +71,12 @@ class ReachContact(NamedTuple):
     contact_s: np.ndarray
     """Most proximal point that touched, arc length from the base in L0; NaN without contact."""
 
+    @classmethod
+    def empty(cls, shape: int | tuple[int, ...]) -> ReachContact:
+        """Nothing felt, for arrays of ``shape``."""
+        return cls(np.zeros(shape, np.int64), np.zeros(shape, np.int64), np.zeros(shape, bool),
+                   np.zeros(shape), np.full(shape, np.nan))
+
 
 def row_stable(fn, *arrays: np.ndarray) -> np.ndarray:
     """``fn(*tensors)`` on float32 copies of ``arrays`` (same first axis), zero-padded to
@@ -154,12 +160,12 @@ class Reacher:
                              reflex_increase, reflex_time]).tobytes()
         keys = [b"".join((np.flatnonzero(valid[i]).tobytes(), targets[i][valid[i]].tobytes(),
                           obstacles[i].tobytes(), settings)) for i in range(n_arms)]
-        new = [i for i, key in enumerate(keys) if key not in self._memo]
-        if new:
-            fresh = self._simulate(targets[new], valid[new], capture_radius, budget_s,
-                                   settle_speed, obstacles[new], reflex, reflex_increase,
+        unseen = [i for i, key in enumerate(keys) if key not in self._memo]
+        if unseen:
+            fresh = self._simulate(targets[unseen], valid[unseen], capture_radius, budget_s,
+                                   settle_speed, obstacles[unseen], reflex, reflex_increase,
                                    reflex_time)
-            for j, i in enumerate(new):
+            for j, i in enumerate(unseen):
                 self._memo[keys[i]] = _memo_row(fresh, j, valid[i])
         for key in keys:
             self._memo.move_to_end(key)
@@ -178,8 +184,8 @@ class Reacher:
         sim_time = np.zeros(n_arms)
         shape = np.zeros((n_arms, 2, self.arm.n_elements + 1))
         shape[:, 0] = np.linspace(0.0, 1.0, self.arm.n_elements + 1)
-        felt = obstacles is not None and obstacles.shape[1] > 0 and (obstacles[..., 0] != 0).any()
-        contact = _no_contact(n_arms) if felt else None
+        felt = bool((obstacles[..., 0] != 0).any())
+        contact = ReachContact.empty(n_arms) if felt else None
         moving = np.flatnonzero(valid.any(axis=1))  # arms with nothing to reach stay straight
         if moving.size == 0:
             return ReachOutcome(captured, energy, alpha, shape, sim_time, contact)
@@ -211,10 +217,10 @@ class Reacher:
 
 def _memo_row(outcome: ReachOutcome, j: int, valid: np.ndarray) -> tuple:
     """Arm ``j`` of ``outcome``: (captured of its valid items, energy, activation, shape, sim
-    time, contact values or None)."""
+    time, contact values or None), copied so the memo holds no views of whole batches."""
     c = outcome.contact
-    return (outcome.captured[j][valid], outcome.energy[j], outcome.activation[j],
-            outcome.centreline[j], outcome.sim_time[j],
+    return (outcome.captured[j][valid], outcome.energy[j], outcome.activation[j].copy(),
+            outcome.centreline[j].copy(), outcome.sim_time[j],
             None if c is None else tuple(field[j] for field in c))
 
 
@@ -228,7 +234,7 @@ def _from_memo(rows: list[tuple], valid: np.ndarray, n_elements: int) -> ReachOu
     shape = np.array([row[3] for row in rows]).reshape(n_arms, 2, n_elements + 1)
     contact = None
     if any(row[5] is not None for row in rows):
-        contact = _no_contact(n_arms)
+        contact = ReachContact.empty(n_arms)
         for i, row in enumerate(rows):
             if row[5] is not None:
                 for field, value in zip(contact, row[5], strict=True):
@@ -241,11 +247,6 @@ def _sections_in_m(sections: np.ndarray, length: float) -> np.ndarray:
     out = sections * length
     out[..., 0] = sections[..., 0]
     return out
-
-
-def _no_contact(n_arms: int) -> ReachContact:
-    return ReachContact(np.zeros(n_arms, np.int64), np.zeros(n_arms, np.int64),
-                        np.zeros(n_arms, bool), np.zeros(n_arms), np.full(n_arms, np.nan))
 
 
 def _add_contact(contact: ReachContact, arms: np.ndarray, hit: np.ndarray, stats: dict,

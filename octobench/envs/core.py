@@ -69,10 +69,7 @@ class ForagingBatch:
         self.shapes = np.zeros((num_envs, config.n_arms, 2, config.arm.n_elements + 1))
         #: What each arm felt of the obstacles in the last step, (B, I) each (see
         #: :class:`~octobench.control.primitives.ReachContact`; zeros and NaN without contact).
-        shape = (num_envs, config.n_arms)
-        self.contact = {"encounters": np.zeros(shape, np.int64),
-                        "overcome": np.zeros(shape, np.int64), "reflex": np.zeros(shape, bool),
-                        "force": np.zeros(shape), "contact_s": np.full(shape, np.nan)}
+        self.contact = ReachContact.empty((num_envs, config.n_arms))
         self._rest_shape()
 
     def _rest_shape(self, indices: object = None) -> None:
@@ -127,11 +124,10 @@ class ForagingBatch:
         return self.reacher.static(candidates.targets, candidates.valid, cfg.capture_radius)
 
     def _store_contact(self, env: np.ndarray, arm: np.ndarray, contact: ReachContact | None) -> None:
-        for name, value in self.contact.items():
-            value[:] = np.nan if name == "contact_s" else 0
+        self.contact = ReachContact.empty((self.num_envs, self.n_arms))
         if contact is not None:
-            for name, value in self.contact.items():
-                value[env, arm] = getattr(contact, name)
+            for mine, reached in zip(self.contact, contact, strict=True):
+                mine[env, arm] = reached
 
     def _store_shapes(self, env: np.ndarray, arm: np.ndarray, outcome: ReachOutcome,
                       actions: np.ndarray) -> None:

@@ -158,11 +158,12 @@ class OctopusParallelEnv(ParallelEnv):
         ``contact_force`` (largest total contact force, N), ``reflex`` (the reflex fired),
         ``encounters`` and ``overcome`` (motor steps that touched, and those that still
         captured their target)."""
-        c = {name: value[0, arm] for name, value in self.batch.contact.items()}
-        return {"contact": bool(c["encounters"] > 0),
-                "contact_s": None if np.isnan(c["contact_s"]) else float(c["contact_s"]),
-                "contact_force": float(c["force"]), "reflex": bool(c["reflex"]),
-                "encounters": int(c["encounters"]), "overcome": int(c["overcome"])}
+        c = self.batch.contact
+        s = c.contact_s[0, arm]
+        return {"contact": bool(c.encounters[0, arm] > 0),
+                "contact_s": None if np.isnan(s) else float(s),
+                "contact_force": float(c.force[0, arm]), "reflex": bool(c.reflex[0, arm]),
+                "encounters": int(c.encounters[0, arm]), "overcome": int(c.overcome[0, arm])}
 
     def step(self, actions: dict[str, object]):
         if not self.agents:

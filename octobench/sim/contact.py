@@ -12,8 +12,9 @@ rows are ignored, so one padded (K, 5) array serves every arm.
   proximal contact node s_c the muscles distal to s_c (s_c included) relax, and on the proximal
   part the longitudinal muscle on the contact side (LM1 when the obstacle is on the +b side)
   gets ``increase`` more activation (capped at 1) while the other two relax. The waves are
-  instantaneous: the activation follows the contact state at every time step, and the
-  prescribed activation returns as soon as contact ends.
+  instantaneous: the reflex's command follows the contact state at every time step. The
+  muscles follow the command at a bounded rate (:func:`follow`), as an offset on the prescribed
+  activation that decays to 0 once contact ends.
 """
 
 from __future__ import annotations
@@ -113,3 +114,24 @@ def reflex_activation(alpha, first, side, increase, out):
             out[LM1, k] = 0.0
             out[LM2, k] = 0.0
             out[TM, k] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def follow(command, prescribed, max_change, offset):
+    """Move ``offset`` towards ``command - prescribed`` by at most ``max_change`` per entry and
+    overwrite ``command`` with the muscles' activation, ``prescribed + offset`` in [0, 1]; True
+    while some entry has not arrived."""
+    behind = False
+    for m in range(command.shape[0]):
+        for k in range(command.shape[1]):
+            gap = command[m, k] - prescribed[m, k] - offset[m, k]
+            if gap > max_change:
+                offset[m, k] += max_change
+                behind = True
+            elif gap < -max_change:
+                offset[m, k] -= max_change
+                behind = True
+            else:
+                offset[m, k] = command[m, k] - prescribed[m, k]
+            command[m, k] = min(1.0, max(0.0, prescribed[m, k] + offset[m, k]))
+    return behind

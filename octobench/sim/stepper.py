@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit, prange
 
 from octobench.sim.constants import HEALTH_CHECK_EVERY
-from octobench.sim.contact import NO_SECTION, add_contact_forces, reflex_activation
+from octobench.sim.contact import NO_SECTION, add_contact_forces, follow, reflex_activation
 from octobench.sim.kernels import (
     add_fluid_drag,
     apply_clamp,
@@ -64,10 +64,9 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
     tracks the reflex's command at a full swing per ``reflex_time`` s (the reflex signal is
     instantaneous, the muscles are not: a step change would whip the thin tip past the strain
     bounds); without contact the offset decays to 0 at that rate and the prescribed ramp runs
-    unchanged. ``obstacles`` (K, 5) are the
-    sections in the arm's plane; ``contact`` accumulates
-    :data:`~octobench.sim.contact.CONTACT_STATS`.
-    On a failed health check the arm stops where it is (the caller restores the batch)."""
+    unchanged. ``obstacles`` (K, 5) are the sections in the arm's plane; ``contact``
+    accumulates :data:`~octobench.sim.contact.CONTACT_STATS`. On a failed health check the arm
+    stops where it is (the caller restores the batch)."""
     n = theta.shape[0]
     muscle_tension = tension_target.copy()
     muscle_couple = couple_target.copy()
@@ -82,14 +81,14 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
     node_decay = np.exp(-0.5 * p.node_damping_rate * dt)
     element_decay = np.exp(-0.5 * p.element_damping_rate * dt)
     drag = p.drag_normal > 0.0 or p.drag_tangential > 0.0
-    touching = False
+    has_obstacles = False
     for k in range(obstacles.shape[0]):
-        touching |= obstacles[k, 0] != NO_SECTION
+        has_obstacles |= obstacles[k, 0] != NO_SECTION
     offset = False
     for m in range(3):
         for k in range(reflex_offset.shape[1]):
             offset |= reflex_offset[m, k] != 0.0
-    reflex = reflex and (touching or offset)  # without obstacles the reflex never fires
+    reflex = reflex and (has_obstacles or offset)  # without obstacles the reflex never fires
     alpha_now = alpha_target.copy()
     alpha_reflex = alpha_target.copy()
     max_change = dt / reflex_time if reflex_time > 0.0 else 1.0
@@ -116,11 +115,11 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
                 muscle_tension[:] = tension_target
                 muscle_couple[:] = couple_target
         drift(x, v, theta, omega, director, h)
-        if drag or touching or step == 0:
+        if drag or has_obstacles or step == 0:
             external_force[:] = 0.0
             external_force[0, n] = tip_force[0]
             external_force[1, n] = tip_force[1]
-        if touching:
+        if has_obstacles:
             first, side, deepest, total = add_contact_forces(
                 x, v, director, obstacles, p.node_radius, p.contact_stiffness, p.contact_damping,
                 external_force)
@@ -157,27 +156,6 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
                 status[1] = step + 1
                 status[2] = value
                 return
-
-
-@njit(cache=True, error_model="numpy")
-def follow(command, prescribed, max_change, offset):
-    """Move ``offset`` towards ``command - prescribed`` by at most ``max_change`` per entry and
-    overwrite ``command`` with the muscles' activation, ``prescribed + offset`` in [0, 1]; True
-    while some entry has not arrived."""
-    behind = False
-    for m in range(command.shape[0]):
-        for k in range(command.shape[1]):
-            gap = command[m, k] - prescribed[m, k] - offset[m, k]
-            if gap > max_change:
-                offset[m, k] += max_change
-                behind = True
-            elif gap < -max_change:
-                offset[m, k] -= max_change
-                behind = True
-            else:
-                offset[m, k] = command[m, k] - prescribed[m, k]
-            command[m, k] = min(1.0, max(0.0, prescribed[m, k] + offset[m, k]))
-    return behind
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
