@@ -14,3 +14,13 @@ def random_actions(env, rng: np.random.Generator) -> dict:
         else:
             actions[agent] = rng.uniform(space.low, space.high).astype(np.float32)
     return actions
+
+
+def assert_dicts_equal(a: dict, b: dict) -> None:
+    """Same keys, and per key the same array (bit for bit) or the same value."""
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], np.ndarray):
+            np.testing.assert_array_equal(a[key], b[key])
+        else:
+            assert a[key] == b[key]

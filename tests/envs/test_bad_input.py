@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from octobench.envs import REGISTRY, EnvSpec, make, make_batch, register
+from tests.envs import assert_dicts_equal
 
 ENV_ID = "octobench/forage-2arm-v0"
 E2E_ID = "octobench/forage-1arm-e2e-v0"
@@ -46,12 +47,7 @@ def assert_twins_continue_alike(env, twin, actions: dict) -> None:
     assert_snapshots_equal(snapshot(env.batch), snapshot(twin.batch))
     out_a, out_b = env.step(actions), twin.step(actions)
     for part_a, part_b in zip(out_a, out_b, strict=True):
-        assert part_a.keys() == part_b.keys()
-        for agent in part_a:
-            if isinstance(part_a[agent], np.ndarray):
-                np.testing.assert_array_equal(part_a[agent], part_b[agent])
-            else:
-                assert part_a[agent] == part_b[agent]
+        assert_dicts_equal(part_a, part_b)
     assert_snapshots_equal(snapshot(env.batch), snapshot(twin.batch))
 
 

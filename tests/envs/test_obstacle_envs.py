@@ -10,6 +10,7 @@ import pytest
 from baselines.common import EnvInfo, act_on_dict
 from baselines.greedy import GreedyPolicy
 from octobench.envs import make
+from tests.envs import assert_dicts_equal
 
 PLAIN, REFLEX = "octobench/forage-4arm-obstacles-v0", "octobench/forage-4arm-obstacles-reflex-v0"
 #: Greedy on this seed touches an obstacle from step 90 on: stuck without the reflex (27 food,
@@ -71,9 +72,4 @@ def test_a_whole_obstacle_episode_is_deterministic(runs):
     first, second = runs["reflex"][0], runs["reflex_again"][0]
     assert len(first) == len(second)
     for a, b in zip(first, second, strict=True):
-        assert a.keys() == b.keys()
-        for key in a:
-            if isinstance(a[key], np.ndarray):
-                np.testing.assert_array_equal(a[key], b[key])
-            else:
-                assert a[key] == b[key]
+        assert_dicts_equal(a, b)
