@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from octobench.bench.metrics import LONG_COLUMNS, sort_long
+from octobench.bench.metrics import LONG_COLUMNS, OBSTACLE_METRIC_NAMES, sort_long
 from octobench.bench.stats import iqm, mean, stratified_bootstrap_ci
 
 TABLE_METRICS: tuple[str, ...] = (
@@ -152,8 +152,7 @@ def obstacle_totals(df: pd.DataFrame, env_id: str) -> pd.DataFrame:
     """Per policy of ``env_id``: arm-obstacle encounters and those overcome, summed over every
     episode and training seed, and the share overcome (%)."""
     _check_long(df)
-    sub = df[(df["env_id"] == env_id) & df["metric"].isin(["obstacle_encounters",
-                                                           "encounters_overcome"])]
+    sub = df[(df["env_id"] == env_id) & df["metric"].isin(OBSTACLE_METRIC_NAMES)]
     totals = sub.pivot_table(index="policy", columns="metric", values="value", aggfunc="sum",
                              sort=False).reset_index()
     totals.columns.name = None
