@@ -62,10 +62,15 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 #: better than without; kept off). 2 arms decentral, against the shipped seeds' 63.2%, 69.6%,
 #: 61.0% on the validation episodes: gamma 0.995, 66.1%, 65.8%, 62.0%; seed 0 with 1000
 #: iterations 62.2%, entropy 0.03 65.1%, observation normalisation 62.7% (all kept off).
-SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float]] = {
+#: 2 arms central without the shared trunk (the paper's actor, the critic its own 32x32x16
+#: network), validation episodes, seeds 0-2: 75.3%, 66.6%, 73.5% against the shared trunk's
+#: 60.9%, 50.3%, 52.2% (seed 0 64x64x32 networks: 67.4%; 1000 iterations, seeds 0-1: 70.7%,
+#: 69.5%; 4x longer rollouts with the trunk shared: 59.9%; 1500 iterations shared: 27.6%).
+SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
     ("ppo-central", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
                                                   "value_loss_coef": 0.1},
-    ("ppo-central", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
+    ("ppo-central", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
+                                                  "shared_trunk": False},
     ("ppo-decentral", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
     ("ppo-decentral", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
                                                     "team_reward": True},
