@@ -4,6 +4,9 @@
   action, one categorical head per arm. The paper's network: actor 32x32x16 ReLU, critic sharing
   the actor's first two layers with its own 16-unit layer (``shared_trunk``). The critic reads
   the global state, which equals the joint observation (SPEC 5.5), so the trunk can be shared.
+  Decision: on 2 and 4 arms the critic is its own 32x32x16 network instead (``shared_trunk=False``
+  in :data:`SCENARIO_SETTINGS`): with the trunk shared, the critic's large returns pulled the
+  actor's layers and runs stalled (2 arms: 50-61% of the food against 67-75%).
 - ``ppo-decentral``: one shared-parameter policy acts for every arm from its own observation;
   (episode, arm) pairs are the rsl-rl rows; the critic is centralised on ``state()``.
 - ``e2e``: Gaussian PPO on ``octobench/forage-1arm-e2e-v0`` (activation coefficients + crawl score).
@@ -66,9 +69,12 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 #: network), validation episodes, seeds 0-2: 75.3%, 66.6%, 73.5% against the shared trunk's
 #: 60.9%, 50.3%, 52.2% (seed 0 64x64x32 networks: 67.4%; 1000 iterations, seeds 0-1: 70.7%,
 #: 69.5%; 4x longer rollouts with the trunk shared: 59.9%; 1500 iterations shared: 27.6%).
+#: 4 arms central without the shared trunk (value loss weighted 1), seeds 0-2: 99.97%, 100%,
+#: 99.97% against the shared trunk's 100%, 57.9%, 99.7%. The paper's shared trunk is kept on 1 arm,
+#: where it trains well.
 SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
     ("ppo-central", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
-                                                  "value_loss_coef": 0.1},
+                                                  "shared_trunk": False},
     ("ppo-central", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
                                                   "shared_trunk": False},
     ("ppo-decentral", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
