@@ -5,8 +5,8 @@
   the actor's first two layers with its own 16-unit layer (``shared_trunk``). The critic reads
   the global state, which equals the joint observation (SPEC 5.5), so the trunk can be shared.
   Decision: on 2 and 4 arms the critic is its own 32x32x16 network instead (``shared_trunk=False``
-  in :data:`SCENARIO_SETTINGS`): with the trunk shared, the critic's large returns pulled the
-  actor's layers and runs stalled (2 arms: 50-61% of the food against 67-75%).
+  in :data:`SCENARIO_SETTINGS`): with the trunk shared, runs stalled (2 arms: 50-61% of the
+  food against 67-75%), presumably because the critic's large returns dominate the shared layers.
 - ``ppo-decentral``: one shared-parameter policy acts for every arm from its own observation;
   (episode, arm) pairs are the rsl-rl rows; the critic is centralised on ``state()``.
 - ``e2e``: Gaussian PPO on ``octobench/forage-1arm-e2e-v0`` (activation coefficients + crawl score).
