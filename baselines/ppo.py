@@ -68,7 +68,8 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 #: 2 arms central without the shared trunk (the paper's actor, the critic its own 32x32x16
 #: network), validation episodes, seeds 0-2: 75.3%, 66.6%, 73.5% against the shared trunk's
 #: 60.9%, 50.3%, 52.2% (seed 0 64x64x32 networks: 67.4%; 1000 iterations, seeds 0-1: 70.7%,
-#: 69.5%; 4x longer rollouts with the trunk shared: 59.9%; 1500 iterations shared: 27.6%).
+#: 69.5%; entropy 0.003: 67.1%; 128 episodes per iteration: 72.7%; 4x longer rollouts with the
+#: trunk shared: 59.9%; 1500 iterations shared: 27.6%).
 #: 4 arms central without the shared trunk (value loss weighted 1), seeds 0-2: 99.97%, 100%,
 #: 99.97% against the shared trunk's 100%, 57.9%, 99.7%. The paper's shared trunk is kept on 1 arm,
 #: where it trains well.
