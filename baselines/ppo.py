@@ -4,9 +4,12 @@
   action, one categorical head per arm. The paper's network: actor 32x32x16 ReLU, critic sharing
   the actor's first two layers with its own 16-unit layer (``shared_trunk``). The critic reads
   the global state, which equals the joint observation (SPEC 5.5), so the trunk can be shared.
-  Decision: on 2 and 4 arms the critic is its own 32x32x16 network instead (``shared_trunk=False``
-  in :data:`SCENARIO_SETTINGS`): with the trunk shared, runs stalled (2 arms: 50-61% of the
-  food against 67-75%), presumably because the critic's large returns dominate the shared layers.
+  Decision: the shipped runs give the critic its own 32x32x16 network instead
+  (``shared_trunk=False`` in :data:`SCENARIO_SETTINGS`; the paper's trunk stays the config
+  default): with the trunk shared, runs stalled (2 arms: 50-61% of the food against 67-75%),
+  presumably because the critic's large returns dominate the shared layers. On 1 arm ppo-central
+  is then ppo-decentral exactly (one row per episode, state() = the observation): the same seed
+  trains the same weights.
 - ``ppo-decentral``: one shared-parameter policy acts for every arm from its own observation;
   (episode, arm) pairs are the rsl-rl rows; the critic is centralised on ``state()``.
 - ``e2e``: Gaussian PPO on ``octobench/forage-1arm-e2e-v0`` (activation coefficients + crawl score).
@@ -71,9 +74,11 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 #: 69.5%; entropy 0.003: 67.1%; 128 episodes per iteration: 72.7%; 4x longer rollouts with the
 #: trunk shared: 59.9%; 1500 iterations shared: 27.6%).
 #: 4 arms central without the shared trunk (value loss weighted 1), seeds 0-2: 99.97%, 100%,
-#: 99.97% against the shared trunk's 100%, 57.9%, 99.7%. The paper's shared trunk is kept on 1 arm,
-#: where it trains well.
+#: 99.97% against the shared trunk's 100%, 57.9%, 99.7%. 1 arm central without it, seeds 0-2:
+#: 99.95%, 100%, 100% (net energy median 70.3, 68.2, 69.2) against 84.5%, 97.5%, 96.9% (7.3, 65.7,
+#: 64.9) with it.
 SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
+    ("ppo-central", "octobench/forage-1arm-v0"): {"shared_trunk": False},
     ("ppo-central", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
                                                   "shared_trunk": False},
     ("ppo-central", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,

@@ -261,6 +261,20 @@ def test_shared_trunk_is_not_applied_off_ppo_central(tmp_path, monkeypatch):
     assert seen == []
 
 
+def test_on_one_arm_ppo_central_with_its_own_critic_trains_ppo_decentrals_weights(tmp_path):
+    # One arm: the joint row is the arm's row and state() is its observation, so the two
+    # adapters must feed rsl-rl the same data and train bit-identical actors.
+    central = train(PPOConfig(policy="ppo-central", env_id=ONE, shared_trunk=False, **TINY),
+                    tmp_path / "c", progress=False)
+    decentral = train(PPOConfig(policy="ppo-decentral", env_id=ONE, **TINY), tmp_path / "d",
+                      progress=False)
+    a = load_checkpoint(central.checkpoint)["actor_state_dict"]
+    b = load_checkpoint(decentral.checkpoint)["actor_state_dict"]
+    assert a.keys() == b.keys()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+
+
 @pytest.mark.parametrize(("policy", "env_id"), [("ppo-central", E2E), ("ppo-decentral", E2E), ("e2e", ONE)])
 def test_ppo_config_rejects_a_policy_the_env_does_not_support(policy, env_id):
     with pytest.raises(ValueError, match=policy):
