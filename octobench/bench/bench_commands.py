@@ -40,7 +40,7 @@ def format_tables(df: pd.DataFrame) -> str:
     for env_id in sorted(df["env_id"].unique()):
         out.append(f"\n## {env_id}\n")
         out.append(tables.format_table(summary, env_id))
-        if summary[(summary["env_id"] == env_id)]["metric"].isin(OBSTACLE_METRIC_NAMES).any():
+        if summary[summary["env_id"] == env_id]["metric"].isin(OBSTACLE_METRIC_NAMES).any():
             out.append("\narm-obstacle encounters per episode (motor steps that touched an "
                        "obstacle, and those that still captured their target):\n")
             out.append(tables.format_table(summary, env_id, OBSTACLE_METRIC_NAMES))

@@ -25,7 +25,8 @@ from octobench.sim import ArmConfig
 
 SPEED_ENV_ID = "octobench/forage-4arm-v0"
 DYNAMIC_ENV_ID = "octobench/forage-4arm-dynamic-v0"
-OBSTACLE_ENV_ID = "octobench/forage-4arm-obstacles-reflex-v0"
+OBSTACLE_ENV_ID = "octobench/forage-4arm-obstacles-v0"
+REFLEX_ENV_ID = "octobench/forage-4arm-obstacles-reflex-v0"
 
 
 @contextlib.contextmanager
@@ -121,8 +122,8 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
         reaches = dynamic_reaches(3 if quick else 20)
         episode = {} if quick else {
             **dynamic_episode(),
-            **dynamic_episode(env_id=OBSTACLE_ENV_ID, name="obstacle_reflex"),
-            **dynamic_episode(env_id=OBSTACLE_ENV_ID.replace("-reflex", ""), name="obstacle")}
+            **dynamic_episode(env_id=REFLEX_ENV_ID, name="obstacle_reflex"),
+            **dynamic_episode(env_id=OBSTACLE_ENV_ID, name="obstacle")}
     n_arms = 4
     return {
         "env_id": SPEED_ENV_ID,

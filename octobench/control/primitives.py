@@ -29,7 +29,7 @@ import torch
 
 from octobench.control.cost import activation_energy_weights, activation_increase
 from octobench.control.nnes import NNESController
-from octobench.sim import ArmBatch, ArmConfig, rod_parameters, static_map
+from octobench.sim import NO_SECTION, ArmBatch, ArmConfig, rod_parameters, static_map
 
 #: Dynamic physics: how often the simulated tip is checked against the targets (s).
 DYNAMIC_SAMPLE_S = 0.005
@@ -184,7 +184,7 @@ class Reacher:
         sim_time = np.zeros(n_arms)
         shape = np.zeros((n_arms, 2, self.arm.n_elements + 1))
         shape[:, 0] = np.linspace(0.0, 1.0, self.arm.n_elements + 1)
-        felt = bool((obstacles[..., 0] != 0).any())
+        felt = bool((obstacles[..., 0] != NO_SECTION).any())
         contact = ReachContact.empty(n_arms) if felt else None
         moving = np.flatnonzero(valid.any(axis=1))  # arms with nothing to reach stay straight
         if moving.size == 0:

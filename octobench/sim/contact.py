@@ -116,7 +116,7 @@ def reflex_activation(alpha, first, side, increase, out):
             out[TM, k] = 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def follow(command, prescribed, max_change, offset):
     """Move ``offset`` towards ``command - prescribed`` by at most ``max_change`` per entry and
     overwrite ``command`` with the muscles' activation, ``prescribed + offset`` in [0, 1]; True
