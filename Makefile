@@ -1,16 +1,26 @@
-# octobench: `make demo` runs the main job, `make test` the test suite. Both create .venv first.
+# octobench: `make demo` runs the main job, `make test` the test suite. Both create .venv first,
+# from the lock (requirements.lock): the exact versions behind the committed leaderboards.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+LOCK := requirements.lock
+# torch first, pinned: a plain `torch` requirement would pull a multi-GB CUDA build. The lock's
+# torch==2.13.0+cpu is then already satisfied.
+TORCH := torch==2.13.0
+PIP_TOOLS := pip-tools==7.7.0
+LOCK_VENV := .venv-lock
+LATEST_VENV ?= /tmp/octobench-latest
 
-.PHONY: demo check test test-all lint clean clean-cache
+.PHONY: demo check test test-all test-latest lock lint clean clean-cache
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
+	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	# torch first, pinned: a plain `torch` requirement would pull a multi-GB CUDA build.
-	$(BIN)/pip install torch==2.13.0
-	$(BIN)/pip install -e '.[dev]'
+	$(BIN)/pip install $(TORCH)
+	$(BIN)/pip install -r $(LOCK)
+	# The project itself, with the lock's setuptools and nothing resolved anew.
+	$(BIN)/pip install --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
 # The benchmark on its shipped defaults: every baseline and shipped checkpoint on the static ids,
@@ -29,6 +39,24 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -m ''
 
+# Regenerate the lock from pyproject's ranges (runtime, dev and interop extras). Then rerun
+# `make test` and `make check`, and commit the lock with the change.
+lock:
+	$(PYTHON) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/pip install -q $(PIP_TOOLS)
+	$(LOCK_VENV)/bin/pip-compile --upgrade --allow-unsafe --extra dev --extra interop --strip-extras \
+		--no-emit-index-url --no-emit-find-links -o $(LOCK) pyproject.toml
+
+# Early warning: the suite in a throwaway venv with the newest releases pyproject allows (torch held
+# at 2.13.0, see above). Run it before `make lock` and when a dependency publishes a new release.
+test-latest:
+	rm -rf $(LATEST_VENV)
+	$(PYTHON) -m venv $(LATEST_VENV)
+	$(LATEST_VENV)/bin/pip install $(TORCH)
+	$(LATEST_VENV)/bin/pip install -e '.[dev,interop]'
+	$(LATEST_VENV)/bin/pip freeze > $(LATEST_VENV)/freeze.txt
+	$(LATEST_VENV)/bin/python -m pytest
+
 lint: $(STAMP)
 	$(BIN)/ruff check octobench baselines tests
 	$(BIN)/lint-imports
@@ -38,4 +66,4 @@ clean-cache:
 	find octobench -name '__pycache__' -type d -prune -exec rm -rf {} +
 
 clean: clean-cache
-	rm -rf $(VENV)
+	rm -rf $(VENV) $(LOCK_VENV)

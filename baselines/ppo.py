@@ -254,9 +254,11 @@ def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
     return TrainResult(path, wall, env_steps, stats)
 
 
-#: TensorBoard tags kept as learning curves, and their metric names.
+#: TensorBoard tags kept as learning curves, and their metric names. rsl-rl-lib 6 logs
+#: ``Training/mean_reward``; logs written under 5.x (the shipped curves) say ``Train/mean_reward``.
 CURVE_TAGS = {"Episode/food_collected_pct": "food_collected_pct",
-              "Episode/net_energy": "net_energy", "Train/mean_reward": "mean_reward"}
+              "Episode/net_energy": "net_energy", "Training/mean_reward": "mean_reward",
+              "Train/mean_reward": "mean_reward"}
 
 
 def read_curves(tensorboard_dir: Path) -> pd.DataFrame:
