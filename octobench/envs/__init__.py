@@ -1,17 +1,29 @@
 """octobench.envs: the foraging envs (PettingZoo ParallelEnv, batched core) and their registry.
 
+Only the registry loads with the package (no torch, no numba); the env classes load on first
+use, so ``import octobench`` stays cheap and still registers every id.
+
 >>> import octobench
 >>> env = octobench.make("octobench/forage-2arm-v0")
 >>> sorted(octobench.envs.REGISTRY)[:2]
 ['octobench/forage-1arm-dynamic-v0', 'octobench/forage-1arm-e2e-v0']
 """
 
-from octobench.envs.core import ForagingBatch
-from octobench.envs.e2e import EndToEndBatch
-from octobench.envs.parallel import OctopusParallelEnv
 from octobench.envs.registry import REGISTRY, EnvSpec, make, make_batch, register, spec
+
+#: Public names loaded on first access: attribute -> module that defines it.
+_LAZY = {"ForagingBatch": "octobench.envs.core", "EndToEndBatch": "octobench.envs.e2e",
+         "OctopusParallelEnv": "octobench.envs.parallel"}
 
 __all__ = [
     "REGISTRY", "EndToEndBatch", "EnvSpec", "ForagingBatch", "OctopusParallelEnv", "make",
     "make_batch", "register", "spec",
 ]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'octobench.envs' has no attribute {name!r}")

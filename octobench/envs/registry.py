@@ -1,5 +1,10 @@
 """The one registry of env ids (GUIDE "Configs and ids"), mirrored into PettingZoo's.
 
+``import octobench`` fills both registries (Gymnasium's convention), so
+``pettingzoo.make("parallel", "octobench/forage-2arm-v0")`` works after it. This module imports
+no torch and no numba: PettingZoo gets the string entry point ``octobench.envs.registry:make``,
+and the scenarios and env classes load when an env is first made.
+
 Bump an id's version on any change to dynamics, reward, observation, action or termination, and
 record it in the env docstring's Version History and in the leaderboard file name.
 """
@@ -7,23 +12,20 @@ record it in the env docstring's Version History and in the leaderboard file nam
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import pettingzoo
 
-from octobench.envs.core import ForagingBatch
-from octobench.envs.e2e import EndToEndBatch
-from octobench.envs.parallel import OctopusParallelEnv
-from octobench.tasks import (
-    ForagingConfig,
-    forage_1arm,
-    forage_2arm,
-    forage_4arm,
-    forage_4arm_obstacles,
-)
+if TYPE_CHECKING:
+    from octobench.envs.core import ForagingBatch
+    from octobench.envs.parallel import OctopusParallelEnv
+    from octobench.tasks import ForagingConfig
 
-SCENARIOS = {"1arm": forage_1arm, "2arm": forage_2arm, "4arm": forage_4arm,
-             "4arm-obstacles": forage_4arm_obstacles}
+#: Scenario name -> the :mod:`octobench.tasks` function that builds its config (SPEC 5.2).
+SCENARIOS = {"1arm": "forage_1arm", "2arm": "forage_2arm", "4arm": "forage_4arm",
+             "4arm-obstacles": "forage_4arm_obstacles"}
 #: Keyword arguments of ``make`` that are not ForagingConfig fields.
 ENV_ARGUMENTS = ("render_mode", "max_cycles")
 
@@ -47,7 +49,8 @@ class EnvSpec:
         return self.policies_from or self.id
 
     def config(self, **overrides: object) -> ForagingConfig:
-        return SCENARIOS[self.scenario](**{**self.config_overrides, **overrides})
+        scenario = getattr(importlib.import_module("octobench.tasks"), SCENARIOS[self.scenario])
+        return scenario(**{**self.config_overrides, **overrides})
 
 
 REGISTRY: dict[str, EnvSpec] = {}
@@ -60,7 +63,8 @@ def register(spec: EnvSpec) -> None:
     if spec.scenario not in SCENARIOS:
         raise ValueError(f"scenario {spec.scenario!r} is not one of {sorted(SCENARIOS)}")
     REGISTRY[spec.id] = spec
-    pettingzoo.register("parallel", spec.id, entry_point=make, kwargs={"env_id": spec.id})
+    pettingzoo.register("parallel", spec.id, entry_point=f"{__name__}:make",
+                        kwargs={"env_id": spec.id})
 
 
 def spec(env_id: str) -> EnvSpec:
@@ -70,6 +74,8 @@ def spec(env_id: str) -> EnvSpec:
 
 
 def _split(env_id: str, overrides: dict[str, object]) -> tuple[ForagingConfig, dict[str, object]]:
+    from octobench.tasks import ForagingConfig
+
     fields = ForagingConfig.field_names()
     unknown = sorted(k for k in overrides if k not in fields and k not in ENV_ARGUMENTS)
     if unknown:
@@ -85,6 +91,8 @@ def _split(env_id: str, overrides: dict[str, object]) -> tuple[ForagingConfig, d
 def make(env_id: str, **overrides: object) -> OctopusParallelEnv:
     """The PettingZoo env of a registered id; ``overrides`` are ForagingConfig fields,
     ``max_cycles`` and ``render_mode``. Unknown names raise ``TypeError`` naming them."""
+    from octobench.envs.parallel import OctopusParallelEnv
+
     config, env_args = _split(env_id, overrides)
     return OctopusParallelEnv(config, control=spec(env_id).control,
                               render_mode=env_args.get("render_mode"))
@@ -95,6 +103,9 @@ def make_batch(env_id: str, num_envs: int, **overrides: object) -> ForagingBatch
     config, env_args = _split(env_id, overrides)
     if env_args.get("render_mode") is not None:
         raise TypeError("make_batch does not render; use make(...) for a rendered env")
+    from octobench.envs.core import ForagingBatch
+    from octobench.envs.e2e import EndToEndBatch
+
     batch_class = EndToEndBatch if spec(env_id).control == "end-to-end" else ForagingBatch
     return batch_class(config, num_envs)
 
