@@ -12,12 +12,22 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from octobench.control.primitives import ReachContact
 from octobench.envs.core import ForagingBatch
 from octobench.envs.e2e import EndToEndBatch
-from octobench.tasks import ForagingConfig, forage_1arm
+from octobench.tasks import ForagingConfig, StepOutput, forage_1arm
 
 RENDER_MODES = ("rgb_array", "human")
 CONTROLS = ("hierarchical", "end-to-end")
+#: ``ForagingTask.episode`` stat -> Python type of its running total ``episode_<stat>`` in the
+#: infos (every env; the obstacle stats only in obstacle envs). Together they are EPISODE_STATS.
+SUMMARY_TYPES: dict[str, type] = {"return": float, "food_collected": int, "muscle_energy": float,
+                                  "crawl_steps": int, "steps": int}
+OBSTACLE_SUMMARY_TYPES: dict[str, type] = {"obstacle_encounters": int, "encounters_overcome": int}
+#: ``infos[agent]["contact_s"]`` when the arm touched nothing this step (a real contact point is
+#: in [0, 1] L0). Not NaN: NaN != NaN, so PettingZoo's ``parallel_seed_test`` and every ``==``
+#: determinism check would call two identical runs different.
+NO_CONTACT_S = -1.0
 
 
 class OctopusParallelEnv(ParallelEnv):
@@ -66,10 +76,49 @@ class OctopusParallelEnv(ParallelEnv):
     Termination: all food collected. Truncation: ``max_cycles`` steps (180). All arms end
     together; ``agents`` is then empty.
 
+    ## Info
+    ``infos[agent]`` is flat: the same keys with the same Python types (int, float, bool; never
+    None, never nested) from ``reset()`` and from every ``step()`` (README "Info keys" has the
+    table). Per step: ``collected``, ``energy`` (this arm's), ``team_reward``, ``phi``,
+    ``cancelled``; obstacle envs add ``contact``, ``contact_s`` (L0 from the base, or
+    :data:`NO_CONTACT_S` = -1.0 when the arm touched nothing), ``contact_force``, ``reflex``,
+    ``encounters``, ``overcome``. Running totals of the episode so far (0 at reset, the episode's
+    statistics on its last step): ``episode_return`` (team), ``episode_arm_return`` (this arm's
+    own rewards summed), ``episode_food_collected``, ``episode_muscle_energy``,
+    ``episode_crawl_steps``, ``episode_steps``, and in obstacle envs
+    ``episode_obstacle_encounters`` and ``episode_encounters_overcome``.
+
+    On the step that ends the episode only, ``infos[agent]["episode"] = {"r": float, "l": int}``,
+    Gymnasium's RecordEpisodeStatistics convention: the agent's own return (=
+    ``episode_arm_return``, the sum of the rewards a per-agent learner sees; the arms' r sum to
+    ``episode_return``) and the length in steps. stable-baselines3 reads it through SuperSuit's
+    ``pettingzoo_env_to_vec_env_v1`` (``rollout/ep_rew_mean``, ``ep_len_mean``). Gymnasium's
+    wall-clock ``t`` is left out, and "no contact" is -1.0 rather than NaN, so that two runs of a
+    seed return equal infos: PettingZoo's ``parallel_seed_test`` compares them with ``==``
+    (SB3's logger reads only r and l).
+
+    *Why the nested key, and why it can be switched off.* The two outside clients disagree:
+    SB3 (via SuperSuit) needs the nested ``episode`` dict on the last step and must not see it at
+    reset (SuperSuit merges the next reset's infos over the last step's, so a reset ``episode``
+    would replace the real one; for the same reason, on SuperSuit's last step the flat keys read
+    the new episode's zeros: use ``episode`` there). torchrl's ``PettingZooWrapper`` (and
+    BenchMARL on it) builds its info spec from ``reset()``'s infos and converts every step value
+    with ``torch.tensor``: a key that reset lacks, or a dict, crashes its rollout at the first
+    episode end ("Could not infer dtype of dict"; ``check_env_specs`` still passes). No single
+    info dict satisfies both. The default follows Gymnasium (without it SB3 would silently log no
+    ``ep_rew_mean``; the torchrl failure is loud); ``episode_dict=False`` keeps only the flat
+    keys, which carry the same numbers, for torchrl and BenchMARL.
+
     ## Arguments
     ``octobench.make(id, **overrides)``: any :class:`~octobench.tasks.ForagingConfig` field
     (``n_food``, ``gamma``, ``physics``, ...), ``max_cycles`` (= ``max_steps``) and
-    ``render_mode`` (``"rgb_array"`` or ``"human"``).
+    ``render_mode`` (``"rgb_array"`` or ``"human"``). ``episode_dict`` (constructor argument
+    and attribute, default True): add the nested ``episode`` dict on the last step (see Info);
+    set it False for torchrl::
+
+        env = octobench.make(id)
+        env.episode_dict = False
+        env = torchrl.envs.PettingZooWrapper(env, categorical_actions=True, return_state=True)
 
     >>> import octobench
     >>> env = octobench.make("octobench/forage-4arm-v0")
@@ -77,14 +126,19 @@ class OctopusParallelEnv(ParallelEnv):
     >>> obs, rewards, terminations, truncations, infos = env.step({a: 0 for a in env.agents})
 
     ## Version History
-    - v0: initial release (octobench 0.1).
+    - v0: initial release (octobench 0.1). Later, without a version bump (dynamics, rewards,
+      observations and actions unchanged): flat infos at reset too, ``contact_s`` -1.0 instead
+      of None without contact, running ``episode_*`` totals, and ``episode`` as Gymnasium's
+      {r, l} (it held octobench's episode statistics, now the ``episode_*`` keys).
     """
 
     metadata = {"name": "octobench_forage_v0", "render_modes": list(RENDER_MODES),
                 "render_fps": 4, "is_parallelizable": True}
 
     def __init__(self, config: ForagingConfig | None = None, control: str = "hierarchical",
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, episode_dict: bool = True) -> None:
+        if not isinstance(episode_dict, (bool, np.bool_)):
+            raise TypeError(f"episode_dict must be a bool, got {episode_dict!r}")
         if control not in CONTROLS:
             raise ValueError(f"control = {control!r} is invalid: expected one of {CONTROLS}")
         if render_mode is not None and render_mode not in RENDER_MODES:
@@ -95,6 +149,9 @@ class OctopusParallelEnv(ParallelEnv):
         self.batch = batch_class(self.config, 1)
         self.control = control
         self.render_mode = render_mode
+        #: Add Gymnasium's nested ``infos[agent]["episode"]`` on the last step (class docstring,
+        #: "Info"); settable, e.g. to False before wrapping the env for torchrl.
+        self.episode_dict = bool(episode_dict)
         self.possible_agents = [f"arm_{i}" for i in range(self.config.n_arms)]
         self.agents: list[str] = []
         self.state_space = self.batch.state_space
@@ -147,23 +204,51 @@ class OctopusParallelEnv(ParallelEnv):
                 self.observation_space(agent).seed(int(seed) + i)
         self.agents = self.possible_agents[:]
         obs = self.batch.observations()[0]
-        infos = {agent: {} for agent in self.agents}
+        infos = self._infos(None)
         if self.render_mode == "human":
             self.render()
         return {agent: obs[i] for i, agent in enumerate(self.agents)}, infos
 
-    def _contact_info(self, arm: int) -> dict[str, object]:
-        """Obstacle envs: what arm ``arm`` felt in the step (SPEC 6): ``contact`` (it touched an
-        obstacle), ``contact_s`` (the most proximal point that touched, L0 from the base; None),
-        ``contact_force`` (largest total contact force, N), ``reflex`` (the reflex fired),
-        ``encounters`` and ``overcome`` (motor steps that touched, and those that still
-        captured their target)."""
-        c = self.batch.contact
-        s = c.contact_s[0, arm]
-        return {"contact": bool(c.encounters[0, arm] > 0),
-                "contact_s": None if np.isnan(s) else float(s),
-                "contact_force": float(c.force[0, arm]), "reflex": bool(c.reflex[0, arm]),
-                "encounters": int(c.encounters[0, arm]), "overcome": int(c.overcome[0, arm])}
+    def _infos(self, out: StepOutput | None) -> dict[str, dict[str, int | float | bool]]:
+        """Every agent's flat info (class docstring, "Info"); ``out`` None: at reset, when
+        nothing has happened yet. Only Python int, float and bool, the same keys and types at
+        reset and at every step."""
+        n = self.config.n_arms
+        if out is None:
+            collected, energy = np.zeros((1, n), np.int64), np.zeros((1, n))
+            team, phi, cancelled = np.zeros(1), np.zeros(1, bool), np.zeros(1, bool)
+            contact = ReachContact.empty((1, n))
+        else:
+            collected, energy, team = out.collected, out.energy, out.team_reward
+            phi, cancelled, contact = out.phi, out.cancelled, self.batch.contact
+        ep = self.batch.task.episode
+        summary = dict(SUMMARY_TYPES, **(OBSTACLE_SUMMARY_TYPES if self.config.n_obstacles else {}))
+        totals = {f"episode_{k}": kind(ep[k][0]) for k, kind in summary.items()}
+        infos = {}
+        for i, agent in enumerate(self.possible_agents):
+            info: dict[str, int | float | bool] = {
+                "collected": int(collected[0, i]), "energy": float(energy[0, i]),
+                "team_reward": float(team[0]), "phi": bool(phi[0]), "cancelled": bool(cancelled[0])}
+            if self.config.n_obstacles:
+                info.update({"contact": bool(contact.encounters[0, i] > 0),
+                             "contact_s": _contact_s(contact.contact_s[0, i]),
+                             "contact_force": float(contact.force[0, i]),
+                             "reflex": bool(contact.reflex[0, i]),
+                             "encounters": int(contact.encounters[0, i]),
+                             "overcome": int(contact.overcome[0, i])})
+            info["episode_return"] = totals["episode_return"]
+            info["episode_arm_return"] = float(self.batch.task.arm_returns[0, i])
+            info.update(totals)
+            infos[agent] = info
+        return infos
+
+    @staticmethod
+    def _episode_dicts(infos: dict[str, dict]) -> None:
+        """Gymnasium's RecordEpisodeStatistics summary, on the step that ends the episode: the
+        agent's own return ``r`` and the length ``l`` in steps (no wall-clock ``t``: class
+        docstring, "Info")."""
+        for info in infos.values():
+            info["episode"] = {"r": info["episode_arm_return"], "l": info["episode_steps"]}
 
     def step(self, actions: dict[str, object]):
         if not self.agents:
@@ -189,16 +274,9 @@ class OctopusParallelEnv(ParallelEnv):
         obs = self.batch.observations()[0]
         done_t, done_f = bool(out.terminated[0]), bool(out.truncated[0])
         agents = self.agents
-        infos = {}
-        for i, agent in enumerate(agents):
-            infos[agent] = {"collected": int(out.collected[0, i]),
-                            "energy": float(out.energy[0, i]),
-                            "team_reward": float(out.team_reward[0]),
-                            "phi": bool(out.phi[0]), "cancelled": bool(out.cancelled[0])}
-            if self.batch.config.n_obstacles:
-                infos[agent].update(self._contact_info(i))
-            if done_t or done_f:
-                infos[agent]["episode"] = {k: float(v[0]) for k, v in self.batch.task.episode.items()}
+        infos = self._infos(out)
+        if (done_t or done_f) and self.episode_dict:
+            self._episode_dicts(infos)
         result = ({a: obs[i] for i, a in enumerate(agents)},
                   {a: float(out.rewards[0, i]) for i, a in enumerate(agents)},
                   dict.fromkeys(agents, done_t), dict.fromkeys(agents, done_f), infos)
@@ -226,6 +304,10 @@ class OctopusParallelEnv(ParallelEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _contact_s(s: float) -> float:
+    return NO_CONTACT_S if np.isnan(s) else float(s)
 
 
 def _short(value: object) -> str:

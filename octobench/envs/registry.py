@@ -26,8 +26,9 @@ if TYPE_CHECKING:
 #: Scenario name -> the :mod:`octobench.tasks` function that builds its config (SPEC 5.2).
 SCENARIOS = {"1arm": "forage_1arm", "2arm": "forage_2arm", "4arm": "forage_4arm",
              "4arm-obstacles": "forage_4arm_obstacles"}
-#: Keyword arguments of ``make`` that are not ForagingConfig fields.
-ENV_ARGUMENTS = ("render_mode", "max_cycles")
+#: Keyword arguments of ``make`` that are not ForagingConfig fields (``episode_dict``: see the
+#: env docstring's "Info"; False for torchrl and BenchMARL).
+ENV_ARGUMENTS = ("render_mode", "max_cycles", "episode_dict")
 
 
 @dataclass(frozen=True)
@@ -90,12 +91,14 @@ def _split(env_id: str, overrides: dict[str, object]) -> tuple[ForagingConfig, d
 
 def make(env_id: str, **overrides: object) -> OctopusParallelEnv:
     """The PettingZoo env of a registered id; ``overrides`` are ForagingConfig fields,
-    ``max_cycles`` and ``render_mode``. Unknown names raise ``TypeError`` naming them."""
+    ``max_cycles``, ``render_mode`` and ``episode_dict``. Unknown names raise ``TypeError``
+    naming them."""
     from octobench.envs.parallel import OctopusParallelEnv
 
     config, env_args = _split(env_id, overrides)
     return OctopusParallelEnv(config, control=spec(env_id).control,
-                              render_mode=env_args.get("render_mode"))
+                              render_mode=env_args.get("render_mode"),
+                              episode_dict=env_args.get("episode_dict", True))
 
 
 def make_batch(env_id: str, num_envs: int, **overrides: object) -> ForagingBatch:
@@ -103,6 +106,8 @@ def make_batch(env_id: str, num_envs: int, **overrides: object) -> ForagingBatch
     config, env_args = _split(env_id, overrides)
     if env_args.get("render_mode") is not None:
         raise TypeError("make_batch does not render; use make(...) for a rendered env")
+    if "episode_dict" in env_args:
+        raise TypeError("make_batch has no infos, so no episode_dict; it belongs to make(...)")
     from octobench.envs.core import ForagingBatch
     from octobench.envs.e2e import EndToEndBatch
 

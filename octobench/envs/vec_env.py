@@ -15,9 +15,19 @@ Discrete actions arrive as floats holding 0 or 1 (what a categorical distributio
 other value raises. End-to-end actions are clipped to the action space (a Gaussian policy is
 unbounded; clipping is this adapter's job); NaN or inf raises. Finished rows are reset inside
 ``step`` from their own generators (row k of an env seeded s starts from seed s + k);
-``extras["time_outs"]`` marks truncations so PPO bootstraps them, and ``extras["log"]`` carries
-the finished episodes' team
-metrics under ``Episode/...`` (``net_energy`` is gamma x food - muscle energy, without Phi).
+``extras["time_outs"]`` (bool, one per row) marks truncations so PPO bootstraps them.
+
+``extras["log"]`` is what rsl-rl-lib's logger averages and writes (keys with "/" as given): on a
+step where episodes end, one float32 tensor per key with one value per finished episode (not
+per row), the team statistics of the :class:`~octobench.envs.parallel.OctopusParallelEnv`'s
+``episode_*`` infos: ``Episode/team_return``, ``Episode/food_collected``,
+``Episode/food_collected_pct``, ``Episode/net_energy`` (gamma x food - muscle energy, without
+Phi), ``Episode/muscle_energy``, ``Episode/crawl_steps``, ``Episode/steps``, and in obstacle envs
+``Episode/obstacle_encounters`` and ``Episode/encounters_overcome``; ``{}`` on other steps (rsl-rl
+skips it). There is no per-arm return: rsl-rl's own ``Training/mean_reward`` is already each
+row's return (the arm's own in ``per_arm`` rows, the team's in ``joint`` rows), as
+``info["episode"]["r"]`` is for SB3. No nested ``extras["episode"]`` either: rsl-rl would read
+it *instead of* ``extras["log"]``.
 
 ``episode_length_buf`` reports each row's step count; truncation follows the task's own counter,
 so rsl-rl's ``init_at_random_ep_len`` has no effect. Row k of an adapter seeded s uses env seed
@@ -124,7 +134,12 @@ class RslRlVecEnv(VecEnv):
             "Episode/food_collected_pct": 100.0 * ep["food_collected"] / cfg.n_food,
             "Episode/net_energy": cfg.gamma * ep["food_collected"] - ep["muscle_energy"],
             "Episode/team_return": ep["return"],
+            "Episode/food_collected": ep["food_collected"],
             "Episode/steps": ep["steps"],
+            "Episode/crawl_steps": ep["crawl_steps"],
             "Episode/muscle_energy": ep["muscle_energy"],
         }
+        if cfg.n_obstacles:
+            values["Episode/obstacle_encounters"] = ep["obstacle_encounters"]
+            values["Episode/encounters_overcome"] = ep["encounters_overcome"]
         return {k: torch.as_tensor(v, dtype=torch.float32) for k, v in values.items()}

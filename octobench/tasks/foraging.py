@@ -122,6 +122,9 @@ class ForagingTask:
         self.obstacles = Obstacles(np.zeros((b, k), dtype=np.int64), np.zeros((b, k, 3)),
                                    np.zeros((b, k, 3)))  # (B, K) of each row's episode
         self.episode = {name: np.zeros(b) for name in EPISODE_STATS}
+        self.arm_returns = np.zeros((b, i))
+        """(B, I) undiscounted sum of each arm's own rewards this episode (SPEC 5.4 split); the
+        sum over arms is ``episode["return"]``."""
         self._rngs: list[np.random.Generator | None] = [None] * b
         self.reset()
 
@@ -159,6 +162,7 @@ class ForagingTask:
         self.prev_actions[idx] = 0
         for stat in self.episode.values():
             stat[idx] = 0.0
+        self.arm_returns[idx] = 0.0
 
     def arm_coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(forward, height, in_plane), each (B, I, T): food in each arm's frame (L0) and whether
@@ -262,6 +266,7 @@ class ForagingTask:
         truncated = ~terminated & (self.steps >= cfg.max_steps)
         ep = self.episode
         ep["return"] += team
+        self.arm_returns += rewards
         ep["food_collected"] += collected.sum(axis=1)
         ep["muscle_energy"] += energy.sum(axis=1)
         ep["crawl_steps"] += any_crawl

@@ -73,11 +73,19 @@ def compare(env_id: str, seeds: list[int], max_steps: int, episodes_per_row: int
             assert all(truncations[a] == bool(out.truncated[k]) for a in agents), where
             if check_shapes:
                 assert np.array_equal(env.batch.shapes[0], batch.shapes[k]), where
+            for i, a in enumerate(agents):  # the running totals, at every step
+                assert all(infos[a][f"episode_{name}"] == batch.task.episode[name][k]
+                           for name in ("return", "food_collected", "muscle_energy", "crawl_steps",
+                                        "steps")), where
+                assert infos[a]["episode_arm_return"] == batch.task.arm_returns[k, i], where
             if out.terminated[k] or out.truncated[k]:
                 assert not env.agents
-                stats = {name: float(v[k]) for name, v in batch.task.episode.items()}
-                assert all(infos[a]["episode"] == stats for a in agents), where
+                assert all(infos[a]["episode"]["r"] == batch.task.arm_returns[k, i]
+                           and infos[a]["episode"]["l"] == batch.task.episode["steps"][k]
+                           for i, a in enumerate(agents)), where
                 done_rows.append(k)
+            else:
+                assert not any("episode" in infos[a] for a in agents), where
         reset_obs = {}
         for k in done_rows:
             finished[k] += 1

@@ -65,8 +65,8 @@ def test_same_seed_same_run(env_id):
     second = rollout(env_id, seed=5)
     assert_same(first, second)
     # The run covered N_STEPS >= 200 steps and ended at least one episode with its stats.
-    n_stepped = sum(1 for item in first if isinstance(item, dict)
-                    and any(isinstance(v, dict) and "team_reward" in v for v in item.values()))
+    n_stepped = sum(1 for item in first if isinstance(item, dict) and item  # the reward dicts
+                    and all(type(v) is float for v in item.values()))
     assert n_stepped == N_STEPS >= 200
     ends = [info for item in first if isinstance(item, dict) and item
             for info in item.values() if isinstance(info, dict) and "episode" in info]

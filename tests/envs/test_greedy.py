@@ -67,4 +67,4 @@ def test_greedy_through_pettingzoo_matches_the_batch():
         obs, rewards, terminations, truncations, infos = env.step(act_on_dict(policy, obs, env.agents))
         total += sum(info["collected"] for info in infos.values())
     assert total == food[0]
-    assert infos["arm_0"]["episode"]["food_collected"] == food[0]
+    assert infos["arm_0"]["episode_food_collected"] == food[0]

@@ -10,6 +10,7 @@ import pytest
 from baselines.common import EnvInfo, act_on_dict
 from baselines.greedy import GreedyPolicy
 from octobench.envs import make
+from octobench.envs.parallel import NO_CONTACT_S
 from tests.envs import assert_dicts_equal
 
 PLAIN, REFLEX = "octobench/forage-4arm-obstacles-v0", "octobench/forage-4arm-obstacles-reflex-v0"
@@ -31,7 +32,7 @@ def _episode(env_id: str, seed: int = SEED) -> tuple[list, dict]:
             totals["food"] += info["collected"]
             totals["contact"] += info["contact"]
             totals["reflex"] += info["reflex"]
-    totals["episode"] = infos["arm_0"]["episode"]
+    totals["last_info"] = infos["arm_0"]
     return record, totals
 
 
@@ -53,8 +54,8 @@ def test_the_reflex_gets_greedy_past_the_obstacle_that_stops_it(runs):
     assert plain["contact"] > 10 and plain["reflex"] == 0
     assert reflex["reflex"] >= 1
     assert plain["food"] < 40 == reflex["food"]
-    assert plain["episode"]["obstacle_encounters"] >= plain["contact"]
-    assert reflex["episode"]["encounters_overcome"] >= 1
+    assert plain["last_info"]["episode_obstacle_encounters"] >= plain["contact"]
+    assert reflex["last_info"]["episode_encounters_overcome"] >= 1
 
 
 def test_contact_infos(runs):
@@ -65,7 +66,7 @@ def test_contact_infos(runs):
     assert all(0.0 <= i["contact_s"] <= 1.0 and i["contact_force"] > 0 and i["encounters"] >= 1
                for i in touched)
     untouched = [i for step in infos for i in step.values() if not i["contact"]]
-    assert all(i["contact_s"] is None and i["contact_force"] == 0.0 for i in untouched)
+    assert all(i["contact_s"] == NO_CONTACT_S == -1.0 and i["contact_force"] == 0.0 for i in untouched)
 
 
 def test_a_whole_obstacle_episode_is_deterministic(runs):

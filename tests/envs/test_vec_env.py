@@ -26,7 +26,8 @@ from octobench.tasks import ObservationLayout
 IDS = {1: "octobench/forage-1arm-v0", 2: "octobench/forage-2arm-v0", 4: "octobench/forage-4arm-v0"}
 E2E = "octobench/forage-1arm-e2e-v0"
 LOG_KEYS = {"Episode/food_collected_pct", "Episode/net_energy", "Episode/team_return", "Episode/steps",
-            "Episode/muscle_energy"}
+            "Episode/muscle_energy", "Episode/food_collected", "Episode/crawl_steps"}
+OBSTACLE_LOG_KEYS = {"Episode/obstacle_encounters", "Episode/encounters_overcome"}
 B = 4
 
 
@@ -234,14 +235,17 @@ class Tracker:
         self.cfg = self.env.batch.config
         self.lengths = np.zeros(B, dtype=np.int64)
         self.returns, self.food, self.energy = np.zeros(B), np.zeros(B), np.zeros(B)
+        self.crawls = np.zeros(B)
         self.terminations = self.truncations = 0
 
     def step(self, actions: torch.Tensor) -> dict:
         env = self.env
         food_before = env.batch.task.food.copy()
         obs, rewards, dones, extras = env.step(actions)
-        out = self.twin.step(batch_actions(env, actions))
+        twin_actions = batch_actions(env, actions)
+        out = self.twin.step(twin_actions)
         self.lengths += 1
+        self.crawls += (twin_actions == 1 if env.discrete else twin_actions[..., -1] > 0).any(axis=1)
         self.returns += out.team_reward
         self.food += out.collected.sum(axis=1)
         self.energy += out.energy.sum(axis=1)
@@ -263,6 +267,8 @@ class Tracker:
                                        rtol=1e-5, atol=1e-4)
             np.testing.assert_allclose(log["Episode/food_collected_pct"].numpy(),
                                        100.0 * self.food[finished] / self.cfg.n_food, rtol=1e-6)
+            np.testing.assert_array_equal(log["Episode/food_collected"].numpy(), self.food[finished])
+            np.testing.assert_array_equal(log["Episode/crawl_steps"].numpy(), self.crawls[finished])
             np.testing.assert_allclose(log["Episode/muscle_energy"].numpy(), self.energy[finished],
                                        rtol=1e-5, atol=1e-5)
             np.testing.assert_allclose(log["Episode/net_energy"].numpy(),
@@ -280,7 +286,7 @@ class Tracker:
         check_observations(env, self.twin)
         np.testing.assert_array_equal(obs["policy"].numpy(), env.get_observations()["policy"].numpy())
         self.lengths[done] = 0
-        self.returns[done] = self.food[done] = self.energy[done] = 0.0
+        self.returns[done] = self.food[done] = self.energy[done] = self.crawls[done] = 0.0
         np.testing.assert_array_equal(env.episode_length_buf.numpy(), rows_of(env, self.lengths))
         return log
 
@@ -319,6 +325,16 @@ def test_termination_auto_resets(rows: str) -> None:
         first_end[ended & (tracker.lengths == 0)] = step
     assert tracker.terminations >= B
     assert (first_end > 0).all() and len(set(first_end.tolist())) > 1  # rows end at different steps
+
+
+def test_obstacle_envs_log_their_encounters() -> None:
+    """The obstacle ids add the encounter counts to the log, as the PettingZoo env's infos do."""
+    env = RslRlVecEnv("octobench/forage-4arm-obstacles-v0", 1, seed=1, max_cycles=1)
+    _, _, dones, extras = env.step(torch.zeros(1, 4))   # every arm reaches; the episode truncates
+    assert dones.tolist() == [1] and extras["time_outs"].tolist() == [True]
+    assert set(extras["log"]) == LOG_KEYS | OBSTACLE_LOG_KEYS
+    assert all(v.shape == (1,) for v in extras["log"].values())
+    assert extras["log"]["Episode/encounters_overcome"] <= extras["log"]["Episode/obstacle_encounters"]
 
 
 # ---- determinism -------------------------------------------------------------------------------
