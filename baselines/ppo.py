@@ -50,33 +50,8 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 
 
 #: Per (policy, env id) settings that differ from the :class:`PPOConfig` defaults, applied by
-#: :meth:`PPOConfig.for_env` (what ``octobench train`` uses). Chosen from single runs, seed 0 unless
-#: said, food collected by the sampled policy on evaluation seeds 0-99 (throwaway scripts):
-#: 1 arm central, 500 iterations x 64 episodes, lr 3e-4 / entropy 0.001: 97%; lr 1e-3 / 0.003 with
-#: 300 iterations x 256 episodes: 96%. 4 arms decentral: lr 3e-4 / 0.001 (500 iterations): 14%;
-#: lr 1e-3 / 0.01 (400 iterations): 69%, the extra exploration letting the arms find that only one
-#: of them should crawl. 4 arms central, seeds 0-2, 500 iterations: 23%, 51%, 100% with the
-#: defaults against 25%, 20%, 28%. 2 arms, 500 iterations, lr 1e-3 / 0.01: 62% (decentral) and
-#: 61% (central) against 59% and 47% with the defaults. Team reward on every arm's row (rather
-#: than the arm's own share), measured on validation episodes 10000-10099: 4 arms decentral
-#: seeds 0-2, 100%, 100%, 99.9% (the own-share runs: 57.5% median on the benchmark seeds);
-#: 2 arms decentral seed 0, 58.7% (kept off there). 4 arms central, same validation episodes:
-#: the shared trunk with the value loss weighted 0.1 (the critic's large returns otherwise
-#: dominate the shared layers) and lr 1e-3 / entropy 0.01, seeds 0-2: 100%, 57.9%, 99.7%
-#: (seed 0 with 0.1 alone: 94.3%; without the shared trunk: 99.0%, 100% with lr 1e-3 / 0.01).
-#: 2 arms central with the value loss weighted 0.1 as well, seeds 0-2: 69.3%, 51.3%, 38.9% (no
-#: better than without; kept off). 2 arms decentral, against the shipped seeds' 63.2%, 69.6%,
-#: 61.0% on the validation episodes: gamma 0.995, 66.1%, 65.8%, 62.0%; seed 0 with 1000
-#: iterations 62.2%, entropy 0.03 65.1%, observation normalisation 62.7% (all kept off).
-#: 2 arms central without the shared trunk (the paper's actor, the critic its own 32x32x16
-#: network), validation episodes, seeds 0-2: 75.3%, 66.6%, 73.5% against the shared trunk's
-#: 60.9%, 50.3%, 52.2% (seed 0 64x64x32 networks: 67.4%; 1000 iterations, seeds 0-1: 70.7%,
-#: 69.5%; entropy 0.003: 67.1%; 128 episodes per iteration: 72.7%; 4x longer rollouts with the
-#: trunk shared: 59.9%; 1500 iterations shared: 27.6%).
-#: 4 arms central without the shared trunk (value loss weighted 1), seeds 0-2: 99.97%, 100%,
-#: 99.97% against the shared trunk's 100%, 57.9%, 99.7%. 1 arm central without it, seeds 0-2:
-#: 99.95%, 100%, 100% (net energy median 70.3, 68.2, 69.2) against 84.5%, 97.5%, 96.9% (7.3, 65.7,
-#: 64.9) with it.
+#: :meth:`PPOConfig.for_env` (what ``octobench train`` uses). How each was chosen, with the
+#: settings tried and their measurements: docs/experiments.md, "PPO settings per scenario".
 SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
     ("ppo-central", "octobench/forage-1arm-v0"): {"shared_trunk": False},
     ("ppo-central", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
