@@ -5,7 +5,8 @@ The bottom layer of octobench (numpy + numba only; imports nothing else of octob
 (equilibrium, SPEC 1.4).
 """
 
-from octobench.sim.batch import ArmBatch, RodState
+from octobench.sim.batch import ArmBatch
+from octobench.sim.bundles import RodState
 from octobench.sim.config import AUTHORS_DAMPING, ArmConfig
 from octobench.sim.constants import DEFAULT_DT, REFERENCE_DT, STABILITY_LIMIT_DT
 from octobench.sim.contact import CIRCLE, NO_SECTION, RECTANGLE

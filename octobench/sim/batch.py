@@ -1,7 +1,7 @@
 """`ArmBatch`: the Python face of the simulator, B arms advanced together by one compiled call.
 
-Axis convention (everywhere in ``octobench.sim``): batch first, element axis last, float64, SI
-units; positions are in each arm's own plane (x forward along the straight arm, y up).
+The arrays live in the NamedTuples of :mod:`octobench.sim.bundles` (the axis convention of
+``octobench.sim`` is written there): batch first, element axis last, float64, SI units.
 
 >>> import numpy as np
 >>> from octobench.sim import ArmBatch, ArmConfig
@@ -17,10 +17,17 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import NamedTuple
 
 import numpy as np
 
+from octobench.sim.bundles import (
+    BoundaryConditions,
+    ContactArrays,
+    MuscleDrive,
+    ReflexSettings,
+    RodArrays,
+    RodState,
+)
 from octobench.sim.config import ArmConfig
 from octobench.sim.constants import STABILITY_LIMIT_DT
 from octobench.sim.contact import CIRCLE, CONTACT_STATS, NO_SECTION, RECTANGLE
@@ -40,22 +47,6 @@ from octobench.sim.validation import as_batch, check_activations, check_finite, 
 
 BASE, TIP = 0, 1
 _CLAMP_CODES = {"base": BASE, "tip": TIP}
-
-
-class RodState(NamedTuple):
-    """Dynamic state of a batch of arms."""
-
-    position: np.ndarray
-    """(B, 2, N+1) node positions (m)."""
-    velocity: np.ndarray
-    """(B, 2, N+1) node velocities (m/s)."""
-    theta: np.ndarray
-    """(B, N) element director angles (rad)."""
-    omega: np.ndarray
-    """(B, N) element angular velocities (rad/s)."""
-
-    def copy(self) -> RodState:
-        return RodState(*(a.copy() for a in self))
 
 
 class ArmBatch:
@@ -79,27 +70,26 @@ class ArmBatch:
         self.n_arms = int(n_arms)
         n = self.config.n_elements
         self._n = n
-        self._state = RodState(np.zeros((n_arms, 2, n + 1)), np.zeros((n_arms, 2, n + 1)),
-                               np.zeros((n_arms, n)), np.zeros((n_arms, n)))
-        self._director = np.zeros((n_arms, 2, n))
-        self._activations = np.zeros((n_arms, 3, n - 1))
-        self._activation_start = np.zeros((n_arms, 3, n - 1))  # the ramp's start, for the reflex
-        self._reflex_offset = np.zeros((n_arms, 3, n - 1))  # the reflex's change to the muscles
-        # Muscle loads ramp from *_start to the target loads of the commanded activations.
-        self._tension_start = np.zeros((n_arms, n))
-        self._tension = np.zeros((n_arms, n))
-        self._couple_start = np.zeros((n_arms, n - 1))
-        self._couple = np.zeros((n_arms, n - 1))
-        self._ramp_elapsed = np.zeros(n_arms)
-        self._ramp_time = np.zeros(n_arms)
-        self._tip_force = np.zeros((n_arms, 2))
-        self._clamped_end = np.zeros(n_arms, dtype=np.int64)
+        # The stepper's bundles (octobench.sim.bundles), held for the batch's lifetime; only
+        # set_obstacles replaces an array (the obstacles grow), and set_reflex the settings.
+        self._rod = RodArrays(
+            position=np.zeros((n_arms, 2, n + 1)), velocity=np.zeros((n_arms, 2, n + 1)),
+            theta=np.zeros((n_arms, n)), omega=np.zeros((n_arms, n)),
+            director=np.zeros((n_arms, 2, n)))
+        self._state = RodState(*self._rod[:4])  # the same arrays, without the director cache
+        self._drive = MuscleDrive(
+            tension_start=np.zeros((n_arms, n)), tension_target=np.zeros((n_arms, n)),
+            couple_start=np.zeros((n_arms, n - 1)), couple_target=np.zeros((n_arms, n - 1)),
+            alpha_start=np.zeros((n_arms, 3, n - 1)), alpha_target=np.zeros((n_arms, 3, n - 1)),
+            ramp_elapsed=np.zeros(n_arms), ramp_time=np.zeros(n_arms))
+        self._ends = BoundaryConditions(tip_force=np.zeros((n_arms, 2)),
+                                        clamped_end=np.zeros(n_arms, dtype=np.int64))
+        self._contact = ContactArrays(
+            obstacles=np.zeros((n_arms, 0, 5)), reflex_on=np.zeros(n_arms, dtype=np.bool_),
+            reflex_offset=np.zeros((n_arms, 3, n - 1)),
+            stats=np.zeros((n_arms, len(CONTACT_STATS))))
+        self._reflex = ReflexSettings(increase=0.0, muscle_time=0.5)
         self._time = np.zeros(n_arms)
-        self._obstacles = np.zeros((n_arms, 0, 5))
-        self._reflex = np.zeros(n_arms, dtype=np.bool_)
-        self._reflex_increase = 0.0
-        self._reflex_time = 0.5
-        self._contact = np.zeros((n_arms, len(CONTACT_STATS)))
         self.reset(base_position=base_position, base_angle=base_angle)
 
     # ---- set-up -------------------------------------------------------------------------------
@@ -121,17 +111,15 @@ class ArmBatch:
         self._state.velocity[idx] = 0.0
         self._state.theta[idx] = ang[:, None]
         self._state.omega[idx] = 0.0
-        self._activations[idx] = 0.0
-        self._activation_start[idx] = 0.0
-        self._reflex_offset[idx] = 0.0
-        self._obstacles[idx] = 0.0
-        self._reflex[idx] = False
+        d, c = self._drive, self._contact
+        for array in (d.alpha_target, d.alpha_start, d.tension_start, d.tension_target,
+                      d.couple_start, d.couple_target, c.reflex_offset, c.obstacles):
+            array[idx] = 0.0
+        c.reflex_on[idx] = False
         self.reset_contact_stats(idx)
-        for loads in (self._tension_start, self._tension, self._couple_start, self._couple):
-            loads[idx] = 0.0
-        self._ramp_elapsed[idx] = 0.0
-        self._tip_force[idx] = 0.0
-        self._clamped_end[idx] = BASE
+        d.ramp_elapsed[idx] = 0.0
+        self._ends.tip_force[idx] = 0.0
+        self._ends.clamped_end[idx] = BASE
         self._time[idx] = 0.0
 
     def set_activations(self, activations: np.ndarray, indices: object = None,
@@ -151,23 +139,23 @@ class ArmBatch:
         if alpha.shape[0] == 1 and idx.size > 1:  # one profile for every selected arm
             alpha = np.repeat(alpha, idx.size, axis=0)
         alpha = check_activations(alpha, self._n - 1, idx.size)
+        d = self._drive
         for row, b in enumerate(idx):
-            fraction = ramp_fraction(self._ramp_elapsed[b], self._ramp_time[b])
-            blend(self._tension_start[b], self._tension[b], fraction, self._tension_start[b])
-            blend(self._couple_start[b], self._couple[b], fraction, self._couple_start[b])
+            fraction = ramp_fraction(d.ramp_elapsed[b], d.ramp_time[b])
+            blend(d.tension_start[b], d.tension_target[b], fraction, d.tension_start[b])
+            blend(d.couple_start[b], d.couple_target[b], fraction, d.couple_start[b])
             for m in range(3):
-                blend(self._activation_start[b, m], self._activations[b, m], fraction,
-                      self._activation_start[b, m])
+                blend(d.alpha_start[b, m], d.alpha_target[b, m], fraction, d.alpha_start[b, m])
             muscle_loads(alpha[row], self.params.lm_force, self.params.tm_force,
-                         self.params.lm_couple, self._tension[b], self._couple[b])
-        self._ramp_elapsed[idx] = 0.0
-        self._ramp_time[idx] = ramp_time
-        self._activations[idx] = alpha
+                         self.params.lm_couple, d.tension_target[b], d.couple_target[b])
+        d.ramp_elapsed[idx] = 0.0
+        d.ramp_time[idx] = ramp_time
+        d.alpha_target[idx] = alpha
 
     def set_tip_force(self, force: np.ndarray, indices: object = None) -> None:
         """Hold an external force (B, 2) in N on each selected arm's tip node."""
         idx = check_indices(indices, self.n_arms)
-        self._tip_force[idx] = check_finite(as_batch(force, "force", 1), "force", (idx.size, 2))
+        self._ends.tip_force[idx] = check_finite(as_batch(force, "force", 1), "force", (idx.size, 2))
 
     def set_obstacles(self, sections: np.ndarray, indices: object = None) -> None:
         """Hold obstacle sections (K, 5), or (B, K, 5) one set per selected arm, in each arm's
@@ -189,12 +177,13 @@ class ArmBatch:
         check_finite(rows, "sections", rows.shape)
         _check_sections(rows)
         k = rows.shape[1]
-        if k > self._obstacles.shape[1]:
+        held = self._contact.obstacles
+        if k > held.shape[1]:
             grown = np.zeros((self.n_arms, k, 5))
-            grown[:, : self._obstacles.shape[1]] = self._obstacles
-            self._obstacles = grown
-        self._obstacles[idx] = 0.0
-        self._obstacles[idx, :k] = rows
+            grown[:, : held.shape[1]] = held
+            self._contact = self._contact._replace(obstacles=grown)
+        self._contact.obstacles[idx] = 0.0
+        self._contact.obstacles[idx, :k] = rows
 
     def set_reflex(self, enabled: bool, increase: float = 0.5, muscle_time: float = 0.5,
                    indices: object = None) -> None:
@@ -209,15 +198,14 @@ class ArmBatch:
             raise ValueError(f"increase = {increase!r} is invalid: expected a number in [0, 1]")
         _check_duration(muscle_time, "muscle_time")
         idx = check_indices(indices, self.n_arms)
-        self._reflex[idx] = enabled
-        self._reflex_increase = float(increase)
-        self._reflex_time = float(muscle_time)
+        self._contact.reflex_on[idx] = enabled
+        self._reflex = ReflexSettings(increase=float(increase), muscle_time=float(muscle_time))
 
     def reset_contact_stats(self, indices: object = None) -> None:
         """Clear the contact statistics of the selected arms (see :attr:`contact_stats`)."""
         idx = check_indices(indices, self.n_arms)
-        self._contact[idx] = 0.0
-        self._contact[idx, CONTACT_STATS.index("first_contact_node")] = self._n + 1
+        self._contact.stats[idx] = 0.0
+        self._contact.stats[idx, CONTACT_STATS.index("first_contact_node")] = self._n + 1
 
     def set_clamped_end(self, end: str, indices: object = None) -> None:
         """Clamp the ``"base"`` (reaching) or the ``"tip"`` (second half of a crawl, SPEC 4.2).
@@ -231,7 +219,7 @@ class ArmBatch:
             raise ValueError(f"end = {end!r} is invalid: expected one of {sorted(_CLAMP_CODES)}")
         idx = check_indices(indices, self.n_arms)
         code = _CLAMP_CODES[end]
-        self._clamped_end[idx] = code
+        self._ends.clamped_end[idx] = code
         node, element = (0, 0) if code == BASE else (self._n, self._n - 1)
         self._state.velocity[idx, :, node] = 0.0
         self._state.omega[idx, element] = 0.0
@@ -251,10 +239,11 @@ class ArmBatch:
         """Put the selected arms at rest in the static equilibrium of their commanded activations
         (any activation ramp is completed), keeping each base where it is (SPEC 1.4)."""
         idx = check_indices(indices, self.n_arms)
-        self._tension_start[idx] = self._tension[idx]
-        self._couple_start[idx] = self._couple[idx]
-        self._activation_start[idx] = self._activations[idx]
-        shape = static_map(self.params, self._activations[idx],
+        d = self._drive
+        d.tension_start[idx] = d.tension_target[idx]
+        d.couple_start[idx] = d.couple_target[idx]
+        d.alpha_start[idx] = d.alpha_target[idx]
+        shape = static_map(self.params, d.alpha_target[idx],
                            self._state.position[idx, :, 0], self._state.theta[idx, 0])
         self.set_state(RodState(shape.centreline, np.zeros_like(shape.centreline),
                                 shape.theta, np.zeros_like(shape.theta)), idx)
@@ -307,8 +296,8 @@ class ArmBatch:
 
     def _backup(self) -> tuple:
         """What a call changes: restored when it diverges."""
-        return (self._state.copy(), self._time.copy(), self._ramp_elapsed.copy(),
-                self._contact.copy(), self._reflex_offset.copy())
+        return (self._state.copy(), self._time.copy(), self._drive.ramp_elapsed.copy(),
+                self._contact.stats.copy(), self._contact.reflex_offset.copy())
 
     def _integrate(self, duration: float, backup: tuple,
                    active: np.ndarray | None = None) -> None:
@@ -319,13 +308,8 @@ class ArmBatch:
         status = np.zeros((self.n_arms, 3))
         if active is None:
             active = np.ones(self.n_arms, dtype=np.bool_)
-        s = self._state
-        advance_batch(self.params, s.position, s.velocity, s.theta, s.omega, self._director,
-                      self._tension_start, self._tension, self._couple_start, self._couple,
-                      self._ramp_elapsed, self._ramp_time, self._tip_force,
-                      self._clamped_end, n_steps, dt, status, active, self._obstacles,
-                      self._reflex, self._reflex_increase, self._reflex_time, self._activation_start,
-                      self._activations, self._reflex_offset, self._contact)
+        advance_batch(self.params, self._rod, self._drive, self._ends, self._contact,
+                      self._reflex, n_steps, dt, status, active)
         failed = np.flatnonzero(status[:, 0])
         if failed.size:
             arm = int(failed[np.argmin(status[failed, 1])])  # the earliest to diverge
@@ -334,15 +318,15 @@ class ArmBatch:
             state, *arrays = backup
             for target, saved in zip(self._state, state, strict=True):
                 target[:] = saved
-            for target, saved in zip((self._time, self._ramp_elapsed, self._contact,
-                                      self._reflex_offset), arrays, strict=True):
+            for target, saved in zip((self._time, self._drive.ramp_elapsed, self._contact.stats,
+                                      self._contact.reflex_offset), arrays, strict=True):
                 target[:] = saved
             raise SimulationDivergedError(
                 arm, float(t_fail), HEALTH_QUANTITIES[int(code)], float(value),
                 f"dt = {dt:.3g} s; the explicit stability limit of the default arm is about "
                 f"{STABILITY_LIMIT_DT:.2g} s. The batch was restored to its state before the call.")
         self._time[active] += duration
-        self._ramp_elapsed[active] += duration
+        self._drive.ramp_elapsed[active] += duration
 
     # ---- read-out (copies) --------------------------------------------------------------------
     @property
@@ -356,11 +340,11 @@ class ArmBatch:
 
     @property
     def activations(self) -> np.ndarray:
-        return self._activations.copy()
+        return self._drive.alpha_target.copy()
 
     @property
     def clamped_end(self) -> list[str]:
-        return ["base" if c == BASE else "tip" for c in self._clamped_end]
+        return ["base" if c == BASE else "tip" for c in self._ends.clamped_end]
 
     @property
     def centrelines(self) -> np.ndarray:
@@ -380,28 +364,26 @@ class ArmBatch:
     @property
     def obstacles(self) -> np.ndarray:
         """(B, K, 5) the obstacle sections each arm feels (m)."""
-        return self._obstacles.copy()
+        return self._contact.obstacles.copy()
 
     @property
     def contact_stats(self) -> dict[str, np.ndarray]:
         """Per arm (B,), since :meth:`reset_contact_stats`: steps in contact, steps with the
         reflex firing, the deepest overlap (m) and largest total contact force (N) seen, and the
         most proximal node that touched (``n_elements + 1`` when none did)."""
-        return {name: self._contact[:, k].copy() for k, name in enumerate(CONTACT_STATS)}
+        return {name: self._contact.stats[:, k].copy() for k, name in enumerate(CONTACT_STATS)}
 
     def contact_forces(self) -> np.ndarray:
         """(B, 2, N+1) the contact force on every node in the present state (N)."""
         out = np.zeros((self.n_arms, 2, self._n + 1))
-        s = self._state
-        contact_force_field(self.params, s.position, s.velocity, s.theta, self._obstacles, out)
+        contact_force_field(self.params, self._state, self._contact.obstacles, out)
         return out
 
     def energies(self) -> dict[str, np.ndarray]:
         """Per-arm energies (J): ``kinetic``, ``elastic`` and ``total`` (B,) each, plus the parts
         ``translational``, ``rotational``, ``stretch_shear`` and ``bending``."""
         out = np.zeros((self.n_arms, 4))
-        s = self._state
-        energies(self.params, s.position, s.velocity, s.theta, s.omega, out)
+        energies(self.params, self._state, out)
         parts = dict(zip(("translational", "rotational", "stretch_shear", "bending"), out.T, strict=True))
         parts["kinetic"] = out[:, 0] + out[:, 1]
         parts["elastic"] = out[:, 2] + out[:, 3]

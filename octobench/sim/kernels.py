@@ -9,7 +9,8 @@ on one arm while writing them: one loop per term ran at 19 M element-steps/s, th
 loops at about 110 M (``octobench speed sim`` reports the latter). :mod:`octobench.sim.stepper` sequences the
 loop kernels, so the order of a step is visible in one place.
 
-Conventions (written once):
+Conventions (written once; the arrays are one arm's, the bundles of :mod:`octobench.sim.bundles`
+without the batch axis):
 
 - ``x, v``: (2, N+1) node positions (m) and velocities (m/s), rows x and y of the arm's plane.
 - ``theta, omega``: (N,) element director angles (rad) and angular velocities (rad/s); the director

@@ -11,7 +11,9 @@ Position Verlet (PyElastica's ``PositionVerlet``), per substep and per arm:
 3. kick: v += dt F / m, omega += dt e tau / J, then analytic damping and the clamp;
 4. drift half a step; every HEALTH_CHECK_EVERY steps, the divergence check.
 
-``prange`` runs over the batch once, at the top; nothing allocates inside the substep loop.
+``prange`` runs over the batch once, at the top; nothing allocates inside the substep loop. The
+arguments travel in the NamedTuples of :mod:`octobench.sim.bundles` (the axis convention is
+written there).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from octobench.sim.bundles import arm_boundary, arm_contact, arm_drive, arm_rod
 from octobench.sim.constants import HEALTH_CHECK_EVERY
 from octobench.sim.contact import NO_SECTION, add_contact_forces, follow, reflex_activation
 from octobench.sim.kernels import (
@@ -52,21 +55,40 @@ def blend(start, target, fraction, out):
 
 
 @njit(cache=True, error_model="numpy")
-def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, couple_start,
-                couple_target, ramp_elapsed, ramp_time, tip_force, clamped_end, n_steps, dt,
-                status, obstacles, reflex, reflex_increase, reflex_time, alpha_start,
-                alpha_target, reflex_offset, contact):
-    """Advance one arm by ``n_steps`` steps of ``dt``; ``status`` receives (code, step, value).
+def advance_arm(p, rod, drive, ends, contact, reflex, n_steps, dt, status):
+    """Advance one arm by ``n_steps`` steps of ``dt``; ``status`` (3,) receives (code, step,
+    value) of a failed health check, code 0 when none failed.
 
-    Muscle loads ramp linearly from ``*_start`` to ``*_target`` over ``ramp_time`` s, of which
-    ``ramp_elapsed`` have passed (evaluated at each step's midpoint). With ``reflex`` the loads
-    follow the ramped ``alpha_*`` plus ``reflex_offset``, the reflex's change to it, which
-    tracks the reflex's command at a full swing per ``reflex_time`` s (the reflex signal is
-    instantaneous, the muscles are not: a step change would whip the thin tip past the strain
-    bounds); without contact the offset decays to 0 at that rate and the prescribed ramp runs
-    unchanged. ``obstacles`` (K, 5) are the sections in the arm's plane; ``contact``
+    The bundles are one arm's (:mod:`octobench.sim.bundles` without the batch axis): ``rod``
+    (:class:`RodArrays`) is integrated in place; ``drive`` (:class:`MuscleDrive`) ramps the
+    muscle loads linearly from ``*_start`` to ``*_target`` over ``ramp_time`` s, of which
+    ``ramp_elapsed`` have passed (evaluated at each step's midpoint); ``ends``
+    (:class:`BoundaryConditions`) holds the clamped end and the tip force. With
+    ``contact.reflex_on`` the loads follow the ramped ``alpha_*`` plus ``contact.reflex_offset``,
+    the reflex's change to it, which tracks the reflex's command at a full swing per
+    ``reflex.muscle_time`` s (:class:`ReflexSettings`; the reflex signal is instantaneous, the
+    muscles are not: a step change would whip the thin tip past the strain bounds); without
+    contact the offset decays to 0 at that rate and the prescribed ramp runs unchanged.
+    ``contact.obstacles`` (K, 5) are the sections in the arm's plane; ``contact.stats``
     accumulates :data:`~octobench.sim.contact.CONTACT_STATS`. On a failed health check the arm
     stops where it is (the caller restores the batch)."""
+    x = rod.position
+    v = rod.velocity
+    theta = rod.theta
+    omega = rod.omega
+    director = rod.director
+    tension_start = drive.tension_start
+    tension_target = drive.tension_target
+    couple_start = drive.couple_start
+    couple_target = drive.couple_target
+    alpha_start = drive.alpha_start
+    alpha_target = drive.alpha_target
+    ramp_elapsed = drive.ramp_elapsed
+    ramp_time = drive.ramp_time
+    tip_force = ends.tip_force
+    obstacles = contact.obstacles
+    reflex_offset = contact.reflex_offset
+    stats = contact.stats
     n = theta.shape[0]
     muscle_tension = tension_target.copy()
     muscle_couple = couple_target.copy()
@@ -88,10 +110,11 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
     for m in range(3):
         for k in range(reflex_offset.shape[1]):
             offset |= reflex_offset[m, k] != 0.0
-    reflex = reflex and (has_obstacles or offset)  # without obstacles the reflex never fires
+    # without obstacles the reflex never fires
+    reflex_on = contact.reflex_on and (has_obstacles or offset)
     alpha_now = alpha_target.copy()
     alpha_reflex = alpha_target.copy()
-    max_change = dt / reflex_time if reflex_time > 0.0 else 1.0
+    max_change = dt / reflex.muscle_time if reflex.muscle_time > 0.0 else 1.0
     tracking = True  # the offset differs from the reflex's command
     h = 0.5 * dt
     sync_directors(theta, director)
@@ -101,7 +124,7 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
         ramping = ramp_elapsed + step * dt < ramp_time
         if ramping:
             fraction = ramp_fraction(ramp_elapsed + (step + 0.5) * dt, ramp_time)
-            if reflex:
+            if reflex_on:
                 for m in range(3):
                     blend(alpha_start[m], alpha_target[m], fraction, alpha_now[m])
             else:
@@ -109,7 +132,7 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
                 blend(couple_start, couple_target, fraction, muscle_couple)
             blended = True
         elif blended:
-            if reflex:
+            if reflex_on:
                 alpha_now[:] = alpha_target
             else:
                 muscle_tension[:] = tension_target
@@ -124,14 +147,14 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
                 x, v, director, obstacles, p.node_radius, p.contact_stiffness, p.contact_damping,
                 external_force)
             if first >= 0:
-                contact[0] += 1.0
-                contact[1] += 1.0 if reflex else 0.0
-                contact[2] = max(contact[2], deepest)
-                contact[3] = max(contact[3], total)
-                contact[4] = min(contact[4], first)
-            if reflex:
+                stats[0] += 1.0
+                stats[1] += 1.0 if reflex_on else 0.0
+                stats[2] = max(stats[2], deepest)
+                stats[3] = max(stats[3], total)
+                stats[4] = min(stats[4], first)
+            if reflex_on:
                 if first >= 0 or ramping or blended or tracking:
-                    reflex_activation(alpha_now, first, side, reflex_increase, alpha_reflex)
+                    reflex_activation(alpha_now, first, side, reflex.increase, alpha_reflex)
                     tracking = follow(alpha_reflex, alpha_now, max_change, reflex_offset)
                     muscle_loads(alpha_reflex, p.lm_force, p.tm_force, p.lm_couple,
                                  muscle_tension, muscle_couple)
@@ -147,7 +170,7 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
                            external_force)
         kick(stress, couple, element_torque, external_force, dilatation, dt_inv_mass,
              dt_inv_inertia, node_decay, element_decay, v, omega)
-        apply_clamp(clamped_end, v, omega)
+        apply_clamp(ends.clamped_end, v, omega)
         drift(x, v, theta, omega, director, h)
         if step % HEALTH_CHECK_EVERY == HEALTH_CHECK_EVERY - 1 or step == n_steps - 1:
             code, value = health_check(x, director, omega, theta, dilatation, p.inv_rest_length, h)
@@ -159,25 +182,26 @@ def advance_arm(p, x, v, theta, omega, director, tension_start, tension_target, 
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def advance_batch(p, x, v, theta, omega, director, tension_start, tension_target, couple_start,
-                  couple_target, ramp_elapsed, ramp_time, tip_force, clamped_end, n_steps, dt,
-                  status, active, obstacles, reflex, reflex_increase, reflex_time, alpha_start,
-                  alpha_target, reflex_offset, contact):
-    """Advance every arm b of the batch (arrays with a leading batch axis) with ``active[b]`` by
-    ``n_steps``; the others stay as they are."""
-    for b in prange(x.shape[0]):
+def advance_batch(p, rod, drive, ends, contact, reflex, n_steps, dt, status, active):
+    """Advance every arm b of the batch with ``active[b]`` (B,) by ``n_steps`` steps of ``dt``;
+    the others stay as they are. The bundles (:class:`RodArrays`, :class:`MuscleDrive`,
+    :class:`BoundaryConditions`, :class:`ContactArrays`) carry the batch axis first,
+    ``reflex`` (:class:`ReflexSettings`) is shared; ``status`` (B, 3) as in :func:`advance_arm`."""
+    for b in prange(rod.position.shape[0]):
         if not active[b]:
             continue
-        advance_arm(p, x[b], v[b], theta[b], omega[b], director[b], tension_start[b],
-                    tension_target[b], couple_start[b], couple_target[b], ramp_elapsed[b],
-                    ramp_time[b], tip_force[b], clamped_end[b], n_steps, dt, status[b],
-                    obstacles[b], reflex[b], reflex_increase, reflex_time, alpha_start[b],
-                    alpha_target[b], reflex_offset[b], contact[b])
+        advance_arm(p, arm_rod(rod, b), arm_drive(drive, b), arm_boundary(ends, b),
+                    arm_contact(contact, b), reflex, n_steps, dt, status[b])
 
 
 @njit(cache=True, error_model="numpy")
-def contact_force_field(p, x, v, theta, obstacles, out):
-    """The contact force on every node (B, 2, N+1) in the present state (zero without contact)."""
+def contact_force_field(p, rod, obstacles, out):
+    """The contact force on every node (B, 2, N+1) of the arms in state ``rod`` (a
+    :class:`RodState` or :class:`RodArrays`) against ``obstacles`` (B, K, 5); zero without
+    contact."""
+    x = rod.position
+    v = rod.velocity
+    theta = rod.theta
     director = np.empty((2, theta.shape[1]))
     for b in range(x.shape[0]):
         out[b] = 0.0
@@ -187,10 +211,15 @@ def contact_force_field(p, x, v, theta, obstacles, out):
 
 
 @njit(cache=True, error_model="numpy")
-def energies(p, x, v, theta, omega, out):
-    """Kinetic and elastic energy (J) of each arm: out[b] = (translational, rotational, stretch
-    and shear, bending). Elastic terms are PyElastica's quadratic forms, 1/2 sigma.S sigma l0 and
-    1/2 B kappa^2 l0_v (no muscle work)."""
+def energies(p, rod, out):
+    """Kinetic and elastic energy (J) of each arm of state ``rod`` (a :class:`RodState` or
+    :class:`RodArrays`): out[b] = (translational, rotational, stretch and shear, bending).
+    Elastic terms are PyElastica's quadratic forms, 1/2 sigma.S sigma l0 and 1/2 B kappa^2 l0_v
+    (no muscle work)."""
+    x = rod.position
+    v = rod.velocity
+    theta = rod.theta
+    omega = rod.omega
     for b in range(x.shape[0]):
         kin_t = 0.0
         for i in range(x.shape[2]):
