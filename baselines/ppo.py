@@ -43,6 +43,7 @@ from tensordict import TensorDict
 from tqdm import tqdm
 
 from octobench.envs.vec_env import RslRlVecEnv
+from octobench.files import atomic_write_bytes, load_versioned
 
 FORMAT_VERSION = 1
 TRAIN_SEED_BASE = 1_000_003
@@ -257,22 +258,20 @@ def save_checkpoint(path: Path, config: PPOConfig, actor: torch.nn.Module, env: 
                "actor_state_dict": actor.state_dict(), "stats": stats}
     buffer = io.BytesIO()
     torch.save(payload, buffer)
-    tmp = Path(path).with_suffix(".tmp")
-    tmp.write_bytes(buffer.getvalue())
-    tmp.replace(path)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def _read_checkpoint(path: Path) -> dict:
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(payload, dict) or payload.get("kind") != "octobench-ppo":
+        raise ValueError("not an octobench PPO checkpoint (no kind 'octobench-ppo')")
+    return payload
 
 
 def load_checkpoint(path: Path) -> dict:
     """The checkpoint dict, or ``ValueError`` naming the file and what is wrong with it."""
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - torch raises many types on corrupt files
-        raise ValueError(f"{path} is not a readable octobench PPO checkpoint: {exc}") from exc
-    if not isinstance(payload, dict) or payload.get("kind") != "octobench-ppo":
-        raise ValueError(f"{path} is not an octobench PPO checkpoint")
-    if payload.get("format_version") != FORMAT_VERSION:
-        raise ValueError(f"{path} has checkpoint format {payload.get('format_version')}; this "
-                         f"octobench reads format {FORMAT_VERSION}")
+    payload = dict(load_versioned(path, _read_checkpoint, what="octobench PPO checkpoint",
+                                  version=FORMAT_VERSION))
     missing = [k for k in ("env_id", "config", "obs_dim", "num_actions", "actor_state_dict")
                if k not in payload]
     if missing:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import datetime
 import json
-import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -17,8 +16,9 @@ from baselines.checkpoints import checkpoint_path, train_command
 from octobench.bench import plots, tables
 from octobench.bench.leaderboard import leaderboard_rows, update_leaderboard
 from octobench.bench.metrics import OBSTACLE_METRIC_NAMES
-from octobench.bench.results import EpisodeStore, atomic_write_text, export_marl_eval, read_manifest
+from octobench.bench.results import EpisodeStore, export_marl_eval, read_manifest
 from octobench.bench.runner import BenchConfig, Unit, evaluate, run_bench
+from octobench.files import atomic_write_bytes, atomic_write_text
 
 RESULTS = Path("results")
 LEADERBOARDS = Path("leaderboards")
@@ -175,9 +175,7 @@ def train(policy: str, env_id: str, seed: int, iterations: int | None, out: Path
              f"{result.wall_s:.0f} s -> {result.checkpoint}"]
     if ship:
         target = checkpoint_path(policy, env_id, seed)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(result.checkpoint, target.with_suffix(".tmp"))
-        target.with_suffix(".tmp").replace(target)
+        atomic_write_bytes(target, result.checkpoint.read_bytes())
         atomic_write_text(target.with_suffix(".json"), json.dumps(info, indent=2) + "\n")
         atomic_write_text(target.with_name(f"seed_{seed}.curves.csv"), curves.to_csv(index=False))
         lines.append(f"shipped as {target}")

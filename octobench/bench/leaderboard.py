@@ -15,8 +15,8 @@ import numpy as np
 import pandas as pd
 
 from octobench.bench.metrics import LONG_COLUMNS
-from octobench.bench.results import atomic_write_text
 from octobench.bench.tables import episode_summary, format_iqr, markdown_table, seed_summary
+from octobench.files import atomic_write_text
 
 IQR_METRICS: tuple[str, ...] = (
     "food_collected_pct", "net_energy", "steps_per_food", "crawl_steps_per_food", "muscle_energy",

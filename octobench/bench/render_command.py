@@ -10,9 +10,6 @@ written atomically: to a temporary file in the same directory, then renamed.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +19,7 @@ from gymnasium import spaces
 from tqdm import tqdm
 
 import octobench.envs
+from octobench.files import atomic_path
 
 POLICIES = ("random", "greedy")
 SUFFIXES = (".gif", ".mp4")
@@ -139,22 +137,11 @@ def _policy(env_id: str, env: octobench.envs.OctopusParallelEnv, name: str, seed
 
 def write_frames(out: Path, frames: list[np.ndarray], fps: float) -> None:
     """Write RGB ``frames`` as a .gif or .mp4 at ``out``, atomically (temporary file, rename)."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=out.suffix, dir=out.parent)
-    os.close(fd)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would otherwise survive the rename
+    with atomic_path(out) as tmp:
         if out.suffix.lower() == ".gif":
-            _write_gif(Path(tmp), frames, fps)
+            _write_gif(tmp, frames, fps)
         else:
-            _write_mp4(Path(tmp), frames, fps)
-        os.replace(tmp, out)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+            _write_mp4(tmp, frames, fps)
 
 
 def _write_gif(path: Path, frames: list[np.ndarray], fps: float) -> None:

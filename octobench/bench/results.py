@@ -1,4 +1,5 @@
-"""Run directories `results/<run_id>/`: atomic writes, the run manifest, a resumable episode store.
+"""Run directories `results/<run_id>/`: the run manifest and a resumable episode store (written
+with :mod:`octobench.files`' atomic writer).
 
 Layout of a run directory:
     manifest.json            `write_manifest`: provenance (git, versions), config, seeds, wall time
@@ -16,7 +17,6 @@ import platform
 import re
 import subprocess
 import sys
-import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from octobench.bench.metrics import KEY_COLUMNS, LONG_COLUMNS, long_format, validate_record
+from octobench.files import atomic_write_text
 
 PACKAGES: tuple[str, ...] = ("octobench", "numpy", "numba", "torch", "pettingzoo", "rsl-rl-lib", "pandas")
 MANIFEST_NAME = "manifest.json"
@@ -36,28 +37,6 @@ EpisodeKey = tuple[str, str, int, int]
 
 class CorruptResultsError(RuntimeError):
     """A results file is truncated or malformed; the message names the file."""
-
-
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write `data` to `path` via a temp file in the same folder, fsync, then `os.replace`."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str, encoding: str = "utf-8") -> Path:
-    """`atomic_write_bytes` of `text` encoded with `encoding`."""
-    return atomic_write_bytes(path, text.encode(encoding))
 
 
 def _jsonable(obj: Any) -> Any:

@@ -22,6 +22,7 @@ from octobench.control.basis import ActivationBasis
 from octobench.control.cost import activation_energy_weights, cost_torch
 from octobench.control.statics_torch import TorchStaticMap
 from octobench.control.workspace import config_hash
+from octobench.files import atomic_write_bytes, load_versioned
 from octobench.sim import ArmConfig, rod_parameters
 from octobench.sim.profiles import smooth_random_activations
 
@@ -130,9 +131,7 @@ class NNESController:
         }
         buffer = io.BytesIO()
         torch.save(payload, buffer)
-        tmp = Path(path).with_suffix(".tmp")
-        tmp.write_bytes(buffer.getvalue())
-        tmp.replace(path)
+        atomic_write_bytes(path, buffer.getvalue())
 
     @classmethod
     def load(cls, path: Path, arm: ArmConfig | None = None) -> NNESController:
@@ -140,14 +139,8 @@ class NNESController:
         an arm with other static-map fields (workspace.STATIC_FIELDS) raises ``ValueError``
         naming the file and the mismatch."""
         arm = arm or ArmConfig()
-        try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
-            version = payload["format_version"]
-        except Exception as exc:  # noqa: BLE001 - torch raises many types on corrupt files
-            raise ValueError(f"{path} is not a readable NN-ES checkpoint: {exc}") from exc
-        if version != FORMAT_VERSION:
-            raise ValueError(f"{path} has checkpoint format {version}; this octobench reads "
-                             f"format {FORMAT_VERSION}")
+        payload = load_versioned(path, lambda p: torch.load(p, map_location="cpu", weights_only=True),
+                                 what="NN-ES checkpoint", version=FORMAT_VERSION)
         if payload["config_hash"] != config_hash(arm):
             raise ValueError(f"{path} was trained for an arm with config hash "
                              f"{payload['config_hash'][:12]}, not {config_hash(arm)[:12]} (the "

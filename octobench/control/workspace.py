@@ -33,13 +33,14 @@ import hashlib
 import importlib.resources
 import json
 import os
-import zipfile
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING
+from pathlib import Path
+from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 
+from octobench.files import atomic_path, load_versioned
 from octobench.sim import ArmConfig, rod_parameters, static_map
 from octobench.sim.profiles import smooth_random_activations
 
@@ -64,6 +65,11 @@ _FORMAT_VERSION = 1
 
 class WorkspaceFileError(ValueError):
     """A workspace file is unreadable or was built for another arm."""
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as f:
+        return {name: f[name] for name in f.files}
 
 
 def config_hash(config: ArmConfig) -> str:
@@ -323,35 +329,38 @@ class Workspace:
                 contourpy.contour_generator(i, j, z.T, line_type="Separate").lines(0.5)]
 
     # ---- persistence ----
-    def save(self, path: str | os.PathLike) -> None:
-        """Write W (``scale`` 1 only) to ``path`` as a compressed .npz with the bits packed."""
+    def save(self, path: str | os.PathLike | BinaryIO) -> None:
+        """Write W (``scale`` 1 only) to ``path`` as a compressed .npz with the bits packed
+        (atomically)."""
         if self.scale != 1.0:
             raise ValueError("save the workspace W, not a scaled copy (attention() rebuilds V)")
-        np.savez_compressed(
-            path, format_version=_FORMAT_VERSION, grid_bits=np.packbits(self.grid),
-            grid_shape=np.array(self.grid.shape), origin_index=self.origin_index, cell=self.cell,
-            config_hash=self.config_hash, config_fields=self.config_fields, seed=self.seed,
-            n_samples=self.n_samples, closing=self.closing)
+        arrays = dict(format_version=_FORMAT_VERSION, grid_bits=np.packbits(self.grid),
+                      grid_shape=np.array(self.grid.shape), origin_index=self.origin_index,
+                      cell=self.cell, config_hash=self.config_hash,
+                      config_fields=self.config_fields, seed=self.seed,
+                      n_samples=self.n_samples, closing=self.closing)
+        if hasattr(path, "write"):  # an open binary file
+            np.savez_compressed(path, **arrays)
+            return
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike, config: ArmConfig | None = None) -> Workspace:
         """Read a file written by :meth:`save`, checking it was built for ``config`` (default
-        ``ArmConfig()``); raises :class:`WorkspaceFileError` otherwise or if the file is corrupt."""
+        ``ArmConfig()``); raises :class:`WorkspaceFileError` otherwise or if the file is missing
+        or corrupt (rebuild it with ``build_workspace(...).save(path)``)."""
         config = config or ArmConfig()
+        f = load_versioned(path, _read_npz, what="workspace file", version=_FORMAT_VERSION,
+                           error=WorkspaceFileError)
         try:
-            with np.load(path, allow_pickle=False) as f:
-                version = int(f["format_version"])
-                if version != _FORMAT_VERSION:
-                    raise ValueError(f"format version {version}, expected {_FORMAT_VERSION}")
-                shape = tuple(int(v) for v in f["grid_shape"])
-                grid = np.unpackbits(f["grid_bits"], count=shape[0] * shape[1]).reshape(shape)
-                ws = cls(grid=grid.astype(bool), origin_index=f["origin_index"],
-                         cell=float(f["cell"]), config_hash=str(f["config_hash"]),
-                         config_fields=str(f["config_fields"]), seed=int(f["seed"]),
-                         n_samples=int(f["n_samples"]), closing=int(f["closing"]))
-        except FileNotFoundError:
-            raise
-        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+            shape = tuple(int(v) for v in f["grid_shape"])
+            grid = np.unpackbits(f["grid_bits"], count=shape[0] * shape[1]).reshape(shape)
+            ws = cls(grid=grid.astype(bool), origin_index=f["origin_index"],
+                     cell=float(f["cell"]), config_hash=str(f["config_hash"]),
+                     config_fields=str(f["config_fields"]), seed=int(f["seed"]),
+                     n_samples=int(f["n_samples"]), closing=int(f["closing"]))
+        except (KeyError, ValueError, TypeError) as exc:
             raise WorkspaceFileError(
                 f"workspace file {os.fspath(path)!r} is corrupt or not a workspace file: {exc}; "
                 "rebuild it with build_workspace(...).save(path)") from exc

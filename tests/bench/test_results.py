@@ -1,4 +1,4 @@
-"""Run directories: atomic writes, manifest, resumable episode store, marl-eval export."""
+"""Run directories: manifest, resumable episode store, marl-eval export."""
 
 import json
 import subprocess
@@ -13,36 +13,11 @@ from octobench.bench.metrics import KEY_COLUMNS, LONG_COLUMNS, long_format
 from octobench.bench.results import (
     CorruptResultsError,
     EpisodeStore,
-    atomic_write_bytes,
-    atomic_write_text,
     export_marl_eval,
     read_manifest,
     write_manifest,
 )
 from tests.bench import synthetic_records
-
-
-def test_atomic_writes_replace_and_leave_no_temp_files(tmp_path):
-    path = tmp_path / "sub" / "a.txt"
-    atomic_write_text(path, "one")
-    atomic_write_text(path, "two")
-    atomic_write_bytes(tmp_path / "b.bin", b"\x00\x01")
-    assert path.read_text() == "two" and (tmp_path / "b.bin").read_bytes() == b"\x00\x01"
-    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["a.txt", "b.bin"]
-
-
-def test_failed_atomic_write_keeps_old_file_and_cleans_up(tmp_path, monkeypatch):
-    path = tmp_path / "a.txt"
-    atomic_write_text(path, "old")
-
-    def broken_replace(src, dst):
-        raise OSError("disk full")
-
-    monkeypatch.setattr(results.os, "replace", broken_replace)
-    with pytest.raises(OSError, match="disk full"):
-        atomic_write_text(path, "new")
-    assert path.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["a.txt"]
-
 
 REAL_RUN = subprocess.run
 

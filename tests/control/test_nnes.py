@@ -69,12 +69,12 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path, basis):
     with pytest.raises(ValueError, match="was trained for an arm with config hash"):
         NNESController.load(path, ArmConfig(youngs_modulus=2e4))
     (tmp_path / "corrupt.pt").write_bytes(path.read_bytes()[:100])
-    with pytest.raises(ValueError, match="corrupt.pt is not a readable NN-ES checkpoint"):
+    with pytest.raises(ValueError, match="corrupt.pt is corrupt or not a readable NN-ES checkpoint"):
         NNESController.load(tmp_path / "corrupt.pt", ARM)
     payload = torch.load(path, weights_only=True)
     payload["format_version"] = 99
     torch.save(payload, tmp_path / "future.pt")
-    with pytest.raises(ValueError, match="has checkpoint format 99"):
+    with pytest.raises(ValueError, match="has NN-ES checkpoint format 99"):
         NNESController.load(tmp_path / "future.pt", ARM)
 
 
