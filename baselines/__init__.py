@@ -1,1 +1,1 @@
-"""octobench baselines (SPEC 7), written against octobench's public API only."""
+"""octobench baselines (docs/protocol.md 7), written against octobench's public API only."""

@@ -1,4 +1,4 @@
-"""greedy (SPEC 7): reach whenever food is within reach, otherwise crawl.
+"""greedy (docs/protocol.md 7): reach whenever food is within reach, otherwise crawl.
 
 Rule, per step, from the observations alone:
 1. An arm that observes an item inside its workspace W reaches all.

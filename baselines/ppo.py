@@ -1,9 +1,9 @@
-"""PPO baselines on rsl-rl-lib (SPEC 7): centralised, decentralised per-arm, and end-to-end.
+"""PPO baselines on rsl-rl-lib (docs/protocol.md 7): centralised, decentralised per-arm, and end-to-end.
 
 - ``ppo-central``: one policy maps the joint observation (every arm's, arm 0 first) to the joint
   action, one categorical head per arm. The paper's network: actor 32x32x16 ReLU, critic sharing
   the actor's first two layers with its own 16-unit layer (``shared_trunk``). The critic reads
-  the global state, which equals the joint observation (SPEC 5.5), so the trunk can be shared.
+  the global state, which equals the joint observation (docs/protocol.md 5.5), so the trunk can be shared.
   Decision: the shipped runs give the critic its own 32x32x16 network instead
   (``shared_trunk=False`` in :data:`SCENARIO_SETTINGS`; the paper's trunk stays the config
   default): with the trunk shared, runs stalled (2 arms: 50-61% of the food against 67-75%),

@@ -1,4 +1,4 @@
-"""Q-policy (SPEC 7): the analytic solution of the paper's simplified dynamic program.
+"""Q-policy (docs/protocol.md 7): the analytic solution of the paper's simplified dynamic program.
 
 Assumptions of the simplification: the workspace is a rectangle wider than one crawl, costs are
 constant, and gamma exceeds the reach cost. Then, for one arm: with no reachable food, crawl;

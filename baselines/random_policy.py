@@ -1,4 +1,4 @@
-"""random (SPEC 7): each arm picks reach all or crawl with probability 1/2.
+"""random (docs/protocol.md 7): each arm picks reach all or crawl with probability 1/2.
 
 On the end-to-end env it draws every activation coefficient uniformly in its bounds and crawls
 with the same probability.

@@ -1,5 +1,5 @@
 """The benchmark's commands: ``bench``, ``train``, ``eval``, ``table``, ``plot``,
-``leaderboard update`` and ``check`` (issue 5; SPEC 7-8). Each returns what it printed, so the
+``leaderboard update`` and ``check`` (issue 5; docs/protocol.md 7-8). Each returns what it printed, so the
 tests read the same text a user sees.
 """
 

@@ -4,7 +4,7 @@ PyElastica is an optional (dev) dependency: import this module only where it is 
 (``pip install pyelastica==1.0.0``). The same tapered arm is built with
 ``CosseratRod.straight_rod`` (direction +x, normal +y, so d1 = +y, d2 = d3 x d1 = +z, d3 = +x),
 clamped at the base with ``OneEndFixedBC``, damped with ``AnalyticalLinearDamper`` (uniform rate
-``config.damping_rate``) and stepped by hand with ``PositionVerlet``. Our muscle model (SPEC 1.2)
+``config.damping_rate``) and stepped by hand with ``PositionVerlet``. Our muscle model (docs/model.md 1.2)
 is applied by :class:`MuscleLoads` as external loads, so PyElastica's own constitutive law plus
 these loads is term for term the model :mod:`octobench.sim.kernels` integrates:
 
@@ -61,7 +61,7 @@ DEFAULT_ELASTICA_DT = 1.0e-4
 @njit(cache=True)
 def _apply_muscle_loads(position, directors, voronoi_dilatation, tension, rest_couple, fraction,
                         external_forces, external_torques):
-    """Add ``fraction`` of the muscle loads of SPEC 1.2 to a PyElastica rod (forces in the lab
+    """Add ``fraction`` of the muscle loads of docs/model.md 1.2 to a PyElastica rod (forces in the lab
     frame, torques in the local frame)."""
     n = tension.shape[0]
     for j in range(n):

@@ -75,7 +75,7 @@ def pettingzoo_static(env_id: str, steps: int, seed: int = 0) -> float:
 
 def dynamic_reaches(n_targets: int, seed: int = 0) -> dict:
     """One reach from a straight arm at rest to each of ``n_targets`` targets uniform in W,
-    run in the simulator one at a time (SPEC 5.6)."""
+    run in the simulator one at a time (docs/protocol.md 5.6)."""
     arm = ArmConfig()
     reacher = Reacher(shipped_controller(arm), arm)
     targets = shipped_workspace(arm).sample_uniform(np.random.default_rng(seed), n_targets)

@@ -1,4 +1,4 @@
-"""Per-episode metrics of the evaluation protocol (SPEC 8) and the long/wide result tables.
+"""Per-episode metrics of the evaluation protocol (docs/protocol.md 8) and the long/wide result tables.
 
 An *episode record* is a flat mapping with the key columns `env_id`, `policy`, `train_seed` (-1 for
 untrained policies), `episode_seed` and one value per metric of `METRICS`. The long format (GUIDE
@@ -43,7 +43,7 @@ METRICS: tuple[Metric, ...] = (
     Metric("return", "undiscounted sum of team rewards", True),
     Metric("wall_time_s", "wall-clock time of the episode (s)", False),
 )
-#: Metrics only the obstacle envs have (SPEC 6); a record holds both or neither.
+#: Metrics only the obstacle envs have (docs/model.md 6); a record holds both or neither.
 OBSTACLE_METRICS: tuple[Metric, ...] = (
     Metric("obstacle_encounters", "motor steps in which an arm touched an obstacle (count)", False),
     Metric("encounters_overcome", "of those, motor steps that still captured their target (count)",

@@ -85,7 +85,7 @@ def learning_curves(curves_df: pd.DataFrame, metrics: Sequence[str] | None = Non
     return fig
 
 
-#: The conditions of the obstacle experiment (SPEC 6, the paper's Fig. 4arm-demo b), left to right.
+#: The conditions of the obstacle experiment (docs/model.md 6, the paper's Fig. 4arm-demo b), left to right.
 OBSTACLE_CONDITIONS: dict[str, str] = {
     "octobench/forage-4arm-v0": "no obstacles (static)",
     "octobench/forage-4arm-dynamic-v0": "no obstacles",

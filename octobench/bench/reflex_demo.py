@@ -1,5 +1,5 @@
 """``octobench render reflex-demo``: one arm reaching past an obstacle, without and with the
-sensory reflex, side by side (the paper's Fig. 4arm-demo a/c; SPEC 6).
+sensory reflex, side by side (the paper's Fig. 4arm-demo a/c; docs/model.md 6).
 
 Both arms get the same NN-ES activation for the same target, behind the same circular section,
 and run together in one :class:`~octobench.sim.ArmBatch`: the left one has the reflex off and

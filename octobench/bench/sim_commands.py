@@ -185,7 +185,7 @@ def demo_sim(out: Path, config: ArmConfig | None = None, duration: float = 3.0,
     cmap = plt.get_cmap("viridis")
     for t, c in zip(times, shapes, strict=True):
         ax.plot(c[0] / L, c[1] / L, color=cmap(t / duration), lw=1.5)
-    ax.plot(static[0] / L, static[1] / L, "k--", lw=1.0, label="static map (SPEC 1.4)")
+    ax.plot(static[0] / L, static[1] / L, "k--", lw=1.0, label="static map (docs/model.md 1.4)")
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, duration))
     fig.colorbar(sm, ax=ax, label="time (s)", shrink=0.8)
     ax.set(xlabel="x / L0", ylabel="y / L0", aspect="equal",

@@ -1,4 +1,4 @@
-"""octobench.control: the arm-level controller (SPEC 2-3).
+"""octobench.control: the arm-level controller (docs/model.md 2-3).
 
 The differentiable static map in torch, the energy-shaping cost, the workspace and attention
 space, iterative energy shaping (ES) and L-BFGS-B, the activation basis and the pretrained

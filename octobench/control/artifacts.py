@@ -20,7 +20,7 @@ from octobench.control.nnes import NNESController
 from octobench.control.workspace import Workspace
 from octobench.sim import ArmConfig, rod_parameters
 
-#: Targets of the basis build (SPEC 3.3: "about 70 targets spread uniformly over W").
+#: Targets of the basis build (docs/model.md 3.3: "about 70 targets spread uniformly over W").
 BASIS_TARGETS = 72
 
 
@@ -44,7 +44,7 @@ def spread_targets(workspace: Workspace, n: int, seed: int, candidates: int = 20
 def build_basis(workspace: Workspace, arm: ArmConfig | None = None, seed: int = 0,
                 n_targets: int = BASIS_TARGETS, max_iterations: int = ES_MAX_ITERATIONS,
                 n_components: int = N_COMPONENTS) -> tuple[ActivationBasis, dict]:
-    """SPEC 3.3: ES from a straight arm for ``n_targets`` targets spread over W, the 3 x n profiles
+    """docs/model.md 3.3: ES from a straight arm for ``n_targets`` targets spread over W, the 3 x n profiles
     pooled, PCA. Returns the basis and a summary of the ES solutions it was fitted to."""
     arm = arm or ArmConfig()
     params = rod_parameters(arm)

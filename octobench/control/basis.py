@@ -1,4 +1,4 @@
-"""The activation basis of SPEC 3.3: K = 11 principal components of energy-shaping solutions.
+"""The activation basis of docs/model.md 3.3: K = 11 principal components of energy-shaping solutions.
 
 Each muscle's 99-point profile alpha(s) is represented by K coefficients on one orthonormal basis
 shared by all three muscles (the paper's {e_k(s)}). Built by PCA: pool the 3 x M ES profiles,
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-#: Number of basis functions (SPEC 3.3).
+#: Number of basis functions (docs/model.md 3.3).
 N_COMPONENTS = 11
 #: Floor of the per-point standard deviation (points where every profile agrees).
 MIN_POINT_STD = 1e-6
@@ -123,7 +123,7 @@ class TorchDecoder:
 
 
 def fit_basis(profiles: np.ndarray, n_components: int = N_COMPONENTS) -> ActivationBasis:
-    """PCA of pooled profiles (M, P) (SPEC 3.3): standardise per point, keep the leading
+    """PCA of pooled profiles (M, P) (docs/model.md 3.3): standardise per point, keep the leading
     ``n_components`` principal directions (SVD; signs fixed so each component's largest entry is
     positive, making the result deterministic)."""
     profiles = np.asarray(profiles, dtype=np.float64)

@@ -1,4 +1,4 @@
-"""The energy-shaping cost J of SPEC 3.1 (paper eq. ESoptimization), one definition for ES,
+"""The energy-shaping cost J of docs/model.md 3.1 (paper eq. ESoptimization), one definition for ES,
 L-BFGS-B, NN-ES training and evaluation:
 
     J(alpha; alpha0, q) = (1/L0) sum_k sum_m (alpha_m,k - alpha0_m,k)^2 l0_v,k
@@ -32,7 +32,7 @@ def activation_energy(alpha: np.ndarray, alpha0: np.ndarray, weights: np.ndarray
 
 
 def activation_increase(alpha: np.ndarray, alpha_prev: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """The motor-step cost of SPEC 4.1 (paper eq. Ereach), (1/L0) integral sum_m
+    """The motor-step cost of docs/model.md 4.1 (paper eq. Ereach), (1/L0) integral sum_m
     max(alpha - alpha_prev, 0)^2 ds: only increases cost, relaxing is free. (..., 3, P) -> (...,)."""
     return (np.maximum(alpha - alpha_prev, 0.0) ** 2 * weights).sum(axis=(-2, -1))
 

@@ -1,4 +1,4 @@
-"""Iterative energy shaping (SPEC 3.2, paper Sec. motor_primitives) and L-BFGS-B on the same cost.
+"""Iterative energy shaping (docs/model.md 3.2, paper Sec. motor_primitives) and L-BFGS-B on the same cost.
 
 Both minimise the one cost J of :mod:`octobench.control.cost` over activations alpha (3, N-1) in
 [0, 1] (rows LM1, LM2, TM on the interior points), for a target q (2,) in m relative to the arm base

@@ -1,4 +1,4 @@
-"""Evaluation of NN-ES against iterative ES and L-BFGS-B (SPEC 3.4; the paper's arm-level figure).
+"""Evaluation of NN-ES against iterative ES and L-BFGS-B (docs/model.md 3.4; the paper's arm-level figure).
 
 ``octobench control eval [--json] [--plots DIR]`` calls :func:`evaluate_nnes`.
 
@@ -79,7 +79,7 @@ NNES_SINGLE_REPEATS = 20
 NNES_SINGLE_CALLS = 50
 NNES_BATCH = 1_000
 NNES_BATCH_REPEATS = 10
-#: A reach counts when the tip comes this close to the target (L0, SPEC 4.1).
+#: A reach counts when the tip comes this close to the target (L0, docs/model.md 4.1).
 CAPTURE_RADIUS_L0 = 0.05
 #: Dynamic execution: simulated time (s) and sampling interval of the tip (s).
 DYNAMIC_DURATION_S = 8.0

@@ -1,4 +1,4 @@
-"""NN-ES (SPEC 3.4, paper eq. loss_function): a network mapping (target, current activation) to
+"""NN-ES (docs/model.md 3.4, paper eq. loss_function): a network mapping (target, current activation) to
 the energy-shaping activation, trained unsupervised through the differentiable static map.
 
 Input: [q_x / L0, q_y / L0, 33 standardised basis coefficients of alpha0] (35); three hidden

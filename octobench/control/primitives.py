@@ -1,4 +1,4 @@
-"""The behavioural primitive *reach all* (SPEC 4.1, paper Sec. behavioral_primitives), batched
+"""The behavioural primitive *reach all* (docs/model.md 4.1, paper Sec. behavioral_primitives), batched
 over many arms, in static and dynamic physics.
 
 Greedy order: from the current activation, NN-ES computes the activation for every remaining
@@ -14,8 +14,8 @@ repeats until every target in W was attempted. Each arm starts straight (alpha =
   depend on the other arms of the batch); a target is captured when the simulated tip comes within the
   radius at any sampled instant (every ``DYNAMIC_SAMPLE_S``).
 
-*crawl* (SPEC 4.2) has a fixed cost and moves the head on the grid, so the task applies it and
-its motion is not simulated (SPEC 5.6 allows this; a simulated crawl release needs a slow ramp,
+*crawl* (docs/model.md 4.2) has a fixed cost and moves the head on the grid, so the task applies it and
+its motion is not simulated (docs/protocol.md 5.6 allows this; a simulated crawl release needs a slow ramp,
 see :meth:`octobench.sim.ArmBatch.set_clamped_end`).
 """
 
@@ -146,7 +146,7 @@ class Reacher:
         one :class:`ArmBatch`). ``settle_speed`` in L0/s, ``budget_s`` per motor step.
         ``obstacles`` (A, K, 5): the sections each arm's plane cuts, in its frame (L0; rows as
         in :mod:`octobench.sim.contact`), felt through the penalty contact, with the sensory
-        ``reflex`` if asked (SPEC 6). A :class:`~octobench.sim.SimulationDivergedError`
+        ``reflex`` if asked (docs/model.md 6). A :class:`~octobench.sim.SimulationDivergedError`
         propagates (nothing is changed).
 
         Every arm starts straight and moves on its own (see :meth:`_simulate`), so an arm's

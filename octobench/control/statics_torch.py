@@ -1,4 +1,4 @@
-"""The static map of SPEC 1.4 in torch: batched and differentiable, the twin of
+"""The static map of docs/model.md 1.4 in torch: batched and differentiable, the twin of
 :mod:`octobench.sim.statics` (same :class:`~octobench.sim.rod.RodParameters`, same equations):
 
     e = 1 / (1 + f / (E A)),   kappa = m e_v^(5/2) / B,

@@ -1,4 +1,4 @@
-"""The workspace W and the attention space V of SPEC 2, in the arm's frame and in arm lengths L0.
+"""The workspace W and the attention space V of docs/model.md 2, in the arm's frame and in arm lengths L0.
 
 x runs forward along the straight arm, y up, the base at the origin. W is the set of static tips
 reachable with admissible activations (every muscle in [0, 1] along the arm); V is W scaled by 2

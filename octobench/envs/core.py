@@ -100,7 +100,7 @@ class ForagingBatch:
         return a.astype(np.int64)
 
     def step(self, actions: np.ndarray) -> StepOutput:
-        """One behavioural step of every episode (SPEC 5.3); rows already done are stepped too,
+        """One behavioural step of every episode (docs/protocol.md 5.3); rows already done are stepped too,
         so reset them first (the trainer adapters do)."""
         actions = self.check_actions(actions)
         candidates = self.task.reach_candidates(actions == REACH)

@@ -1,4 +1,4 @@
-"""`EndToEndBatch`: the foraging task without the hierarchy (SPEC 7, paper Fig. grid_block c).
+"""`EndToEndBatch`: the foraging task without the hierarchy (docs/protocol.md 7, paper Fig. grid_block c).
 
 The policy maps what the hierarchical policy sees plus the arm's current activation directly to
 muscle activations: its action per arm is (3K standardised basis coefficients, crawl score), the

@@ -38,8 +38,8 @@ class OctopusParallelEnv(ParallelEnv):
     behavioural primitive: *reach all* (collect, one by one and in greedy order, the food inside
     its workspace W, moved by the pretrained NN-ES controller) or *crawl* (move the head by one
     grid step Delta_r = 0.2806 L0 along d_i). Reaches happen first, then the head moves by the sum
-    of the crawls (SPEC 5.3). Physics ``static`` judges a reach by the static tip; ``dynamic``
-    runs every motion in the Cosserat-rod simulator (SPEC 5.6).
+    of the crawls (docs/protocol.md 5.3). Physics ``static`` judges a reach by the static tip; ``dynamic``
+    runs every motion in the Cosserat-rod simulator (docs/protocol.md 5.6).
 
     ## Action Space
     ``Discrete(2)`` per arm: 0 = reach all, 1 = crawl. End-to-end ids: ``Box(34,)`` per arm, 33
@@ -70,7 +70,7 @@ class OctopusParallelEnv(ParallelEnv):
 
     ## Starting State
     The head at the scenario's start, every arm straight, food drawn from the reset seed
-    (SPEC 5.2; every item is reachable from some grid position).
+    (docs/protocol.md 5.2; every item is reachable from some grid position).
 
     ## Episode End
     Termination: all food collected. Truncation: ``max_cycles`` steps (180). All arms end

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from octobench.envs.parallel import OctopusParallelEnv
     from octobench.tasks import ForagingConfig
 
-#: Scenario name -> the :mod:`octobench.tasks` function that builds its config (SPEC 5.2).
+#: Scenario name -> the :mod:`octobench.tasks` function that builds its config (docs/protocol.md 5.2).
 SCENARIOS = {"1arm": "forage_1arm", "2arm": "forage_2arm", "4arm": "forage_4arm",
              "4arm-obstacles": "forage_4arm_obstacles"}
 #: Keyword arguments of ``make`` that are not ForagingConfig fields (``episode_dict``: see the
@@ -43,7 +43,7 @@ class EnvSpec:
     policies_from: str = ""
     """The id whose trained checkpoints are evaluated here (same observation and action
     spaces): the static ids for their dynamic and obstacle variants, which are for evaluation
-    (SPEC 6: PPO is trained without obstacles). Empty: the id itself."""
+    (docs/model.md 6: PPO is trained without obstacles). Empty: the id itself."""
 
     @property
     def checkpoint_env(self) -> str:
@@ -118,20 +118,22 @@ def make_batch(env_id: str, num_envs: int, **overrides: object) -> ForagingBatch
 def _register_defaults() -> None:
     for arms in ("1arm", "2arm", "4arm"):
         register(EnvSpec(f"octobench/forage-{arms}-v0", arms,
-                         description=f"{arms[0]} arm(s), static physics (SPEC 5.2)"))
+                         description=f"{arms[0]} arm(s), static physics (docs/protocol.md 5.2)"))
     for arms in ("1arm", "2arm", "4arm"):
         register(EnvSpec(f"octobench/forage-{arms}-dynamic-v0", arms,
                          config_overrides={"physics": "dynamic"},
                          policies_from=f"octobench/forage-{arms}-v0",
-                         description=f"{arms[0]} arm(s), every motion in the simulator (SPEC 5.6)"))
+                         description=f"{arms[0]} arm(s), every motion in the simulator "
+                                     "(docs/protocol.md 5.6)"))
     register(EnvSpec("octobench/forage-4arm-obstacles-v0", "4arm-obstacles",
                      policies_from="octobench/forage-4arm-v0",
-                     description="4 arms among obstacles, dynamic physics, no reflex (SPEC 6)"))
+                     description="4 arms among obstacles, dynamic physics, no reflex (docs/model.md 6)"))
     register(EnvSpec("octobench/forage-4arm-obstacles-reflex-v0", "4arm-obstacles",
                      config_overrides={"reflex": True}, policies_from="octobench/forage-4arm-v0",
-                     description="4 arms among obstacles, dynamic physics, sensory reflex (SPEC 6)"))
+                     description="4 arms among obstacles, dynamic physics, sensory reflex (docs/model.md 6)"))
     register(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end",
-                     description="1 arm, end-to-end: muscle-activation coefficients + crawl (SPEC 7)"))
+                     description="1 arm, end-to-end: muscle-activation coefficients + crawl "
+                                 "(docs/protocol.md 7)"))
 
 
 _register_defaults()

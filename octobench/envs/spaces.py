@@ -1,4 +1,4 @@
-"""Gymnasium spaces of the foraging envs: per-arm observation (SPEC 5.5), state and actions."""
+"""Gymnasium spaces of the foraging envs: per-arm observation (docs/protocol.md 5.5), state and actions."""
 
 from __future__ import annotations
 

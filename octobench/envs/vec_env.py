@@ -5,11 +5,11 @@ Two row layouts (rsl-rl has no multi-agent notion):
   observation, arm 0 first) and the action is the joint action, one column per arm; the reward
   is the team reward. For a centralised policy.
 - ``"per_arm"``: one row per (episode, arm), row = episode * I + arm. The ``policy`` group is the
-  arm's own observation, the action one column, the reward the arm's own reward (SPEC 5.4
+  arm's own observation, the action one column, the reward the arm's own reward (docs/protocol.md 5.4
   split); all rows of an episode share dones and time-outs. For a shared-parameter
   decentralised policy.
 In both, the ``critic`` group is the global :meth:`state` of the row's episode, so a centralised
-critic sees exactly what the actors see together (SPEC 5.5).
+critic sees exactly what the actors see together (docs/protocol.md 5.5).
 
 Discrete actions arrive as floats holding 0 or 1 (what a categorical distribution samples); any
 other value raises. End-to-end actions are clipped to the action space (a Gaussian policy is

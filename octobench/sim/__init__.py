@@ -1,8 +1,8 @@
 """octobench.sim: a batched planar Cosserat-rod simulator of tapered muscular octopus arms.
 
 The bottom layer of octobench (numpy + numba only; imports nothing else of octobench):
-:class:`ArmConfig` (SPEC 1.1-1.2), :class:`ArmBatch` (dynamics, SPEC 1.3) and :func:`static_map`
-(equilibrium, SPEC 1.4).
+:class:`ArmConfig` (docs/model.md 1.1-1.2), :class:`ArmBatch` (dynamics, docs/model.md 1.3) and
+:func:`static_map` (equilibrium, docs/model.md 1.4).
 """
 
 from octobench.sim.batch import ArmBatch

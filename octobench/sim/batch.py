@@ -50,7 +50,7 @@ _CLAMP_CODES = {"base": BASE, "tip": TIP}
 
 
 class ArmBatch:
-    """B planar Cosserat arms (SPEC 1.3) with muscles, a clamped end and an optional tip force.
+    """B planar Cosserat arms (docs/model.md 1.3) with muscles, a clamped end and an optional tip force.
 
     Every arm starts straight and at rest, its base at ``base_position`` (m) pointing along
     ``base_angle`` (rad). Activations, tip forces, the clamped end, the obstacles and the reflex
@@ -187,7 +187,7 @@ class ArmBatch:
 
     def set_reflex(self, enabled: bool, increase: float = 0.5, muscle_time: float = 0.5,
                    indices: object = None) -> None:
-        """Switch the sensory reflex (SPEC 6) of the selected arms; ``increase`` in [0, 1] is
+        """Switch the sensory reflex (docs/model.md 6) of the selected arms; ``increase`` in [0, 1] is
         the extra activation of the contact-side longitudinal muscle and ``muscle_time`` (s) how
         long the muscles take for a full swing when the reflex switches (one value each for the
         batch)."""
@@ -208,7 +208,7 @@ class ArmBatch:
         self._contact.stats[idx, CONTACT_STATS.index("first_contact_node")] = self._n + 1
 
     def set_clamped_end(self, end: str, indices: object = None) -> None:
-        """Clamp the ``"base"`` (reaching) or the ``"tip"`` (second half of a crawl, SPEC 4.2).
+        """Clamp the ``"base"`` (reaching) or the ``"tip"`` (second half of a crawl, docs/model.md 4.2).
 
         The newly clamped node and element stop where they are; the other end becomes free.
         With the tip clamped, the 1 mm tip element carries the inertia of the whole arm, and
@@ -237,7 +237,7 @@ class ArmBatch:
 
     def set_static_equilibrium(self, indices: object = None) -> None:
         """Put the selected arms at rest in the static equilibrium of their commanded activations
-        (any activation ramp is completed), keeping each base where it is (SPEC 1.4)."""
+        (any activation ramp is completed), keeping each base where it is (docs/model.md 1.4)."""
         idx = check_indices(indices, self.n_arms)
         d = self._drive
         d.tension_start[idx] = d.tension_target[idx]

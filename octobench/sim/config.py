@@ -1,4 +1,4 @@
-"""`ArmConfig`: every physical constant of one octopus arm (SPEC 1.1-1.2), frozen and validated.
+"""`ArmConfig`: every physical constant of one octopus arm (docs/model.md 1.1-1.2), frozen and validated.
 
 Units are SI (m, s, kg, N, Pa). Derived quantities (shear modulus, radii, ...) are properties, never
 stored defaults, so overriding a field keeps everything consistent. Array-valued per-element and
@@ -23,7 +23,7 @@ AUTHORS_DAMPING = {"damping_rate": 0.1, "damping_radius_exponent": 2.0}
 class ArmConfig:
     """Geometry, material, muscles, damping and numerics of a tapered planar Cosserat arm.
 
-    The defaults are SPEC 1.1-1.2 (read from the authors' code). Damping deviates on purpose:
+    The defaults are docs/model.md 1.1-1.2 (read from the authors' code). Damping deviates on purpose:
     the authors' rate, 0.1 (r/r_base)^2 1/s, leaves the arm ringing for many seconds, so the
     default is a uniform 10 1/s (``damping_radius_exponent = 0``). Over 25 reaches from rest (5
     fixed and 20 random smooth profiles, reached through the default 0.1 s activation ramp) the
@@ -76,7 +76,7 @@ class ArmConfig:
     dt: float = DEFAULT_DT
     """Integration time step (s); see :mod:`octobench.sim.constants` for how it was chosen."""
     contact_frequency: float = 2000.0
-    """Penalty contact with obstacles (SPEC 6): a node that overlaps an obstacle by delta is pushed
+    """Penalty contact with obstacles (docs/model.md 6): a node that overlaps an obstacle by delta is pushed
     out along the surface normal by k delta - c v_n with k = m omega_c^2 (m its mass), so every
     node in contact rings at omega_c (rad/s) whatever its radius; omega_c dt must stay below 1
     (explicit stability; ``ArmBatch.set_obstacles`` refuses otherwise). 2000 rad/s at dt = 2e-4 s

@@ -1,4 +1,4 @@
-"""Contact with rigid obstacles and the local sensory reflex (SPEC 6), as compiled kernels.
+"""Contact with rigid obstacles and the local sensory reflex (docs/model.md 6), as compiled kernels.
 
 An obstacle is given to each arm as the section its plane cuts, one row ``[kind, p0, p1, p2, p3]``
 in the arm's plane coordinates (m): :data:`CIRCLE` ``(x_c, y_c, radius, -)`` (a sphere's section)
@@ -8,7 +8,7 @@ rows are ignored, so one padded (K, 5) array serves every arm.
 - Contact: node i of radius r_i at distance d from the surface (negative inside) overlaps by
   r_i - d; while it does, a penalty spring-damper pushes it out along the outward normal n with
   max(0, k_i (r_i - d) - c_i v.n), never pulling (frictionless: the arm can slide along).
-- Reflex (paper Sec. "Foraging with four arms", SPEC 6): when a node senses contact, at the most
+- Reflex (paper Sec. "Foraging with four arms", docs/model.md 6): when a node senses contact, at the most
   proximal contact node s_c the muscles distal to s_c (s_c included) relax, and on the proximal
   part the longitudinal muscle on the contact side (LM1 when the obstacle is on the +b side)
   gets ``increase`` more activation (capped at 1) while the other two relax. The waves are

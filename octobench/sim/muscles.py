@@ -1,4 +1,4 @@
-"""Muscle loads of SPEC 1.2 (paper eq. muscle_forces and the LM couple), shared by the dynamic
+"""Muscle loads of docs/model.md 1.2 (paper eq. muscle_forces and the LM couple), shared by the dynamic
 stepper and the static map so both integrate one definition.
 
 Activations ``alpha`` have shape (3, N-1): rows LM1 (top, +b side), LM2 (bottom, -b side), TM, on

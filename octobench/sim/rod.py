@@ -65,7 +65,7 @@ class RodParameters(NamedTuple):
 
 
 def rod_parameters(config: ArmConfig) -> RodParameters:
-    """Assemble the arrays of SPEC 1.1-1.2 for ``config`` (mass lumping and Voronoi averaging as
+    """Assemble the arrays of docs/model.md 1.1-1.2 for ``config`` (mass lumping and Voronoi averaging as
     in PyElastica 1.0.0, so the same arm can be built there for cross-checks)."""
     n = config.n_elements
     l0 = np.full(n, config.element_rest_length)

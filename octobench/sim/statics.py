@@ -1,4 +1,4 @@
-"""The static map (SPEC 1.4): activations -> equilibrium strains -> centreline and tip, in numba.
+"""The static map (docs/model.md 1.4): activations -> equilibrium strains -> centreline and tip, in numba.
 
 With no external load the internal loads vanish element by element (paper eq. matchingcondition).
 Written with the constitutive law the stepper integrates, the equilibrium is algebraic:

@@ -1,4 +1,4 @@
-"""octobench.tasks: the foraging MDP (SPEC 5), batched over episodes, with its scenarios.
+"""octobench.tasks: the foraging MDP (docs/protocol.md 5), batched over episodes, with its scenarios.
 
 It knows food, arena, observation and reward; how an arm reaches is plugged in from above
 (:mod:`octobench.envs` wires in the NN-ES primitives of :mod:`octobench.control`).

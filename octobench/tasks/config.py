@@ -1,6 +1,7 @@
-"""`ForagingConfig`: every constant of the foraging MDP (SPEC 5), frozen and validated.
+"""`ForagingConfig`: every constant of the foraging MDP (docs/protocol.md 5), frozen and validated.
 
-Task geometry is in arm lengths L0 (SPEC "Units"). World axes: x and z horizontal, y vertical.
+Task geometry is in arm lengths L0 (docs/model.md "Units and conventions"). World axes: x and z
+horizontal, y vertical.
 The defaults are the 1-arm scenario; :mod:`octobench.tasks.scenarios` holds the registered ones.
 """
 
@@ -21,7 +22,7 @@ OBSTACLE_SHAPES = ("sphere", "box")
 
 @functools.lru_cache(maxsize=16)
 def crawl_step_of(arm: ArmConfig) -> float:
-    """Delta_r in L0: how far full TM (alpha_TM = 1) extends the straight arm (SPEC 4.2, 1.4)."""
+    """Delta_r in L0: how far full TM (alpha_TM = 1) extends the straight arm (docs/model.md 4.2, 1.4)."""
     alpha = np.zeros((3, arm.n_voronoi))
     alpha[TM] = 1.0
     return float(static_map(arm, alpha).centreline[0, 0, -1] / arm.length - 1.0)
@@ -29,19 +30,19 @@ def crawl_step_of(arm: ArmConfig) -> float:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ForagingConfig:
-    """The foraging task of SPEC 5: arms, food, arena, reward and physics mode.
+    """The foraging task of docs/protocol.md 5: arms, food, arena, reward and physics mode.
 
     Derived values (``n_arms``, ``crawl_step``, ``directions``) are properties.
     """
 
     arm_directions_deg: tuple[float, ...] = (0.0,)
-    """Direction of each active arm in the horizontal plane, degrees from +x towards +z (SPEC 5.1);
-    one agent per entry. The registered ids use the grid axes 0, 90, 180, 270."""
+    """Direction of each active arm in the horizontal plane, degrees from +x towards +z
+    (docs/protocol.md 5.1); one agent per entry. The registered ids use the grid axes 0, 90, 180, 270."""
     n_food: int = 20
     """Food items per episode."""
     food_layout: str = "band"
     """``"band"``: food on arm 0's line ahead of the start, up to ``band_length`` (1-arm scenario);
-    ``"arena"``: food on distinct grid points of the arena (SPEC 5.2)."""
+    ``"arena"``: food on distinct grid points of the arena (docs/protocol.md 5.2)."""
     band_length: float = 8.0
     """Farthest food of the ``"band"`` layout from the start (L0)."""
     arena: tuple[tuple[float, float], ...] | None = None
@@ -50,19 +51,20 @@ class ForagingConfig:
     start: tuple[float, float] = (0.0, 0.0)
     """Start position (x, z) of the head (L0); a grid point."""
     observed_food: int = 5
-    """F: food items observed per arm (the closest in its attention space V, SPEC 5.5)."""
+    """F: food items observed per arm (the closest in its attention space V, docs/protocol.md 5.5)."""
     max_steps: int = 180
     """Truncation horizon (behavioural steps)."""
     gamma: float = 5.0
     """Energy of one food item."""
     phi: float = 1.0
-    """Penalty Phi of SPEC 5.4."""
+    """Penalty Phi of docs/protocol.md 5.4."""
     crawl_energy: float = 1.0
-    """E_c: the cost of one crawl, (1/L0) integral alpha_TM^2 ds with alpha_TM = 1 (SPEC 4.2)."""
+    """E_c: the cost of one crawl, (1/L0) integral alpha_TM^2 ds with alpha_TM = 1 (docs/model.md 4.2)."""
     capture_radius: float = 0.05
-    """A food item is collected when the tip comes this close (L0, SPEC 4.1)."""
+    """A food item is collected when the tip comes this close (L0, docs/model.md 4.1)."""
     physics: str = "static"
-    """``"static"`` (NN-ES + static map) or ``"dynamic"`` (motions run in the simulator, SPEC 5.6)."""
+    """``"static"`` (NN-ES + static map) or ``"dynamic"`` (motions run in the simulator,
+    docs/protocol.md 5.6)."""
     dynamic_budget_s: float = 8.0
     """Dynamic physics: the longest one motor primitive runs (simulated s)."""
     settle_speed: float = 0.01
@@ -70,7 +72,7 @@ class ForagingConfig:
     plane_tolerance: float = 1e-6
     """An item is in an arm's plane when its lateral offset is at most this (L0)."""
     n_obstacles: int = 0
-    """Obstacles per episode (SPEC 6); more than 0 needs ``physics = "dynamic"`` and an arena."""
+    """Obstacles per episode (docs/model.md 6); more than 0 needs ``physics = "dynamic"`` and an arena."""
     obstacle_shapes: tuple[str, ...] = ("sphere", "box")
     """Names from ``OBSTACLE_SHAPES``; each obstacle's shape is drawn uniformly from them."""
     obstacle_size: tuple[float, float] = (0.15, 0.3)
@@ -80,7 +82,7 @@ class ForagingConfig:
     """Least gap (L0) between an obstacle and every food item (3D), between its footprint and the
     start, and between its bottom and the top of the resting arm (obstacles float above it)."""
     reflex: bool = False
-    """The sensory reflex of SPEC 6 (needs ``physics = "dynamic"``)."""
+    """The sensory reflex of docs/model.md 6 (needs ``physics = "dynamic"``)."""
     reflex_increase: float = 0.5
     """Reflex: how much the contact-side longitudinal muscle's activation increases, in [0, 1]."""
     reflex_muscle_time: float = 0.5
@@ -90,7 +92,7 @@ class ForagingConfig:
     in 3, 0.3 and 0.5 s in none; 0.5 s with an increase of 0.5 got the tip past 11 of the 24
     obstacles it was stuck on without the reflex (increase 0.2: 7, 1.0: 13)."""
     arm: ArmConfig = field(default_factory=ArmConfig)
-    """The arm of every agent (SPEC 1)."""
+    """The arm of every agent (docs/model.md 1)."""
 
     def __post_init__(self) -> None:
         def fail(name: str, allowed: str) -> None:
@@ -174,12 +176,12 @@ class ForagingConfig:
 
     @property
     def crawl_step(self) -> float:
-        """Delta_r (L0), the crawl length and the food grid spacing (SPEC 4.2)."""
+        """Delta_r (L0), the crawl length and the food grid spacing (docs/model.md 4.2)."""
         return crawl_step_of(self.arm)
 
     @property
     def observation_size(self) -> int:
-        """Per-arm observation length: 2 F + wall flag + I previous actions + 2 (SPEC 5.5)."""
+        """Per-arm observation length: 2 F + wall flag + I previous actions + 2 (docs/protocol.md 5.5)."""
         return 2 * self.observed_food + 1 + self.n_arms + 2
 
     @classmethod

@@ -1,4 +1,4 @@
-"""`ForagingTask`: the batched foraging MDP of SPEC 5 (paper eqs. state_dynamics_multiple and
+"""`ForagingTask`: the batched foraging MDP of docs/protocol.md 5 (paper eqs. state_dynamics_multiple and
 multi_arm_reward), many episodes in arrays at once with partial resets by index.
 
 The task knows the geometry, the food and the reward; it does not know how an arm reaches. A step
@@ -9,13 +9,13 @@ layer above:
     result = executor(candidates)                          # ReachResult: captured, energy
     out = task.step(actions, result)                       # bookkeeping, head motion, reward
 
-Decisions where SPEC 5 is silent (also in the README):
+Decisions where docs/protocol.md 5 is silent (also in the README):
 - "Ahead of the base" means a forward coordinate > 0: food at the head's own grid point lies in no
   arm's plane until the head moves off it.
 - Crawls move the head by the sum of the crawling arms' d_i; when that would leave the arena or
-  end in an obstacle's footprint (SPEC 6) the whole move is cancelled (the head stays) and the
+  end in an obstacle's footprint (docs/model.md 6) the whole move is cancelled (the head stays) and the
   crawl cost is still paid. Phi is applied once per step (it is 0 or Phi).
-- Obstacles (SPEC 6, :mod:`octobench.tasks.obstacles`) hide the items behind them from the
+- Obstacles (docs/model.md 6, :mod:`octobench.tasks.obstacles`) hide the items behind them from the
   observation only: ``reachable`` and ``reach_candidates`` still use W alone, so *reach all*
   attempts every item in W, hidden or not (the low-level controller knows where the food is;
   occlusion limits only what the policy sees). The nearest-item entry of the observation ignores
@@ -123,7 +123,7 @@ class ForagingTask:
                                    np.zeros((b, k, 3)))  # (B, K) of each row's episode
         self.episode = {name: np.zeros(b) for name in EPISODE_STATS}
         self.arm_returns = np.zeros((b, i))
-        """(B, I) undiscounted sum of each arm's own rewards this episode (SPEC 5.4 split); the
+        """(B, I) undiscounted sum of each arm's own rewards this episode (docs/protocol.md 5.4 split); the
         sum over arms is ``episode["return"]``."""
         self._rngs: list[np.random.Generator | None] = [None] * b
         self.reset()
@@ -228,7 +228,7 @@ class ForagingTask:
     def step(self, actions: np.ndarray, candidates: ReachCandidates, result: ReachResult
              ) -> StepOutput:
         """Apply one behavioural step: reaches first (their outcome is ``result``), then the
-        crawls (SPEC 5.3), then the reward (SPEC 5.4) and the episode end."""
+        crawls (docs/protocol.md 5.3), then the reward (docs/protocol.md 5.4) and the episode end."""
         cfg = self.config
         actions = np.asarray(actions)
         crawl = actions == CRAWL
@@ -280,12 +280,13 @@ class ForagingTask:
 
     # ---- observation -----------------------------------------------------------------------
     def observations(self) -> np.ndarray:
-        """(B, I, obs) float32 per-arm observations (SPEC 5.5, layout in :class:`ObservationLayout`)."""
+        """(B, I, obs) float32 per-arm observations (docs/protocol.md 5.5, layout in
+        :class:`ObservationLayout`)."""
         cfg, lay = self.config, self.layout
         b, i, f = self.num_envs, cfg.n_arms, cfg.observed_food
         forward, height, in_plane = self.arm_coordinates()
         visible = self._in_region(self.attention, forward, height, in_plane)
-        if cfg.n_obstacles:  # items behind an obstacle are hidden (SPEC 6)
+        if cfg.n_obstacles:  # items behind an obstacle are hidden (docs/model.md 6)
             visible &= ~occluded(self.sections(), forward, height)
         distance = np.where(visible, np.hypot(forward, height), np.inf)
         order = np.argsort(distance, axis=2, kind="stable")[:, :, :f]
@@ -318,7 +319,7 @@ class ForagingTask:
 
     def state(self) -> np.ndarray:
         """(B, I * obs) float32 global state: every arm's observation, arm 0 first. A centralised
-        critic thus sees exactly what the decentralised actors see together (SPEC 5.5)."""
+        critic thus sees exactly what the decentralised actors see together (docs/protocol.md 5.5)."""
         return self.observations().reshape(self.num_envs, -1)
 
 

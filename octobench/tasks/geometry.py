@@ -1,4 +1,4 @@
-"""Task geometry (SPEC 5.1): the arena polygon and the arm frames, vectorised over episodes.
+"""Task geometry (docs/protocol.md 5.1): the arena polygon and the arm frames, vectorised over episodes.
 
 Horizontal positions are (x, z) in L0. Arm i's frame has "forward" along d_i, "lateral" along d_i
 rotated by +90 degrees (towards +z for the +x arm) and "height" along y.

@@ -1,4 +1,4 @@
-"""The per-arm observation vector of SPEC 5.5 and how to read it back.
+"""The per-arm observation vector of docs/protocol.md 5.5 and how to read it back.
 
 Layout for F observed items and I arms (length 2 F + 1 + I + 2, float32):
 

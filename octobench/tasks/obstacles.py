@@ -1,9 +1,9 @@
-"""Obstacles of SPEC 6 in the task layer: static geometry only (placement, the section each arm's
+"""Obstacles of docs/model.md 6 in the task layer: static geometry only (placement, the section each arm's
 plane cuts, occlusion, crawl footprints); contact forces and the reflex live in the simulator.
 
 Geometry is in L0, world (x, y, z) with y up. An obstacle is a sphere or a world-axis-aligned box;
 its footprint is its vertical projection (a disk or a rectangle in (x, z)). Obstacles float: their
-bottom keeps ``obstacle_clearance`` above the resting arm (SPEC 6 leaves their support open), so a
+bottom keeps ``obstacle_clearance`` above the resting arm (docs/model.md 6 leaves their support open), so a
 straight arm on the substrate never touches one. Obstacles may overlap each other.
 
 Section rows (``plane_sections``) are ``[kind, p0, p1, p2, p3]`` in an arm's frame (forward,
@@ -64,7 +64,7 @@ def _slab(origin: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray
 
 def sample_obstacles(config: ForagingConfig, food: np.ndarray, workspace: Region,
                      rng: np.random.Generator) -> Obstacles:
-    """The ``n_obstacles`` obstacles of one episode (SPEC 6) given its food (T, 3), deterministic
+    """The ``n_obstacles`` obstacles of one episode (docs/model.md 6) given its food (T, 3), deterministic
     from ``rng`` (drawn after the food). Each is redrawn (at most ``MAX_DRAWS`` times) until its
     centre lies in the arena and it keeps ``obstacle_clearance`` from every item (3D) and its
     footprint from the start; its centre height is uniform in [arm top + clearance + half height,

@@ -1,6 +1,7 @@
-"""The registered scenarios (SPEC 5.2) and the food sampler.
+"""The registered scenarios (docs/protocol.md 5.2) and the food sampler.
 
-Decision (SPEC silent): a food item's height is uniform in [0, max height of W] and is redrawn
+Decision (the spec was silent; docs/protocol.md 5.2): a food item's height is uniform in [0, max
+height of W] and is redrawn
 until the item is reachable from some grid position, i.e. (k Delta_r, y) lies in W for some
 k >= 1; otherwise an episode could hold food no policy can collect. The arena layout puts items on
 distinct grid points other than the start; the band layout (1 arm) draws grid columns ahead of
@@ -52,7 +53,7 @@ def forage_4arm(**overrides: object) -> ForagingConfig:
 
 
 def forage_4arm_obstacles(**overrides: object) -> ForagingConfig:
-    """:func:`forage_4arm` with 8 obstacles (SPEC 6), in dynamic physics (the default 8 s motor
+    """:func:`forage_4arm` with 8 obstacles (docs/model.md 6), in dynamic physics (the default 8 s motor
     step budget: reaches to the edge of W take up to about 7 s; a 5 s budget halved the food
     greedy collected in 30 steps of a dynamic episode)."""
     return forage_4arm(**{"physics": "dynamic", "n_obstacles": 8, **overrides})

@@ -1,4 +1,4 @@
-"""The PPO baselines (SPEC 7): the categorical distribution, tiny training runs, checkpoints, the
+"""The PPO baselines (docs/protocol.md 7): the categorical distribution, tiny training runs, checkpoints, the
 trained policy's sampling and the learning curves."""
 
 from __future__ import annotations

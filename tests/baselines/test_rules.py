@@ -1,4 +1,4 @@
-"""The rule-based baselines (SPEC 7) on hand-made observations, and the baseline registry."""
+"""The rule-based baselines (docs/protocol.md 7) on hand-made observations, and the baseline registry."""
 
 from __future__ import annotations
 

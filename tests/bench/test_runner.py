@@ -1,4 +1,5 @@
-"""The benchmark runner (SPEC 8): config validation, units, per-episode evaluation, resumable runs."""
+"""The benchmark runner (docs/protocol.md 8): config validation, units, per-episode evaluation,
+resumable runs."""
 
 from __future__ import annotations
 

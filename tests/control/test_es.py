@@ -1,5 +1,5 @@
-"""Iterative ES and L-BFGS-B (SPEC 3.2): the adjoint gradient against torch autograd, the descent, the
-termination rule, the bounds, and the batched form against the single one."""
+"""Iterative ES and L-BFGS-B (docs/model.md 3.2): the adjoint gradient against torch autograd, the
+descent, the termination rule, the bounds, and the batched form against the single one."""
 
 import numpy as np
 import pytest

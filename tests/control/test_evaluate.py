@@ -1,4 +1,4 @@
-"""NN-ES evaluation (SPEC 3.4): the similarity metric, and one small end-to-end run of
+"""NN-ES evaluation (docs/model.md 3.4): the similarity metric, and one small end-to-end run of
 ``evaluate_nnes`` with a quick controller trained here (every key present, values finite and in
 range, the figures written)."""
 

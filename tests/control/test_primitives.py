@@ -1,4 +1,4 @@
-"""The *reach all* primitive (SPEC 4.1): batch-independent queries, greedy order, energy (paper
+"""The *reach all* primitive (docs/model.md 4.1): batch-independent queries, greedy order, energy (paper
 eq. Ereach), capture, static and dynamic physics."""
 
 import numpy as np

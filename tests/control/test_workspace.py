@@ -1,4 +1,4 @@
-"""The workspace W and the attention space V (SPEC 2): coverage of static tips, geometry, symmetry,
+"""The workspace W and the attention space V (docs/model.md 2): coverage of static tips, geometry, symmetry,
 uniform sampling and the shipped file (rebuilt bit for bit, guarded by the config hash)."""
 
 import dataclasses
@@ -55,7 +55,7 @@ def test_static_tips_of_fresh_random_activations_lie_in_the_workspace(ws):
 
 
 def test_reference_tips_lie_inside_and_points_clearly_outside_do_not(ws):
-    # full TM extends the arm to 1.2806 L0, the straight arm ends at 1 L0 (SPEC 1.4)
+    # full TM extends the arm to 1.2806 L0, the straight arm ends at 1 L0 (docs/model.md 1.4)
     inside = np.array([[1.2806, 0.0], [1.0, 0.0], [0.8206, 0.0], [0.5, 0.5], [0.0, 1.0]])
     outside = np.array([[2.0, 0.0], [-1.0, 0.0], [0.5, 1.5], [0.5, -1.5], [1.35, 0.0], [-0.8, 0.0],
                         [np.nan, 0.0], [np.inf, 0.0]])

@@ -1,7 +1,7 @@
 """Same seed, same episode: observations, rewards, infos and episode statistics repeat bit for bit,
 within a process and across fresh processes (with different hash seeds); different seeds differ.
 
-PettingZoo 1.27's ``parallel_seed_test`` compares only one step (SPEC 10), hence this file.
+PettingZoo 1.27's ``parallel_seed_test`` compares only one step (docs/protocol.md 10), hence this file.
 """
 
 from __future__ import annotations

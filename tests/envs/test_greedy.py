@@ -1,4 +1,4 @@
-"""The greedy baseline (SPEC 7) collects food on every static scenario, batched and through
+"""The greedy baseline (docs/protocol.md 7) collects food on every static scenario, batched and through
 PettingZoo's dict interface alike.
 
 Measured (20 episodes, seeds 0-19, static physics, greedy as in baselines/greedy.py):

@@ -1,4 +1,4 @@
-"""The obstacle ids (SPEC 6) as environments: same food as without obstacles, contact in the infos,
+"""The obstacle ids (docs/model.md 6) as environments: same food as without obstacles, contact in the infos,
 the reflex getting greedy past an obstacle that stops it without, determinism over a whole
 episode. (The PettingZoo API tests cover these ids through the registry.)"""
 

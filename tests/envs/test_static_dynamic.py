@@ -1,4 +1,4 @@
-"""Static and dynamic physics agree on the food greedy collects (SPEC 5.6: the static map is the
+"""Static and dynamic physics agree on the food greedy collects (docs/protocol.md 5.6: the static map is the
 settled shape of the simulated arm, so a reach judged statically should also succeed when run).
 
 Greedy's actions depend on the state, so two comparisons:

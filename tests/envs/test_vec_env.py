@@ -1,4 +1,5 @@
-"""`RslRlVecEnv`, the rsl-rl-lib adapter of `ForagingBatch` (API-NOTES "rsl-rl-lib", SPEC 5.3-5.5).
+"""`RslRlVecEnv`, the rsl-rl-lib adapter of `ForagingBatch` (API-NOTES "rsl-rl-lib",
+docs/protocol.md 5.3-5.5).
 
 Every check compares the adapter with a *twin*: a `make_batch` of the same id reset with seeds
 ``seed + k`` and stepped with the same actions, its finished rows reset as a trainer would. So the

@@ -3,7 +3,7 @@
 It exists to check :mod:`octobench.sim` (``ArmBatch`` and ``static_map``) against an independent
 transcription of the model, so it deliberately reuses nothing of the package except reading the
 fields of :class:`~octobench.sim.ArmConfig`: the rod arrays (masses, inertias, stiffnesses, muscle
-strengths, damping rates) and the muscle loads are recomputed here from SPEC 1.1-1.2. One arm,
+strengths, damping rates) and the muscle loads are recomputed here from docs/model.md 1.1-1.2. One arm,
 vectorised numpy over its elements, clarity over speed.
 
 Grid (PyElastica's planar discretisation): nodes i = 0..N carry x, v (2, N+1); elements
@@ -35,7 +35,7 @@ the ones acting during it (muscle loads are linear in the activations, so a call
 ramp by passing the blended activations of each step's midpoint). ``config_or_params`` is an
 ``ArmConfig`` or a precomputed :class:`ReferenceRod` (to skip rebuilding it every step).
 
-The static map (SPEC 1.4): e_j = 1 / (1 + f_j / (EA_j)), kappa_k = m_k e_v^(5/2) / B_k, then
+The static map (docs/model.md 1.4): e_j = 1 / (1 + f_j / (EA_j)), kappa_k = m_k e_v^(5/2) / B_k, then
 theta and x integrated from the base.
 """
 
@@ -50,7 +50,7 @@ from octobench.sim import ArmConfig
 
 @dataclass(frozen=True)
 class ReferenceRod:
-    """Constant arrays of one arm, recomputed from an ``ArmConfig`` (SPEC 1.1-1.2), SI units."""
+    """Constant arrays of one arm, recomputed from an ``ArmConfig`` (docs/model.md 1.1-1.2), SI units."""
 
     l0: np.ndarray  # (N,) element rest lengths
     l0v: np.ndarray  # (N-1,) Voronoi rest lengths (l0_k + l0_{k+1}) / 2
@@ -72,7 +72,7 @@ class ReferenceRod:
 
 
 def reference_rod(config: ArmConfig) -> ReferenceRod:
-    """The arrays of SPEC 1.1-1.2 for ``config``."""
+    """The arrays of docs/model.md 1.1-1.2 for ``config``."""
     n = config.n_elements
     r_node = np.linspace(config.base_radius, config.tip_radius, n + 1)
     r_el = (r_node[:-1] + r_node[1:]) / 2
@@ -238,7 +238,7 @@ def reference_static_strains(config: ArmConfig | ReferenceRod, activations,
 
 def reference_static(config: ArmConfig | ReferenceRod, activations, base_position=(0.0, 0.0),
                      base_angle: float = 0.0) -> np.ndarray:
-    """Equilibrium centreline (2, N+1) of SPEC 1.4 for activations (3, N-1)."""
+    """Equilibrium centreline (2, N+1) of docs/model.md 1.4 for activations (3, N-1)."""
     rod = _rod(config)
     e, _, theta = reference_static_strains(rod, activations, base_angle)
     steps = e * rod.l0 * np.stack([np.cos(theta), np.sin(theta)])

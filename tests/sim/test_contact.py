@@ -1,4 +1,4 @@
-"""Obstacle contact and the sensory reflex (SPEC 6): `octobench.sim.contact` through `ArmBatch`
+"""Obstacle contact and the sensory reflex (docs/model.md 6): `octobench.sim.contact` through `ArmBatch`
 and `Reacher.dynamic`.
 
 Geometry: the arm starts straight along +x from (0, 0), so full LM1 curls it up (+y); an

@@ -1,6 +1,6 @@
 """Physical invariants of the simulator (GUIDE "Tests"): no motion without load, energy decay with
 damping (and rough conservation without), LM1 <-> LM2 mirror symmetry, rigid-motion equivariance
-of the static map and the dynamics, and the tip clamp of a crawl (SPEC 4.2).
+of the static map and the dynamics, and the tip clamp of a crawl (docs/model.md 4.2).
 
 Tolerances are stated next to each check with the maximum measured when the test was written.
 """
@@ -155,7 +155,7 @@ MIRROR = np.array([1.0, -1.0])[:, None]  # y -> -y on (2, ...) arrays
 
 def test_static_map_mirror_symmetry():
     """Swapping LM1 and LM2 mirrors the static shape in y (measured: bit for bit); LM1 alone
-    curls the arm towards +y (SPEC 1.2 sign check)."""
+    curls the arm towards +y (docs/model.md 1.2 sign check)."""
     rng = np.random.default_rng(5)
     alpha = np.concatenate([smooth_activations(rng, 4), rng.uniform(0, 1, (4, 3, N - 1)),
                             activations(lm1=1.0)[None]])
@@ -224,7 +224,7 @@ def test_dynamics_base_equivariance():
 
 # ---- (e) the tip clamp -------------------------------------------------------------------------
 def test_crawl_tip_stays_fixed_while_base_is_pulled_forward():
-    """SPEC 4.2 crawl: TM = 1 extends the base-clamped arm to 1.2806 L0; then the tip holds and
+    """docs/model.md 4.2 crawl: TM = 1 extends the base-clamped arm to 1.2806 L0; then the tip holds and
     the muscles relax, pulling the base forward by Delta_r = 0.2806 L0. While the tip is clamped
     its node and element angle do not change at all (bit for bit), and the base ends within
     2e-3 L0 of Delta_r (measured 4e-6 L0).

@@ -205,7 +205,7 @@ def test_static_map_matches_reference(n_elements):
 
 
 def test_reference_static_reproduces_spec_figures():
-    """SPEC 1.4: TM = 1 extends the default arm to 1.2806 L0, LM1 = LM2 = 1 shortens it to
+    """docs/model.md 1.4: TM = 1 extends the default arm to 1.2806 L0, LM1 = LM2 = 1 shortens it to
     0.8206 L0 (checks the reference itself against the spec)."""
     config = ArmConfig()
     tm = np.zeros((3, config.n_voronoi))

@@ -1,4 +1,4 @@
-"""The static map (SPEC 1.4) against its reference figures and closed forms."""
+"""The static map (docs/model.md 1.4) against its reference figures and closed forms."""
 
 import numpy as np
 import pytest

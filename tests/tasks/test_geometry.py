@@ -1,4 +1,4 @@
-"""Task geometry (SPEC 5.1): the arena polygon test and the arm frames, on hand-made points."""
+"""Task geometry (docs/protocol.md 5.1): the arena polygon test and the arm frames, on hand-made points."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Per-arm observations (SPEC 5.5) for hand-placed food, with rectangles for W and V."""
+"""Per-arm observations (docs/protocol.md 5.5) for hand-placed food, with rectangles for W and V."""
 
 import numpy as np
 

@@ -1,4 +1,4 @@
-"""Obstacles in the task layer (SPEC 6): placement, plane sections, occlusion, footprints, blocked
+"""Obstacles in the task layer (docs/model.md 6): placement, plane sections, occlusion, footprints, blocked
 crawls, hidden food, the encounter counters and the config fields. Hand-computed cases use
 rectangles for W and V (tests.tasks.Box); the sampler uses the shipped W."""
 

@@ -1,4 +1,4 @@
-"""Hand-computed episodes of the foraging MDP (SPEC 5.3-5.4): reward arithmetic, Phi, crawls,
+"""Hand-computed episodes of the foraging MDP (docs/protocol.md 5.3-5.4): reward arithmetic, Phi, crawls,
 termination, truncation, the episode accumulators and partial resets.
 
 W and V are rectangles here, so every outcome is computed by hand; the reach executor is replaced

@@ -1,4 +1,5 @@
-"""Scenarios and the food sampler (SPEC 5.1-5.2), with the shipped workspace W; config validation."""
+"""Scenarios and the food sampler (docs/protocol.md 5.1-5.2), with the shipped workspace W; config
+validation."""
 
 import numpy as np
 import pytest
