@@ -6,7 +6,7 @@
     octobench control workspace         rebuild the shipped workspace W (and plot W and V)
     octobench control basis             rebuild the shipped activation basis from ES solutions
     octobench control train-nnes        retrain the shipped NN-ES weights (deterministic from --seed)
-    octobench control eval [--json]     NN-ES against iterative ES and L-BFGS-B (SPEC 3.4)
+    octobench control eval [--json]     NN-ES against iterative ES and L-BFGS-B (docs/model.md 3.4)
     octobench envs [--json]             every registered env id: scenario, control, physics, spaces
     octobench render ID [--policy random|greedy] [--seed S] [--out FILE.gif|.mp4] [--max-steps N]
                                         one episode rendered to an animation (.mp4 needs ffmpeg)
@@ -17,7 +17,8 @@
     octobench eval POLICY ID            one policy on one env id
     octobench table|plot RUN            the tables / figures of a run
     octobench leaderboard update RUN    leaderboards/<env id>.csv and .md from a run
-    octobench check [--update]          CI regression of metrics against leaderboards/reference.json
+    octobench check [--update] [--only UNIT ...] [--set FIELD=VALUE ...]
+                                        CI regression of metrics against leaderboards/reference.json
 
 Arm parameters are overridden with ``--set FIELD=VALUE`` (fields of ``ArmConfig``), e.g.
 ``octobench demo sim --set damping_rate=5 --set drag=true``.
@@ -264,9 +265,10 @@ def _bench_action(args: argparse.Namespace) -> None:
         elif args.command == "leaderboard":
             print(bc.leaderboard_update(args.run))
         elif args.command == "check":
-            from octobench.bench.check import check
+            from octobench.bench.check import check, parse_overrides
 
-            text, ok = check(update=args.update)
+            text, ok = check(update=args.update, only=args.only,
+                             overrides=parse_overrides(args.set))
             print(text)
             if not ok:
                 raise SystemExit(1)
@@ -310,6 +312,10 @@ def _add_bench_commands(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(handler=_bench_action)
     sub = commands.add_parser("check", help="re-evaluate shipped baselines against the references")
     sub.add_argument("--update", action="store_true", help="rewrite the reference values")
+    sub.add_argument("--only", nargs="+", metavar="UNIT",
+                     help="units whose key env|policy|seed matches (glob or substring)")
+    sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                     help="mutate a ForagingConfig field (arm.FIELD: ArmConfig) for this run")
     sub.set_defaults(handler=_bench_action)
 
 

@@ -1,4 +1,4 @@
-"""The benchmark runner behind ``octobench bench`` and ``octobench eval`` (SPEC 8).
+"""The benchmark runner behind ``octobench bench`` and ``octobench eval`` (docs/protocol.md 8).
 
 Every (env id, policy, training seed) is evaluated on the same fixed episode seeds
 (``EPISODE_SEED_BASE + k``; training draws from other seeds, see ``baselines.ppo``), in batches
@@ -100,22 +100,71 @@ def units(config: BenchConfig) -> tuple[list[Unit], list[str]]:
     return out, skipped
 
 
+#: Per-episode values :func:`evaluate_detailed` adds to the records.
+DETAILS = ("arm_returns", "tip_distance")
+
+
 def evaluate(unit: Unit, episode_seeds: list[int], batch_size: int = 100) -> list[dict]:
     """Episode records of one unit on ``episode_seeds``."""
-    info = EnvInfo.of(unit.env_id)
+    return evaluate_detailed(unit, episode_seeds, batch_size)[0]
+
+
+def evaluate_detailed(unit: Unit, episode_seeds: list[int], batch_size: int = 100,
+                      overrides: dict | None = None) -> tuple[list[dict], dict[str, np.ndarray]]:
+    """:func:`evaluate`, plus per-episode values the records do not hold (``DETAILS``):
+    ``arm_returns`` (episodes, arms), each arm's own undiscounted return
+    (``ForagingTask.arm_returns``; a row sums to the record's ``return``), and ``tip_distance``
+    (episodes,), the sum over the episode's steps and arms of the distance (L0) of the arm's tip
+    from its base when the step ends (the one figure that moves with the arm's physics, muscle
+    forces, simulator, contact and reflex, when no capture changes; ``octobench check``).
+
+    ``overrides`` are ``make_batch`` overrides (ForagingConfig fields), applied to the env and to
+    what the policy is told of it, except ``arm``: an ArmConfig given there is simulated under
+    the shipped NN-ES and workspace, which were built for the default arm (``octobench check``
+    mutates constants this way)."""
+    overrides = dict(overrides or {})
+    arm = overrides.pop("arm", None)
+    info = EnvInfo.of(unit.env_id, **overrides)
     policy = baseline(unit.policy).build(info, unit.checkpoint, 0)
-    records = []
+    if arm is not None:
+        overrides["arm"] = arm
+    records: list[dict] = []
+    details: dict[str, list[np.ndarray]] = {name: [] for name in DETAILS}
     for start in range(0, len(episode_seeds), batch_size):
         chunk = episode_seeds[start:start + batch_size]
-        records += _run_batch(unit, info, policy, chunk)
-    return records
+        chunk_records, chunk_details = _run_batch(unit, info, policy, chunk, overrides)
+        records += chunk_records
+        for name, values in chunk_details.items():
+            details[name].append(values)
+    empty = {"arm_returns": np.zeros((0, info.config.n_arms)), "tip_distance": np.zeros(0)}
+    return records, {name: np.concatenate(v) if v else empty[name] for name, v in details.items()}
 
 
-def _run_batch(unit: Unit, info: EnvInfo, policy, seeds: list[int]) -> list[dict]:
-    batch = octobench.envs.make_batch(unit.env_id, len(seeds))
+def _make_batch(env_id: str, num_envs: int, overrides: dict):
+    """``octobench.envs.make_batch`` with ``overrides``; an ``arm`` among them keeps the shipped
+    controller and workspace of the default arm (loading them for another arm would refuse)."""
+    if "arm" not in overrides:
+        return octobench.envs.make_batch(env_id, num_envs, **overrides)
+    from octobench.envs import EndToEndBatch, ForagingBatch
+    from octobench.envs.core import shipped_controller, shipped_workspace
+    from octobench.sim import ArmConfig
+
+    spec = octobench.envs.spec(env_id)
+    batch_class = EndToEndBatch if spec.control == "end-to-end" else ForagingBatch
+    return batch_class(spec.config(**overrides), num_envs,
+                       controller=shipped_controller(ArmConfig()),
+                       workspace=shipped_workspace(ArmConfig()))
+
+
+def _run_batch(unit: Unit, info: EnvInfo, policy, seeds: list[int], overrides: dict | None = None
+               ) -> tuple[list[dict], dict[str, np.ndarray]]:
+    batch = _make_batch(unit.env_id, len(seeds), overrides or {})
+    cfg = batch.config
     batch.reset(seeds=seeds)
     done = np.zeros(len(seeds), dtype=bool)
     stats: dict[str, np.ndarray] = {}
+    arm_returns = np.zeros((len(seeds), cfg.n_arms))
+    tip_distance = np.zeros(len(seeds))
     start = time.perf_counter()
     while not done.all():
         actions = np.asarray(policy.act(batch.observations()))
@@ -124,20 +173,23 @@ def _run_batch(unit: Unit, info: EnvInfo, policy, seeds: list[int]) -> list[dict
             actions[done] = 0
         out = batch.step(actions)
         newly = (out.terminated | out.truncated) & ~done
+        tips = batch.shapes[:, :, :, -1] - batch.shapes[:, :, :, 0]      # (B, I, 2), L0
+        tip_distance[~done] += np.hypot(tips[..., 0], tips[..., 1]).sum(axis=1)[~done]
         for name, values in batch.task.episode.items():
             stats.setdefault(name, np.zeros(len(seeds)))[newly] = values[newly]
+        arm_returns[newly] = batch.task.arm_returns[newly]
         done |= newly
     wall = (time.perf_counter() - start) / len(seeds)
-    cfg = info.config
     obstacle_metrics = OBSTACLE_METRIC_NAMES if cfg.n_obstacles else ()
-    return [{"env_id": unit.env_id, "policy": unit.policy, "train_seed": unit.train_seed,
-             "episode_seed": int(seed),
-             **episode_metrics(int(stats["food_collected"][k]), cfg.n_food,
-                               float(stats["muscle_energy"][k]), int(stats["steps"][k]),
-                               int(stats["crawl_steps"][k]), float(stats["return"][k]), cfg.gamma,
-                               wall),
-             **{name: int(stats[name][k]) for name in obstacle_metrics}}
-            for k, seed in enumerate(seeds)]
+    records = [{"env_id": unit.env_id, "policy": unit.policy, "train_seed": unit.train_seed,
+                "episode_seed": int(seed),
+                **episode_metrics(int(stats["food_collected"][k]), cfg.n_food,
+                                  float(stats["muscle_energy"][k]), int(stats["steps"][k]),
+                                  int(stats["crawl_steps"][k]), float(stats["return"][k]),
+                                  cfg.gamma, wall),
+                **{name: int(stats[name][k]) for name in obstacle_metrics}}
+               for k, seed in enumerate(seeds)]
+    return records, {"arm_returns": arm_returns, "tip_distance": tip_distance}
 
 
 def run_bench(config: BenchConfig, run_dir: Path, resume: bool = False, progress: bool = True
