@@ -95,19 +95,19 @@ def _speed(args: argparse.Namespace) -> None:
 
         _print(speed_env(num_envs=args.batch_size, quick=args.quick), args.json)
         return
-    from octobench.bench.sim_commands import speed_sim
+    from octobench.validation.sim_report import speed_sim
 
     _print(speed_sim(_arm_config(args)), args.json)
 
 
 def _validate(args: argparse.Namespace) -> None:
-    from octobench.bench.sim_commands import validate_sim
+    from octobench.validation.sim_report import validate_sim
 
     _print(validate_sim(_arm_config(args), seed=args.seed), args.json)
 
 
 def _demo(args: argparse.Namespace) -> None:
-    from octobench.bench.sim_commands import demo_sim
+    from octobench.validation.sim_report import demo_sim
 
     result = demo_sim(Path(args.out), _arm_config(args))
     if args.json:

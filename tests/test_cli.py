@@ -5,8 +5,8 @@ import json
 import pytest
 
 from octobench import cli
-from octobench.bench import sim_commands
 from octobench.sim import ArmConfig
+from octobench.validation import sim_report
 
 
 def test_set_overrides_are_typed_from_the_dataclass():
@@ -40,10 +40,10 @@ def test_demo_writes_a_png_and_reports_the_reach(tmp_path, capsys):
 
 
 def test_speed_without_pyelastica_reports_octobench_alone(monkeypatch):
-    monkeypatch.setattr(sim_commands, "_elastica", lambda: None)
-    monkeypatch.setattr(sim_commands, "_octobench_rate", lambda config, n_arms, n_steps: 1.0)
-    monkeypatch.setattr(sim_commands, "_best_wall", lambda run, repeats=3: 1.0)
-    result = sim_commands.speed_sim(ArmConfig(n_elements=10))
+    monkeypatch.setattr(sim_report, "_elastica", lambda: None)
+    monkeypatch.setattr(sim_report, "_octobench_rate", lambda config, n_arms, n_steps: 1.0)
+    monkeypatch.setattr(sim_report, "_best_wall", lambda run, repeats=3: 1.0)
+    result = sim_report.speed_sim(ArmConfig(n_elements=10))
     assert "pip install pyelastica==1.0.0" in result["pyelastica"]
     assert "ratio_same_dt" not in result
     assert set(result["batch_scaling"]) == {"1", "16", "256"}

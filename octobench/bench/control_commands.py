@@ -78,7 +78,7 @@ def _train_nnes(args: argparse.Namespace, arm: ArmConfig) -> dict:
 
 
 def _eval(args: argparse.Namespace, arm: ArmConfig) -> dict:
-    from octobench.control.evaluate import evaluate_nnes
+    from octobench.validation.controller import evaluate_nnes
 
     return evaluate_nnes(arm, n_targets=args.targets, seed=args.seed,
                          plots=Path(args.plots) if args.plots else None)

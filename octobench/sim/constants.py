@@ -11,13 +11,13 @@ against, and the bounds that declare a simulation diverged.
 from __future__ import annotations
 
 #: Explicit stability limit of position Verlet for the default arm (s), rounded down. Measured by
-#: :func:`octobench.sim.studies.stability_limit` (``octobench validate sim --json``, field
+#: :func:`octobench.validation.sim_studies.stability_limit` (``octobench validate sim --json``, field
 #: ``measured_stability_limit_dt``: 3.46e-4 s): the largest dt, bisected to 1e-5 s, at which step
 #: activations of full LM1 and of full TM from rest stay within the divergence bounds for 0.5 s.
 STABILITY_LIMIT_DT = 3.4e-4
 
 #: Default time step (s): 0.59 of the stability limit. The convergence study
-#: (:func:`octobench.sim.studies.dt_convergence_error`) runs a 2 s reach at this dt and at
+#: (:func:`octobench.validation.sim_studies.dt_convergence_error`) runs a 2 s reach at this dt and at
 #: REFERENCE_DT and takes the largest centreline difference over time and nodes: 6.0e-6 L0 with the
 #: default 0.1 s activation ramp (9e-7 at dt = 5e-5, 7.2e-6 at 3e-4), and 3.4e-4 L0 for a step
 #: activation (7.7e-5 at dt = 5e-5, 1.06e-3 at 3e-4): within DT_CONVERGENCE_TOL_L0 either way.

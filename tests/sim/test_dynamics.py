@@ -17,7 +17,7 @@ from octobench.sim import (
 )
 from octobench.sim.constants import DT_CONVERGENCE_TOL_L0, STABILITY_LIMIT_DT
 from octobench.sim.profiles import smooth_random_activations
-from octobench.sim.studies import dt_convergence_error, settle_error, stability_limit
+from octobench.validation.sim_studies import dt_convergence_error, settle_error, stability_limit
 
 CONFIG = ArmConfig()
 

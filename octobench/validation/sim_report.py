@@ -17,7 +17,7 @@ import numpy as np
 from octobench.sim import DEFAULT_DT, REFERENCE_DT, ArmBatch, ArmConfig, static_map
 from octobench.sim.constants import DT_CONVERGENCE_TOL_L0, STABILITY_LIMIT_DT
 from octobench.sim.profiles import smooth_random_activations
-from octobench.sim.studies import (
+from octobench.validation.sim_studies import (
     convergence_activations,
     dt_convergence_error,
     settle_error,
@@ -32,7 +32,7 @@ PYELASTICA_HINT = "pyelastica is not installed: pip install pyelastica==1.0.0 (o
 def _elastica():
     """The PyElastica reference module, or None when pyelastica is not installed."""
     try:
-        from octobench.bench import elastica_reference
+        from octobench.validation import elastica_reference
     except ImportError:
         return None
     return elastica_reference

@@ -1,6 +1,6 @@
 """Figures of the NN-ES evaluation (the paper's arm-level figure, panels b-d).
 
-Each function takes tidy DataFrames built by :mod:`octobench.control.evaluate` and returns a
+Each function takes tidy DataFrames built by :mod:`octobench.validation.controller` and returns a
 matplotlib ``Figure`` (no pyplot state; save with ``fig.savefig``). No computation happens here:
 the functions only lay out and draw what the tables hold. Positions are in arm lengths L0, arm
 frame (x forward, y up).

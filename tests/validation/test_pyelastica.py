@@ -11,8 +11,8 @@ import pytest
 
 pytest.importorskip("elastica")
 
-from octobench.bench.elastica_reference import build_elastica_arm, settle_elastica  # noqa: E402
 from octobench.sim import ArmBatch, ArmConfig, rod_parameters, static_map  # noqa: E402
+from octobench.validation.elastica_reference import build_elastica_arm, settle_elastica  # noqa: E402
 
 ACCEPT_TOL_L0 = 1e-2
 MATCH_TOL_L0 = 1e-4

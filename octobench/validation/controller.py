@@ -306,7 +306,7 @@ def _write_plots(plots: Path, ev: _Evaluation, controller: NNESController, works
     import matplotlib
 
     matplotlib.use("Agg")
-    from octobench.control import plots as figures
+    from octobench.validation import controller_plots as figures
 
     plots.mkdir(parents=True, exist_ok=True)
     outline = _outline(workspace)

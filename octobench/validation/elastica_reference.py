@@ -41,7 +41,7 @@ try:
     import elastica as ea
 except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError(
-        "octobench.bench.elastica_reference needs PyElastica: pip install pyelastica==1.0.0"
+        "octobench.validation.elastica_reference needs PyElastica: pip install pyelastica==1.0.0"
     ) from exc
 
 from octobench.sim.config import ArmConfig

@@ -11,11 +11,11 @@ import pytest
 from octobench.control.artifacts import spread_targets
 from octobench.control.basis import fit_basis
 from octobench.control.es import energy_shaping_batch
-from octobench.control.evaluate import evaluate_nnes, similarity_D
 from octobench.control.nnes import NNESTrainConfig, train_nnes
 from octobench.control.workspace import default_workspace
 from octobench.sim import ArmConfig, rod_parameters, static_map
 from octobench.sim.profiles import smooth_random_activations
+from octobench.validation.controller import evaluate_nnes, similarity_D
 
 ARM = ArmConfig()
 S_L0 = np.linspace(0.0, 1.0, ARM.n_nodes)
@@ -124,7 +124,7 @@ def test_plots_are_written_as_pngs(evaluation):
 
 def test_cli_eval_prints_the_evaluation_as_json(quick_controller, monkeypatch, capsys):
     from octobench import cli
-    from octobench.control import evaluate
+    from octobench.validation import controller as evaluate
 
     real = evaluate.evaluate_nnes
 
