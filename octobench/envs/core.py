@@ -112,7 +112,13 @@ class ForagingBatch:
         out = self.task.step(actions, candidates, result)
         self._store_shapes(candidates.env, candidates.arm, outcome, actions)
         self._store_contact(candidates.env, candidates.arm, contact)
-        return out
+        return self._output(out)
+
+    def _output(self, out: StepOutput) -> StepOutput:
+        """The task's step output with what the arms did: contact and shapes (StepOutput)."""
+        shapes = self.shapes.view()
+        shapes.flags.writeable = False
+        return out._replace(contact=self.contact, shapes=shapes)
 
     def _reach(self, candidates: ReachCandidates) -> ReachOutcome:
         cfg = self.config
@@ -137,6 +143,10 @@ class ForagingBatch:
         self.shapes[crawled, 0, :] *= 1.0 + self.config.crawl_step  # extended by full TM
 
     # ---- views -------------------------------------------------------------------------------
+    def episode_stats(self) -> dict[str, np.ndarray]:
+        """Each row's episode statistics so far (copies; after a step, ``StepOutput.episode``)."""
+        return self.task.episode_stats()
+
     def observations(self) -> np.ndarray:
         return self.task.observations()
 

@@ -88,7 +88,7 @@ class EndToEndBatch(ForagingBatch):
         self.activation[env, arm] = new
         self._store_shapes(env, arm, ReachOutcome(captured, energy, new, shape, np.zeros(len(env))),
                            behaviour)
-        return out
+        return self._output(out)
 
     def observations(self) -> np.ndarray:
         coefficients = self.basis.encode(self.activation)

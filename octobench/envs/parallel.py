@@ -217,11 +217,10 @@ class OctopusParallelEnv(ParallelEnv):
         if out is None:
             collected, energy = np.zeros((1, n), np.int64), np.zeros((1, n))
             team, phi, cancelled = np.zeros(1), np.zeros(1, bool), np.zeros(1, bool)
-            contact = ReachContact.empty((1, n))
+            contact, ep = ReachContact.empty((1, n)), self.batch.episode_stats()
         else:
             collected, energy, team = out.collected, out.energy, out.team_reward
-            phi, cancelled, contact = out.phi, out.cancelled, self.batch.contact
-        ep = self.batch.task.episode
+            phi, cancelled, contact, ep = out.phi, out.cancelled, out.contact, out.episode
         summary = dict(SUMMARY_TYPES, **(OBSTACLE_SUMMARY_TYPES if self.config.n_obstacles else {}))
         totals = {f"episode_{k}": kind(ep[k][0]) for k, kind in summary.items()}
         infos = {}
@@ -237,7 +236,7 @@ class OctopusParallelEnv(ParallelEnv):
                              "encounters": int(contact.encounters[0, i]),
                              "overcome": int(contact.overcome[0, i])})
             info["episode_return"] = totals["episode_return"]
-            info["episode_arm_return"] = float(self.batch.task.arm_returns[0, i])
+            info["episode_arm_return"] = float(ep["arm_return"][0, i])
             info.update(totals)
             infos[agent] = info
         return infos

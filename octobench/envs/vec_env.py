@@ -113,7 +113,7 @@ class RslRlVecEnv(VecEnv):
             rewards = self._rows(out.team_reward)
         else:
             rewards = out.rewards.reshape(-1) if self.per_arm else out.team_reward
-        log = self._finished_metrics(done)
+        log = self._finished_metrics(out.episode, done)
         finished = np.flatnonzero(done)
         if finished.size:
             self.batch.reset(indices=finished)
@@ -125,10 +125,11 @@ class RslRlVecEnv(VecEnv):
         return (self.get_observations(), torch.from_numpy(rewards.astype(np.float32)).to(self.device),
                 dones.long(), extras)
 
-    def _finished_metrics(self, done: np.ndarray) -> dict[str, torch.Tensor]:
+    def _finished_metrics(self, episode: dict[str, np.ndarray], done: np.ndarray
+                          ) -> dict[str, torch.Tensor]:
         if not done.any():
             return {}
-        ep = {k: v[done] for k, v in self.batch.task.episode.items()}
+        ep = {k: v[done] for k, v in episode.items()}
         cfg = self.batch.config
         values = {
             "Episode/food_collected_pct": 100.0 * ep["food_collected"] / cfg.n_food,

@@ -28,7 +28,7 @@ Decisions where docs/protocol.md 5 is silent (also in the README):
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -90,6 +90,16 @@ class StepOutput(NamedTuple):
     """(B,) bool: a crawl was cancelled, by the arena boundary or by an obstacle."""
     blocked: np.ndarray
     """(B,) bool: a crawl was cancelled because the head would end in an obstacle's footprint."""
+    episode: dict[str, np.ndarray] | None = None
+    """Each row's episode statistics after this step, copied: :data:`EPISODE_STATS` (B,) and
+    ``"arm_return"`` (B, I). For a row that ended at this step, its whole episode's: they stay
+    readable after the row is reset."""
+    contact: Any = None
+    """Filled by the env's batch: :class:`~octobench.control.primitives.ReachContact` (B, I),
+    what each arm felt this step (zeros, and NaN ``contact_s``, without contact)."""
+    shapes: np.ndarray | None = None
+    """Filled by the env's batch: (B, I, 2, N+1) read-only view of the arms' centrelines after
+    the step (L0, arm frame); valid until the next step."""
 
 
 class ForagingTask:
@@ -276,7 +286,12 @@ class ForagingTask:
             if value is not None:
                 np.add.at(ep[name], candidates.env, value)
         return StepOutput(rewards, team, terminated, truncated, collected, energy, phi, cancelled,
-                          blocked)
+                          blocked, episode=self.episode_stats())
+
+    def episode_stats(self) -> dict[str, np.ndarray]:
+        """Copies of each row's episode statistics so far (:attr:`StepOutput.episode`)."""
+        return {**{name: value.copy() for name, value in self.episode.items()},
+                "arm_return": self.arm_returns.copy()}
 
     # ---- observation -----------------------------------------------------------------------
     def observations(self) -> np.ndarray:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from octobench.envs import REGISTRY, EnvSpec, make, make_batch, register
-from tests.envs import assert_dicts_equal
+from tests.envs import assert_dicts_equal, assert_step_outputs_equal
 
 ENV_ID = "octobench/forage-2arm-v0"
 E2E_ID = "octobench/forage-1arm-e2e-v0"
@@ -240,9 +240,7 @@ def test_bad_batch_actions_raise_and_change_nothing(actions, words):
         batch.step(actions)
     assert_snapshots_equal(snapshot(batch), snapshot(twin))
     good = np.array([[0, 1], [1, 0], [1, 1]])
-    out_a, out_b = batch.step(good), twin.step(good)
-    for x, y in zip(out_a, out_b, strict=True):
-        assert np.array_equal(x, y)
+    assert_step_outputs_equal(batch.step(good), twin.step(good))
     assert_snapshots_equal(snapshot(batch), snapshot(twin))
 
 
