@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 
 from octobench.bench.leaderboard import compact_ranges, leaderboard_file
-from octobench.bench.metrics import OBSTACLE_METRIC_NAMES
+from octobench.bench.metrics import FLOAT, METRICS, METRICS_DECLARED, OBSTACLE_METRIC_NAMES
 from octobench.bench.results import package_versions
 from octobench.bench.runner import DEFAULT_ENVS, BenchConfig, Unit, evaluate_detailed, units
 from octobench.files import atomic_write_text
@@ -95,28 +95,18 @@ EXTRA_UNITS: tuple[tuple[str, str, tuple[int, ...]], ...] = (
 #: muscle activations land tips at all distances: 300 random end-to-end episodes hold 51 captures,
 #: 9 of them with a miss in (0.045, 0.05] L0 (about 4 s of the check).
 EPISODES: dict[str, int] = {"octobench/forage-1arm-e2e-v0|random|-1": 300}
-#: Metrics compared; ``return_arm_<i>`` is added per arm, the obstacle metrics in obstacle ids.
-CHECKED = ("food_collected_pct", "steps", "crawl_steps", "steps_per_food", "muscle_energy",
-           "net_energy", "return")
-EXACT = (0.0, 0.0)
-#: Float sums of float32 network outputs: another CPU's MKL sgemm moved them by 1.5e-7 at most
-#: (module docstring); 1e-5 absolute, 1e-7 relative for the large sums (a value passes within
-#: the larger).
-FLOAT = (1e-5, 1e-7)
+#: Record metrics compared: those whose declaration (:data:`~octobench.bench.metrics.METRICS`)
+#: has a tolerance; ``return_arm_<i>`` is added per arm, the obstacle metrics in obstacle ids.
+CHECKED = tuple(m.name for m in METRICS if m.tolerance is not None)
 #: metric -> (absolute, relative) tolerance; a value passes within the larger (both 0: exact).
+#: Record metrics take theirs from their declaration: EXACT for the integer counts (and the
+#: ratios of them), which follow from deterministic rules once the captures are decided (no
+#: capture, crawl or step count moved across processes or float paths: module docstring);
+#: FLOAT for the float64 sums of energies computed from float32 NN-ES / PPO outputs (another
+#: CPU's MKL sgemm moved them by 1.5e-7 at most; 1e-5 absolute, 1e-7 relative for the large
+#: sums). The check's own values are float sums too.
 TOLERANCES: dict[str, tuple[float, float]] = {
-    # integer counts from deterministic rules once the captures are decided; no capture,
-    # crawl or step count moved across processes or float paths (module docstring): exact
-    "food_collected_pct": EXACT,
-    "steps": EXACT,
-    "crawl_steps": EXACT,
-    "steps_per_food": EXACT,          # a mean of ratios of the exact counts above
-    "obstacle_encounters": EXACT,
-    "encounters_overcome": EXACT,
-    # float64 sums of energies computed from float32 NN-ES / PPO outputs: MKL's rounding
-    "muscle_energy": FLOAT,
-    "net_energy": FLOAT,
-    "return": FLOAT,
+    **{m.name: m.tolerance for m in METRICS_DECLARED if m.tolerance is not None},
     "return_arm": FLOAT,              # every return_arm_<i>
     # arm shapes from the static map or the simulator, driven by float32 NN-ES activations
     "tip_distance": FLOAT,

@@ -8,53 +8,119 @@ untrained policies), `episode_seed` and one value per metric of `METRICS`. The l
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from octobench.tasks import net_energy
+
+#: Where a metric can appear; a Metric's ``shown`` maps each of its views to its position there.
+VIEWS = ("table", "leaderboard", "seeds", "box")
+#: Check tolerances (``octobench check``; reasons in :mod:`octobench.bench.check`).
+EXACT = (0.0, 0.0)
+FLOAT = (1e-5, 1e-7)
+
+
+@dataclass(frozen=True, slots=True)
+class EpisodeStats:
+    """What one finished episode accumulated (``StepOutput.episode`` of its row), plus the
+    scenario's constants the formulas need."""
+
+    food_collected: int
+    muscle_energy: float
+    steps: int
+    crawl_steps: int
+    ret: float
+    wall_time_s: float
+    n_food: int
+    gamma: float
+    obstacle_encounters: int = 0
+    encounters_overcome: int = 0
+
+
+def _per_food(count: float, e: EpisodeStats) -> float:
+    """NaN when nothing was collected (undefined: the aggregations skip NaN rather than count
+    it as 0 or infinity)."""
+    return float(count) / e.food_collected if e.food_collected > 0 else math.nan
+
 
 @dataclass(frozen=True, slots=True)
 class Metric:
-    """One per-episode metric.
+    """One per-episode metric, declared once: every consumer (records, tables, leaderboards,
+    box plots, ``octobench check``) derives its list from :data:`METRICS`.
 
     Attributes:
         name: snake_case column name.
         description: one line, with units.
         higher_is_better: whether a larger value is a better result.
+        formula: the value of one episode.
+        shown: view (of :data:`VIEWS`) -> position in it: the printed table, the leaderboard's
+            median [IQR] columns, its IQM over training seeds, the box plot.
+        label: short name for figure titles.
+        tolerance: (absolute, relative) tolerance of ``octobench check``; None: not checked.
+        obstacle: only the obstacle envs have it (a record holds all of these or none).
     """
 
     name: str
     description: str
     higher_is_better: bool
+    formula: Callable[[EpisodeStats], float]
+    shown: Mapping[str, int] = field(default_factory=dict)
+    label: str = ""
+    tolerance: tuple[float, float] | None = None
+    obstacle: bool = False
 
 
-METRICS: tuple[Metric, ...] = (
-    Metric("net_energy", "gamma x food collected - muscle energy spent (energy units)", True),
-    Metric("food_collected", "food items collected in the episode (count)", True),
-    Metric("food_collected_pct", "food items collected, % of the items in the scenario", True),
-    Metric("steps", "decision steps until the episode ended", False),
-    Metric("steps_per_food", "steps / food collected; NaN when nothing was collected", False),
-    Metric("crawl_steps", "decision steps spent crawling (summed over arms)", False),
-    Metric("crawl_steps_per_food", "crawl steps / food collected; NaN when nothing was collected", False),
-    Metric("muscle_energy", "muscle energy spent over the episode (energy units)", False),
-    Metric("return", "undiscounted sum of team rewards", True),
-    Metric("wall_time_s", "wall-clock time of the episode (s)", False),
-)
-#: Metrics only the obstacle envs have (docs/model.md 6); a record holds both or neither.
-OBSTACLE_METRICS: tuple[Metric, ...] = (
-    Metric("obstacle_encounters", "motor steps in which an arm touched an obstacle (count)", False),
+METRICS_DECLARED: tuple[Metric, ...] = (
+    Metric("net_energy", "gamma x food collected - muscle energy spent (energy units)", True,
+           lambda e: net_energy(e.food_collected, e.muscle_energy, e.gamma),
+           {"table": 1, "leaderboard": 1, "seeds": 1, "box": 0}, "net energy", FLOAT),
+    Metric("food_collected", "food items collected in the episode (count)", True,
+           lambda e: int(e.food_collected)),
+    Metric("food_collected_pct", "food items collected, % of the items in the scenario", True,
+           lambda e: 100.0 * e.food_collected / e.n_food,
+           {"table": 0, "leaderboard": 0, "seeds": 0, "box": 3}, "% food collected", EXACT),
+    Metric("steps", "decision steps until the episode ended", False, lambda e: int(e.steps),
+           tolerance=EXACT),
+    Metric("steps_per_food", "steps / food collected; NaN when nothing was collected", False,
+           lambda e: _per_food(e.steps, e), {"table": 2, "leaderboard": 2, "box": 1},
+           "steps per food", EXACT),
+    Metric("crawl_steps", "decision steps in which some arm crawled", False,
+           lambda e: int(e.crawl_steps), tolerance=EXACT),
+    Metric("crawl_steps_per_food", "crawl steps / food collected; NaN when nothing was collected",
+           False, lambda e: _per_food(e.crawl_steps, e), {"table": 3, "leaderboard": 3, "box": 2},
+           "crawl steps per food"),
+    Metric("muscle_energy", "muscle energy spent over the episode (energy units)", False,
+           lambda e: float(e.muscle_energy), {"leaderboard": 4}, tolerance=FLOAT),
+    Metric("return", "undiscounted sum of team rewards", True, lambda e: float(e.ret),
+           tolerance=FLOAT),
+    Metric("wall_time_s", "wall-clock time of the episode (s)", False,
+           lambda e: float(e.wall_time_s)),
+    Metric("obstacle_encounters", "motor steps in which an arm touched an obstacle (count)", False,
+           lambda e: int(e.obstacle_encounters), tolerance=EXACT, obstacle=True),
     Metric("encounters_overcome", "of those, motor steps that still captured their target (count)",
-           True),
+           True, lambda e: int(e.encounters_overcome), tolerance=EXACT, obstacle=True),
 )
+METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED if not m.obstacle)
+#: Metrics only the obstacle envs have (docs/model.md 6); a record holds both or neither.
+OBSTACLE_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED if m.obstacle)
 METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS)
 OBSTACLE_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in OBSTACLE_METRICS)
-METRIC_BY_NAME: dict[str, Metric] = {m.name: m for m in (*METRICS, *OBSTACLE_METRICS)}
+METRIC_BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS_DECLARED}
 KEY_COLUMNS: tuple[str, ...] = ("env_id", "policy", "train_seed", "episode_seed")
 LONG_COLUMNS: tuple[str, ...] = (*KEY_COLUMNS, "metric", "value")
 RECORD_KEYS: tuple[str, ...] = (*KEY_COLUMNS, *METRIC_NAMES)
+
+
+def shown_in(view: str) -> tuple[str, ...]:
+    """The metrics of ``view`` (one of :data:`VIEWS`), in their declared positions."""
+    if view not in VIEWS:
+        raise ValueError(f"view {view!r} is not one of {VIEWS}")
+    shown = [m for m in METRICS_DECLARED if view in m.shown]
+    return tuple(m.name for m in sorted(shown, key=lambda m: m.shown[view]))
 
 
 def episode_metrics(
@@ -67,10 +133,7 @@ def episode_metrics(
     gamma: float,
     wall_time_s: float,
 ) -> dict[str, float | int]:
-    """The metrics of one episode, keyed by `METRIC_NAMES`.
-
-    `steps_per_food` and `crawl_steps_per_food` are NaN when `food_collected` is 0 (undefined, and
-    the aggregations in `stats`/`tables` skip NaN rather than count it as 0 or infinity).
+    """The metrics of one episode, keyed by `METRIC_NAMES` (each :attr:`Metric.formula`).
 
     Args:
         food_collected: items collected, 0 <= food_collected <= n_food.
@@ -90,19 +153,9 @@ def episode_metrics(
                         ("wall_time_s", wall_time_s)):
         if not value >= 0:
             raise ValueError(f"{name} must be >= 0, got {value}")
-    per_food = (lambda n: float(n) / food_collected) if food_collected > 0 else (lambda n: math.nan)
-    return {
-        "net_energy": float(gamma) * food_collected - float(muscle_energy),
-        "food_collected": int(food_collected),
-        "food_collected_pct": 100.0 * food_collected / n_food,
-        "steps": int(steps),
-        "steps_per_food": per_food(steps),
-        "crawl_steps": int(crawl_steps),
-        "crawl_steps_per_food": per_food(crawl_steps),
-        "muscle_energy": float(muscle_energy),
-        "return": float(ret),
-        "wall_time_s": float(wall_time_s),
-    }
+    stats = EpisodeStats(int(food_collected), float(muscle_energy), int(steps), int(crawl_steps),
+                         float(ret), float(wall_time_s), int(n_food), float(gamma))
+    return {m.name: m.formula(stats) for m in METRICS}
 
 
 def validate_record(record: Mapping[str, Any]) -> dict[str, Any]:

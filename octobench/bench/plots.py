@@ -13,13 +13,10 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
 
-BOX_METRICS: tuple[str, ...] = ("net_energy", "steps_per_food", "crawl_steps_per_food", "food_collected_pct")
-BOX_LABELS: dict[str, str] = {
-    "net_energy": "net energy",
-    "steps_per_food": "steps per food",
-    "crawl_steps_per_food": "crawl steps per food",
-    "food_collected_pct": "% food collected",
-}
+from octobench.bench.metrics import METRICS_DECLARED, shown_in
+
+BOX_METRICS: tuple[str, ...] = shown_in("box")
+BOX_LABELS: dict[str, str] = {m.name: m.label for m in METRICS_DECLARED if m.label}
 
 
 def box_plots(df: pd.DataFrame, env_id: str, metrics: Sequence[str] = BOX_METRICS,

@@ -12,12 +12,10 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from octobench.bench.metrics import LONG_COLUMNS, OBSTACLE_METRIC_NAMES, sort_long
+from octobench.bench.metrics import LONG_COLUMNS, OBSTACLE_METRIC_NAMES, shown_in, sort_long
 from octobench.bench.stats import iqm, mean, stratified_bootstrap_ci
 
-TABLE_METRICS: tuple[str, ...] = (
-    "food_collected_pct", "net_energy", "steps_per_food", "crawl_steps_per_food",
-)
+TABLE_METRICS: tuple[str, ...] = shown_in("table")
 EPISODE_SUMMARY_COLUMNS: tuple[str, ...] = (
     "env_id", "policy", "metric", "episodes", "n", "median", "q25", "q75", "min", "max",
 )

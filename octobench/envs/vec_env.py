@@ -46,6 +46,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from octobench.envs.registry import make_batch
+from octobench.tasks import net_energy
 
 ROW_LAYOUTS = ("joint", "per_arm")
 REWARDS = ("own", "team")
@@ -133,7 +134,7 @@ class RslRlVecEnv(VecEnv):
         cfg = self.batch.config
         values = {
             "Episode/food_collected_pct": 100.0 * ep["food_collected"] / cfg.n_food,
-            "Episode/net_energy": cfg.gamma * ep["food_collected"] - ep["muscle_energy"],
+            "Episode/net_energy": net_energy(ep["food_collected"], ep["muscle_energy"], cfg.gamma),
             "Episode/team_return": ep["return"],
             "Episode/food_collected": ep["food_collected"],
             "Episode/steps": ep["steps"],

@@ -13,6 +13,7 @@ from octobench.tasks.foraging import (
     ReachCandidates,
     ReachResult,
     StepOutput,
+    net_energy,
 )
 from octobench.tasks.observation import ObservationLayout
 from octobench.tasks.obstacles import (
@@ -37,6 +38,6 @@ __all__ = [
     "CIRCLE", "CRAWL", "EPISODE_STATS", "NO_SECTION", "OBSTACLE_SHAPES", "REACH", "RECTANGLE",
     "ForagingConfig", "ForagingTask", "ObservationLayout", "Obstacles", "ReachCandidates",
     "ReachResult", "StepOutput", "forage_1arm", "forage_2arm", "forage_4arm",
-    "forage_4arm_obstacles", "in_footprint", "occluded", "plane_sections", "sample_food",
+    "forage_4arm_obstacles", "in_footprint", "net_energy", "occluded", "plane_sections", "sample_food",
     "sample_obstacles",
 ]

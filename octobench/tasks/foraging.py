@@ -338,6 +338,12 @@ class ForagingTask:
         return self.observations().reshape(self.num_envs, -1)
 
 
+def net_energy(food_collected, muscle_energy, gamma):
+    """The energy balance of an episode (docs/protocol.md 8): gamma x food collected - muscle
+    energy spent; Phi is a penalty, not energy. Numbers or arrays."""
+    return gamma * food_collected - muscle_energy
+
+
 #: Per-episode accumulators kept in ``ForagingTask.episode``.
 EPISODE_STATS = ("return", "food_collected", "muscle_energy", "crawl_steps", "steps",
                  "obstacle_encounters", "encounters_overcome")
