@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.common import EnvInfo
+from octobench.envs import EnvInfo
 
 #: With more arms than this, only one arm crawls per step (rule 3).
 PAPER_RULE_MAX_ARMS = 2

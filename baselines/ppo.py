@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import io
+import json
 import shutil
 import time
 from dataclasses import asdict, dataclass, field
@@ -42,12 +43,16 @@ import torch
 from tensordict import TensorDict
 from tqdm import tqdm
 
-from octobench.envs.vec_env import RslRlVecEnv
+import octobench.envs
+from octobench.bench.baselines import TrainResult as BaselineTrainResult
+from octobench.envs import EnvInfo, RslRlVecEnv
 from octobench.files import atomic_write_bytes, load_versioned
 
 FORMAT_VERSION = 1
 TRAIN_SEED_BASE = 1_000_003
 POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
+#: The control each policy acts with: the ids it supports (``EnvSpec.control``).
+CONTROL = {"ppo-central": "hierarchical", "ppo-decentral": "hierarchical", "e2e": "end-to-end"}
 
 
 #: Per (policy, env id) settings that differ from the :class:`PPOConfig` defaults, applied by
@@ -103,9 +108,8 @@ class PPOConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        from baselines.common import EnvInfo
-        from baselines.registry import baseline
-
+        """Checks the fields alone (builds no env); whether ``policy`` can act in ``env_id`` is
+        checked where training starts (:func:`check_supported`)."""
         if self.policy not in POLICIES:
             raise ValueError(f"PPOConfig.policy = {self.policy!r} is invalid: expected one of "
                              f"{sorted(POLICIES)}")
@@ -113,8 +117,6 @@ class PPOConfig:
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ValueError(f"PPOConfig.{name} = {getattr(self, name)!r} is invalid: "
                                  f"expected an integer >= 1")
-        if not baseline(self.policy).supports(EnvInfo.of(self.env_id)):
-            raise ValueError(f"PPOConfig: {self.policy} does not support {self.env_id}")
 
     @classmethod
     def for_env(cls, policy: str, env_id: str, **overrides: object) -> PPOConfig:
@@ -130,6 +132,21 @@ class PPOConfig:
     @property
     def discrete(self) -> bool:
         return self.policy != "e2e"
+
+
+def supports(policy: str, info: EnvInfo) -> bool:
+    """Whether ``policy`` can act in the env ``info`` describes (the registry's predicate)."""
+    return info.control == CONTROL[policy]
+
+
+def check_supported(config: PPOConfig) -> None:
+    """ValueError unless ``config.policy`` can act in ``config.env_id`` (KeyError naming the
+    registered ids for an unknown id); builds no env."""
+    control = octobench.envs.spec(config.env_id).control
+    if control != CONTROL[config.policy]:
+        raise ValueError(f"PPOConfig: {config.policy} does not support {config.env_id} "
+                         f"({config.policy} acts on {CONTROL[config.policy]} ids, "
+                         f"{config.env_id} is {control})")
 
 
 def _train_cfg(config: PPOConfig, critic_group: str) -> dict:
@@ -189,7 +206,8 @@ class TrainResult:
 def train(config: PPOConfig, out_dir: Path, progress: bool = True) -> TrainResult:
     """Train, write ``out_dir/checkpoint.pt`` (atomically) and TensorBoard logs under
     ``out_dir/tensorboard``. Runs on one torch thread, so it is deterministic from
-    ``config.seed``."""
+    ``config.seed``. A policy that cannot act in ``config.env_id`` raises ValueError first."""
+    check_supported(config)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
@@ -228,6 +246,19 @@ def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
     path = out_dir / "checkpoint.pt"
     save_checkpoint(path, config, runner.alg.actor, env, stats)
     return TrainResult(path, wall, env_steps, stats)
+
+
+def train_baseline(policy: str, *, env_id: str, seed: int, iterations: int | None, out_dir: Path,
+                   progress: bool = True) -> BaselineTrainResult:
+    """``octobench train POLICY ID`` (the registry's ``train``): :meth:`PPOConfig.for_env` with
+    ``iterations`` (None: :attr:`PPOConfig.iterations`), trained into ``out_dir``."""
+    iterations = iterations or PPOConfig.iterations
+    config = PPOConfig.for_env(policy, env_id, seed=seed, iterations=iterations)
+    result = train(config, out_dir, progress=progress)
+    return BaselineTrainResult(checkpoint=result.checkpoint, iterations=iterations,
+                               env_steps=result.env_steps, wall_s=result.wall_s, stats=result.stats,
+                               config=json.loads(json.dumps(config.__dict__, default=list)),
+                               curves=read_curves(Path(out_dir) / "tensorboard"))
 
 
 #: TensorBoard tags kept as learning curves, and their metric names. rsl-rl-lib 6 logs
@@ -308,8 +339,6 @@ class PPOPolicy:
                              f"config describes: {exc}") from exc
         self.actor.eval()
         if not self.config.discrete:
-            import octobench.envs
-
             space = octobench.envs.make(self.env_id).action_space("arm_0")
             self._low, self._high = space.low, space.high
         self.deterministic = deterministic

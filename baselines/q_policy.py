@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.common import EnvInfo
+from octobench.envs import EnvInfo
 
 MAX_ARMS = 2
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.common import EnvInfo
+from octobench.envs import EnvInfo
 
 
 @dataclass(frozen=True)

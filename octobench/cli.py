@@ -13,7 +13,7 @@
     octobench speed env [--json]        env throughput: batched, PettingZoo, dynamic reach/episode
     octobench bench [--envs ...] [--policies ...] [--episodes N] [--seeds ...] [--resume]
                                         the benchmark: tables, plots and results/<run id>/
-    octobench train POLICY ID --seed S  train a PPO baseline (--ship: into the shipped checkpoints)
+    octobench train POLICY ID --seed S  train a trainable baseline (--ship: into its shipped checkpoints)
     octobench eval POLICY ID            one policy on one env id
     octobench table|plot RUN            the tables / figures of a run
     octobench leaderboard update RUN    leaderboards/<env id>.csv and .md from a run
@@ -285,12 +285,13 @@ def _add_bench_commands(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--run-id", default=None, help="results/<run-id> (default: a timestamp)")
     sub.add_argument("--resume", action="store_true", help="continue an interrupted run")
     sub.set_defaults(handler=_bench)
-    sub = commands.add_parser("train", help="train a PPO baseline (ppo-central, ppo-decentral, e2e)")
-    sub.add_argument("policy")
+    sub = commands.add_parser("train", help="train a baseline that trains (octobench's: ppo-central, "
+                              "ppo-decentral, e2e)")
+    sub.add_argument("policy", help="a registered baseline with a train function")
     sub.add_argument("env_id", metavar="ID")
     sub.add_argument("--seed", type=int, default=0)
     sub.add_argument("--iterations", type=int, default=None,
-                     help="PPO iterations, the budget (default: PPOConfig's, 500)")
+                     help="the training budget (default: the baseline's; PPO: 500 iterations)")
     sub.add_argument("--out", default=None, help="run directory (default: results/train/...)")
     sub.add_argument("--ship", action="store_true", help="copy into the shipped checkpoints")
     sub.set_defaults(handler=_bench_action)

@@ -21,3 +21,7 @@ def test_import_layers_hold():
     result = _run("lint-imports")
     assert result.returncode == 0, result.stdout + result.stderr
     assert "broken" in result.stdout and " 0 broken" in result.stdout
+    # the baselines are held to octobench's public API, and octobench never imports them
+    text = " ".join(result.stdout.split())
+    assert "baselines import octobench's public API only KEPT" in text
+    assert "octobench never imports baselines" in text

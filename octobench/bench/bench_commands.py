@@ -1,6 +1,6 @@
 """The benchmark's commands: ``bench``, ``train``, ``eval``, ``table``, ``plot``,
-``leaderboard update`` and ``check`` (issue 5; docs/protocol.md 7-8). Each returns what it printed, so the
-tests read the same text a user sees.
+``leaderboard update`` and ``check`` (issue 5; docs/protocol.md 7-8). Each returns what it
+printed, so the tests read the same text a user sees.
 """
 
 from __future__ import annotations
@@ -11,13 +11,13 @@ from pathlib import Path
 
 import pandas as pd
 
-import octobench.envs
-from baselines.checkpoints import checkpoint_path, train_command
 from octobench.bench import plots, tables
+from octobench.bench.baselines import baseline, env_name, registered, train_command
 from octobench.bench.leaderboard import leaderboard_rows, update_leaderboard
-from octobench.bench.metrics import OBSTACLE_METRIC_NAMES
+from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, long_format
 from octobench.bench.results import EpisodeStore, export_marl_eval, read_manifest
-from octobench.bench.runner import BenchConfig, Unit, evaluate, run_bench
+from octobench.bench.runner import BenchConfig, eval_unit, evaluate, run_bench
+from octobench.envs import EnvInfo
 from octobench.files import atomic_write_bytes, atomic_write_text
 
 RESULTS = Path("results")
@@ -82,14 +82,14 @@ CURVE_BIN = 10
 
 
 def learning_curve_frame(policies: list[str], env_ids: list[str]) -> pd.DataFrame:
-    """The shipped checkpoints' learning curves (``seed_<s>.curves.csv``) in long format,
-    averaged per seed over bins of :data:`CURVE_BIN` iterations."""
-    from baselines.checkpoints import checkpoint_dir
-
+    """The shipped checkpoints' learning curves (``seed_<s>.curves.csv``) of the trained
+    baselines among ``policies``, in long format, averaged per seed over bins of
+    :data:`CURVE_BIN` iterations."""
+    trained = {name: spec for name, spec in registered().items() if spec.trains}
     frames = []
-    for policy in policies:
+    for policy in (p for p in policies if p in trained):
         for env_id in env_ids:
-            for path in sorted(checkpoint_dir(policy, env_id).glob("seed_*.curves.csv")):
+            for path in sorted(trained[policy].checkpoint_dir(env_id).glob("seed_*.curves.csv")):
                 frame = pd.read_csv(path)
                 # team metrics only: rsl-rl's mean_reward is per row, so per arm for decentral
                 frame = frame[frame["metric"].isin(["food_collected_pct", "net_energy"])]
@@ -137,46 +137,40 @@ def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path = LEAD
 
 
 def eval_policy(policy: str, env_id: str, checkpoint: str | None, episodes: int, seed: int) -> str:
-    from baselines.common import EnvInfo
-    from baselines.registry import baseline
-    from octobench.bench.metrics import long_format
-
-    spec = baseline(policy)
-    if not spec.supports(EnvInfo.of(env_id)):
-        raise ValueError(f"{policy} does not support {env_id}; see `octobench envs` and the "
-                         f"baselines registry")
-    ckpt = Path(checkpoint) if checkpoint else None
-    if ckpt is None and spec.trains:
-        ckpt = checkpoint_path(policy, octobench.envs.spec(env_id).checkpoint_env, seed)
-        if not ckpt.is_file():
-            raise FileNotFoundError(f"no shipped checkpoint {ckpt}; pass --checkpoint")
-    unit = Unit(env_id, policy, seed if ckpt else -1, ckpt)
-    records = evaluate(unit, BenchConfig(envs=(env_id,), policies=(policy,),
-                                         episodes=episodes).episode_seeds)
+    """One registered baseline on one env id."""
+    records = evaluate(eval_unit(policy, env_id, checkpoint, seed),
+                       BenchConfig(envs=(env_id,), policies=(policy,), episodes=episodes).episode_seeds)
     return format_tables(long_format(records))
 
 
 def train(policy: str, env_id: str, seed: int, iterations: int | None, out: Path | None, ship: bool,
           progress: bool = True) -> str:
-    """Train one PPO baseline; with ``ship`` copy it into the shipped checkpoints."""
-    from baselines.ppo import PPOConfig, read_curves
-    from baselines.ppo import train as train_ppo
-
-    iterations = iterations or PPOConfig().iterations
-    config = PPOConfig.for_env(policy, env_id, seed=seed, iterations=iterations)
-    out = out or RESULTS / "train" / policy / env_id.split("/", 1)[-1] / f"seed_{seed}"
-    result = train_ppo(config, out, progress=progress)
-    curves = read_curves(out / "tensorboard")
-    curves.to_csv(out / "curves.csv", index=False)
-    info = {**result.stats, "command": train_command(policy, env_id, seed, iterations),
-            "config": json.loads(json.dumps(config.__dict__, default=list))}
+    """Train one trainable baseline (its spec's ``train``); with ``ship`` copy the checkpoint,
+    its ``.json`` (statistics and the command) and its learning curves into the baseline's
+    checkpoints."""
+    spec = baseline(policy)
+    if spec.train is None:
+        trainable = sorted(name for name, s in registered().items() if s.train is not None)
+        raise ValueError(f"{policy} does not train; baselines that train: {trainable}")
+    if not spec.supports(EnvInfo.of(env_id)):
+        raise ValueError(f"{policy} does not support {env_id}; see `octobench envs` and the "
+                         f"baselines registry")
+    out = out or RESULTS / "train" / policy / env_name(env_id) / f"seed_{seed}"
+    result = spec.train(env_id=env_id, seed=seed, iterations=iterations, out_dir=out,
+                        progress=progress)
+    if result.curves is not None:
+        result.curves.to_csv(out / "curves.csv", index=False)
+    info = {**result.stats, "command": train_command(policy, env_id, seed, result.iterations),
+            "config": result.config}
     atomic_write_text(out / "train.json", json.dumps(info, indent=2) + "\n")
     lines = [f"trained {policy} on {env_id} seed {seed}: {result.env_steps} env steps in "
              f"{result.wall_s:.0f} s -> {result.checkpoint}"]
     if ship:
-        target = checkpoint_path(policy, env_id, seed)
+        target = spec.checkpoint_path(env_id, seed)
         atomic_write_bytes(target, result.checkpoint.read_bytes())
         atomic_write_text(target.with_suffix(".json"), json.dumps(info, indent=2) + "\n")
-        atomic_write_text(target.with_name(f"seed_{seed}.curves.csv"), curves.to_csv(index=False))
+        if result.curves is not None:
+            atomic_write_text(target.with_name(f"seed_{seed}.curves.csv"),
+                              result.curves.to_csv(index=False))
         lines.append(f"shipped as {target}")
     return "\n".join(lines)

@@ -17,9 +17,9 @@ import numpy as np
 import torch
 
 import octobench.envs
-from baselines.common import EnvInfo, act_on_dict
-from baselines.greedy import GreedyPolicy
+from octobench.bench.baselines import act_on_dict, baseline
 from octobench.control.primitives import Reacher
+from octobench.envs import EnvInfo
 from octobench.envs.core import shipped_controller, shipped_workspace
 from octobench.sim import ArmConfig
 
@@ -99,7 +99,7 @@ def dynamic_reaches(n_targets: int, seed: int = 0) -> dict:
 def dynamic_episode(seed: int = 0, env_id: str = DYNAMIC_ENV_ID, name: str = "dynamic") -> dict:
     """A whole 4-arm dynamic episode of ``env_id`` with the greedy baseline."""
     env = octobench.envs.make(env_id)
-    policy = GreedyPolicy(EnvInfo.of(env_id))
+    policy = baseline("greedy").build(EnvInfo.of(env_id), None, 0)
     obs, _ = env.reset(seed=seed)
     start, steps, food = time.perf_counter(), 0, 0
     while env.agents:

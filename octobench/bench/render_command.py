@@ -2,9 +2,9 @@
 
 The env renders itself (``render_mode="rgb_array"``, :class:`~octobench.envs.render.Renderer`):
 one frame after ``reset`` and one after every step, so a file holds ``steps + 1`` frames. The
-policy is one of the baselines: ``random`` (:class:`~baselines.random_policy.RandomPolicy` seeded
-with ``seed``; for the end-to-end id, ``action_space.sample()`` of each arm, seeded by ``reset``)
-or ``greedy`` (:class:`~baselines.greedy.GreedyPolicy`; hierarchical ids only). The file is
+policy is one of the registered baselines (:mod:`octobench.bench.baselines`): ``random`` (its
+generator seeded with ``seed``; for the end-to-end id, ``action_space.sample()`` of each arm,
+seeded by ``reset``) or ``greedy`` (hierarchical ids only). The file is
 written atomically: to a temporary file in the same directory, then renamed.
 """
 
@@ -112,7 +112,8 @@ def _ffmpeg_available() -> bool:
 
 def _policy(env_id: str, env: octobench.envs.OctopusParallelEnv, name: str, seed: int) -> Policy:
     """``(observations, agents) -> actions`` of the named baseline for ``env``."""
-    from baselines.common import EnvInfo, act_on_dict
+    from octobench.bench.baselines import act_on_dict, baseline
+    from octobench.envs import EnvInfo
 
     agent = env.possible_agents[0]
     discrete = isinstance(env.action_space(agent), spaces.Discrete)
@@ -123,15 +124,7 @@ def _policy(env_id: str, env: octobench.envs.OctopusParallelEnv, name: str, seed
                              f"Box{shape} muscle-activation coefficients (end-to-end control), "
                              f"not reach all / crawl; use policy 'random'")
         return lambda obs, agents: {a: env.action_space(a).sample() for a in agents}
-    info = EnvInfo.of(env_id)
-    if name == "greedy":
-        from baselines.greedy import GreedyPolicy
-
-        policy = GreedyPolicy(info)
-    else:
-        from baselines.random_policy import RandomConfig, RandomPolicy
-
-        policy = RandomPolicy(info, RandomConfig(seed=int(seed)))
+    policy = baseline(name).build(EnvInfo.of(env_id), None, int(seed))   # greedy or random
     return lambda obs, agents: act_on_dict(policy, obs, agents)
 
 

@@ -1,7 +1,7 @@
 """The benchmark runner behind ``octobench bench`` and ``octobench eval`` (docs/protocol.md 8).
 
 Every (env id, policy, training seed) is evaluated on the same fixed episode seeds
-(``EPISODE_SEED_BASE + k``; training draws from other seeds, see ``baselines.ppo``), in batches
+(``EPISODE_SEED_BASE + k``; the trained baselines train on other seeds), in batches
 of the batched core. Stochastic policies (random, PPO) sample from one seeded generator per
 batch, so their episodes repeat exactly for the same batch size (``BenchConfig.batch_size``,
 100; ``octobench check`` uses its own fixed size) but not across batch sizes. Each unit's
@@ -11,6 +11,8 @@ stopped (``--resume``).
 Decisions: an episode's ``wall_time_s`` is its batch's wall time divided by the batch's episodes
 (episodes run together); finished episodes wait, reaching with nothing to reach, until their batch
 ends. Untrained policies have ``train_seed`` -1; the random policy's own generator is seeded 0.
+
+Policies are the registered baselines (:mod:`octobench.bench.baselines`).
 """
 
 from __future__ import annotations
@@ -24,11 +26,10 @@ import numpy as np
 from tqdm import tqdm
 
 import octobench.envs
-from baselines.checkpoints import checkpoint_path, shipped_seeds
-from baselines.common import EnvInfo
-from baselines.registry import BASELINES, baseline
+from octobench.bench.baselines import Policy, baseline, registered
 from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, episode_metrics
 from octobench.bench.results import EpisodeStore, read_manifest, write_manifest
+from octobench.envs import EnvInfo
 
 EPISODE_SEED_BASE = 0
 #: What ``octobench bench`` runs with no arguments: the static benchmark ids (dynamic ids are
@@ -40,8 +41,9 @@ DEFAULT_ENVS = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octoben
 @dataclass(frozen=True)
 class BenchConfig:
     envs: tuple[str, ...] = DEFAULT_ENVS
-    policies: tuple[str, ...] = tuple(BASELINES)
-    """Baselines to run where compatible (incompatible pairs are skipped)."""
+    policies: tuple[str, ...] | None = None
+    """Registered baselines to run where compatible (incompatible pairs are skipped); None: every
+    registered baseline."""
     episodes: int = 100
     train_seeds: tuple[int, ...] | None = None
     """Checkpoint seeds of trained policies (None: every shipped one)."""
@@ -52,8 +54,10 @@ class BenchConfig:
     def __post_init__(self) -> None:
         for env_id in self.envs:
             octobench.envs.spec(env_id)  # KeyError naming the registered ids
+        if self.policies is None:
+            object.__setattr__(self, "policies", tuple(registered()))
         for name in self.policies:
-            baseline(name)
+            baseline(name)  # KeyError naming the registered baselines
         for name in ("episodes", "batch_size"):
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
@@ -86,11 +90,11 @@ def units(config: BenchConfig) -> tuple[list[Unit], list[str]]:
                 continue
             trained_on = octobench.envs.spec(env_id).checkpoint_env
             seeds = config.train_seeds if config.train_seeds is not None else \
-                shipped_seeds(name, trained_on)
+                spec.shipped_seeds(trained_on)
             for seed in seeds:
                 key = f"{name}|{env_id}|{seed}"
                 path = Path(config.checkpoints[key]) if key in config.checkpoints else \
-                    checkpoint_path(name, trained_on, seed)
+                    spec.checkpoint_path(trained_on, seed)
                 if path.is_file():
                     out.append(Unit(env_id, name, seed, path))
                 else:
@@ -140,6 +144,22 @@ def evaluate_detailed(unit: Unit, episode_seeds: list[int], batch_size: int = 10
     return records, {name: np.concatenate(v) if v else empty[name] for name, v in details.items()}
 
 
+def eval_unit(policy: str, env_id: str, checkpoint: str | Path | None = None, seed: int = 0) -> Unit:
+    """The unit ``octobench eval POLICY ID`` evaluates: an untrained policy with train seed -1; a
+    trained baseline from ``checkpoint``, else from its shipped checkpoint of training seed
+    ``seed``."""
+    spec = baseline(policy)
+    if not spec.supports(EnvInfo.of(env_id)):
+        raise ValueError(f"{policy} does not support {env_id}; see `octobench envs` and the "
+                         f"baselines registry")
+    ckpt = Path(checkpoint) if checkpoint else None
+    if ckpt is None and spec.trains:
+        ckpt = spec.checkpoint_path(octobench.envs.spec(env_id).checkpoint_env, seed)
+        if not ckpt.is_file():
+            raise FileNotFoundError(f"no shipped checkpoint {ckpt}; pass --checkpoint")
+    return Unit(env_id, policy, seed if ckpt else -1, ckpt)
+
+
 def _make_batch(env_id: str, num_envs: int, overrides: dict):
     """``octobench.envs.make_batch`` with ``overrides``; an ``arm`` among them keeps the shipped
     controller and workspace of the default arm (loading them for another arm would refuse)."""
@@ -156,8 +176,8 @@ def _make_batch(env_id: str, num_envs: int, overrides: dict):
                        workspace=shipped_workspace(ArmConfig()))
 
 
-def _run_batch(unit: Unit, info: EnvInfo, policy, seeds: list[int], overrides: dict | None = None
-               ) -> tuple[list[dict], dict[str, np.ndarray]]:
+def _run_batch(unit: Unit, info: EnvInfo, policy: Policy, seeds: list[int],
+               overrides: dict | None = None) -> tuple[list[dict], dict[str, np.ndarray]]:
     batch = _make_batch(unit.env_id, len(seeds), overrides or {})
     cfg = batch.config
     batch.reset(seeds=seeds)

@@ -13,11 +13,12 @@ from octobench.envs.registry import REGISTRY, EnvSpec, make, make_batch, registe
 
 #: Public names loaded on first access: attribute -> module that defines it.
 _LAZY = {"ForagingBatch": "octobench.envs.core", "EndToEndBatch": "octobench.envs.e2e",
-         "OctopusParallelEnv": "octobench.envs.parallel"}
+         "OctopusParallelEnv": "octobench.envs.parallel", "EnvInfo": "octobench.envs.info",
+         "RslRlVecEnv": "octobench.envs.vec_env"}
 
 __all__ = [
-    "REGISTRY", "EndToEndBatch", "EnvSpec", "ForagingBatch", "OctopusParallelEnv", "make",
-    "make_batch", "register", "spec",
+    "REGISTRY", "EndToEndBatch", "EnvInfo", "EnvSpec", "ForagingBatch", "OctopusParallelEnv",
+    "RslRlVecEnv", "make", "make_batch", "register", "spec",
 ]
 
 

@@ -276,9 +276,21 @@ def test_on_one_arm_ppo_central_with_its_own_critic_trains_ppo_decentrals_weight
 
 
 @pytest.mark.parametrize(("policy", "env_id"), [("ppo-central", E2E), ("ppo-decentral", E2E), ("e2e", ONE)])
-def test_ppo_config_rejects_a_policy_the_env_does_not_support(policy, env_id):
-    with pytest.raises(ValueError, match=policy):
-        PPOConfig(policy=policy, env_id=env_id)
+def test_training_rejects_a_policy_the_env_does_not_support_before_it_starts(policy, env_id, tmp_path):
+    config = PPOConfig(policy=policy, env_id=env_id, **TINY)   # the config alone is fine
+    with pytest.raises(ValueError, match=f"{policy} does not support {env_id}"):
+        train(config, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()
+
+
+def test_building_a_ppo_config_builds_no_env(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("PPOConfig built an env")
+
+    monkeypatch.setattr(octobench.envs, "make", refuse)
+    monkeypatch.setattr(octobench.envs, "make_batch", refuse)
+    PPOConfig(policy="e2e", env_id=E2E)
+    PPOConfig.for_env("ppo-central", TWO)
 
 
 def test_ppo_config_validation():

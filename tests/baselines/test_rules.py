@@ -1,15 +1,16 @@
-"""The rule-based baselines (docs/protocol.md 7) on hand-made observations, and the baseline registry."""
+"""The rule-based baselines (docs/protocol.md 7) on hand-made observations, and what the baseline
+registry holds of them."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from baselines.common import EnvInfo
 from baselines.greedy import GreedyPolicy
 from baselines.q_policy import QPolicy
 from baselines.random_policy import RandomConfig, RandomPolicy
-from baselines.registry import BASELINES, baseline, compatible
+from octobench.bench.baselines import baseline, compatible, registered
+from octobench.envs import EnvInfo
 
 ONE, TWO, FOUR, E2E = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0",
                        "octobench/forage-4arm-v0", "octobench/forage-1arm-e2e-v0")
@@ -272,7 +273,7 @@ def test_compatible_e2e_is_random_and_e2e_only():
 def test_unknown_baseline_name_lists_the_names():
     with pytest.raises(KeyError) as err:
         baseline("nope")
-    for name in BASELINES:
+    for name in registered():
         assert name in str(err.value)
 
 
@@ -283,4 +284,6 @@ def test_registry_builds_the_rule_policies(infos):
     assert isinstance(policy, RandomPolicy) and policy.config.seed == 5
     with pytest.raises(ValueError, match="checkpoint"):
         baseline("ppo-central").build(infos[ONE], None, 0)
-    assert [n for n, s in BASELINES.items() if s.trains] == ["ppo-central", "ppo-decentral", "e2e"]
+    assert [n for n, s in registered().items() if s.trains] == ["ppo-central", "ppo-decentral", "e2e"]
+    assert [n for n, s in registered().items() if s.train is not None] == \
+        ["ppo-central", "ppo-decentral", "e2e"]

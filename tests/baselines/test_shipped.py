@@ -6,13 +6,25 @@ import json
 import pytest
 import torch
 
-from baselines.checkpoints import CHECKPOINTS, checkpoint_path, shipped_seeds, train_command
+from baselines.checkpoints import CHECKPOINTS
 from baselines.ppo import PPOConfig, PPOPolicy, load_checkpoint, train
-from baselines.registry import BASELINES
+from octobench.bench.baselines import baseline, registered, train_command
 
 SHIPPED = [(name, path.parent.name, int(path.stem.split("_")[1]))
-           for name in BASELINES if BASELINES[name].trains
+           for name, spec in registered().items() if spec.trains
            for path in sorted((CHECKPOINTS / name).glob("*/seed_*.pt"))]
+
+
+def checkpoint_path(name: str, env_id: str, seed: int):
+    return baseline(name).checkpoint_path(env_id, seed)
+
+
+def test_the_trained_baselines_ship_into_the_package_checkpoints():
+    for name, spec in registered().items():
+        if spec.trains:
+            assert spec.checkpoints == CHECKPOINTS, name
+            assert spec.checkpoint_path("octobench/forage-1arm-v0", 2) == \
+                CHECKPOINTS / name / "forage-1arm-v0" / "seed_2.pt"
 
 
 def test_every_trained_baseline_ships_three_seeds_per_supported_env():
@@ -21,7 +33,7 @@ def test_every_trained_baseline_ships_three_seeds_per_supported_env():
                 "e2e": ["forage-1arm-e2e-v0"]}
     for name, envs in expected.items():
         for env in envs:
-            assert shipped_seeds(name, f"octobench/{env}") == [0, 1, 2], (name, env)
+            assert baseline(name).shipped_seeds(f"octobench/{env}") == [0, 1, 2], (name, env)
 
 
 @pytest.mark.parametrize(("name", "env", "seed"), SHIPPED)

@@ -3,13 +3,14 @@ resumable runs."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
 import pytest
 
 import octobench.envs
-from octobench.bench import results, runner
+from octobench.bench import baselines, results, runner
 from octobench.bench.metrics import METRIC_NAMES, RECORD_KEYS
 from octobench.bench.runner import BenchConfig, Unit, evaluate, run_bench, units
 
@@ -85,8 +86,10 @@ def test_units_report_missing_checkpoints(tmp_path):
     assert any("seed 7" in n and "seed_7.pt" in n for n in notes)
 
 
-def test_units_note_when_nothing_is_shipped(monkeypatch):
-    monkeypatch.setattr(runner, "shipped_seeds", lambda name, env_id: [])
+def test_units_note_when_nothing_is_shipped(monkeypatch, tmp_path):
+    empty = dataclasses.replace(baselines.baseline("ppo-decentral"), checkpoints=tmp_path)
+    monkeypatch.setattr(baselines, "REGISTRY", baselines.BaselineRegistry(entry_points=lambda: []))
+    baselines.register(empty)
     todo, notes = units(BenchConfig(envs=(TWO,), policies=("ppo-decentral",)))
     assert todo == [] and notes == [f"ppo-decentral on {TWO}: no shipped checkpoints"]
 

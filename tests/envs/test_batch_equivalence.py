@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from baselines.common import EnvInfo
 from baselines.greedy import GreedyPolicy
-from octobench.envs import REGISTRY, make, make_batch
+from octobench.envs import REGISTRY, EnvInfo, make, make_batch
 
 STATIC_IDS = sorted(i for i in REGISTRY if REGISTRY[i].config().physics == "static")
 HIERARCHICAL_STATIC_IDS = [i for i in STATIC_IDS if REGISTRY[i].control == "hierarchical"]

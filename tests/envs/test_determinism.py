@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.common import EnvInfo, act_on_dict
 from baselines.greedy import GreedyPolicy
-from octobench.envs import REGISTRY, make
+from octobench.bench.baselines import act_on_dict
+from octobench.envs import REGISTRY, EnvInfo, make
 from tests.envs import random_actions
 
 STATIC_IDS = sorted(i for i in REGISTRY if REGISTRY[i].config().physics == "static")

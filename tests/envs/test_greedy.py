@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.common import EnvInfo, act_on_dict
 from baselines.greedy import GreedyPolicy
-from octobench.envs import make, make_batch
+from octobench.bench.baselines import act_on_dict
+from octobench.envs import EnvInfo, make, make_batch
 
 SEEDS = list(range(20))
 STATIC_HIERARCHICAL = ["octobench/forage-1arm-v0", "octobench/forage-2arm-v0",

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_seed_test
 
-from baselines.common import EnvInfo, act_on_dict
 from baselines.greedy import GreedyPolicy
-from octobench.envs import make
+from octobench.bench.baselines import act_on_dict
+from octobench.envs import EnvInfo, make
 from octobench.envs.parallel import (
     NO_CONTACT_S,
     OBSTACLE_SUMMARY_TYPES,

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.common import EnvInfo, act_on_dict
 from baselines.greedy import GreedyPolicy
-from octobench.envs import make
+from octobench.bench.baselines import act_on_dict
+from octobench.envs import EnvInfo, make
 from octobench.envs.parallel import NO_CONTACT_S
 from tests.envs import assert_dicts_equal
 

@@ -15,9 +15,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.common import EnvInfo
 from baselines.greedy import GreedyPolicy
-from octobench.envs import make_batch
+from octobench.envs import EnvInfo, make_batch
 
 STATIC_ID = "octobench/forage-4arm-v0"
 DYNAMIC_ID = "octobench/forage-4arm-dynamic-v0"

@@ -18,9 +18,8 @@ import torch
 from gymnasium import spaces
 from tensordict import TensorDict
 
-from baselines.common import EnvInfo
 from baselines.greedy import GreedyPolicy
-from octobench.envs import make_batch
+from octobench.envs import EnvInfo, make_batch
 from octobench.envs.vec_env import RslRlVecEnv
 from octobench.tasks import ObservationLayout
 
