@@ -14,9 +14,12 @@
     octobench bench [--envs ...] [--policies ...] [--episodes N] [--seeds ...] [--resume]
                                         the benchmark: tables, plots and results/<run id>/
     octobench train POLICY ID --seed S  train a trainable baseline (--ship: into its shipped checkpoints)
-    octobench eval POLICY ID            one policy on one env id
+    octobench eval POLICY ID [--checkpoint FILE] [--episodes N] [--run-id RUN]
+                                        one policy on one env id: a registered baseline, or an
+                                        outside policy's import path module:factory
     octobench table|plot RUN            the tables / figures of a run
     octobench leaderboard update RUN    leaderboards/<env id>.csv and .md from a run
+    octobench leaderboard compare RUN   a run's outside policies beside the committed leaderboards
     octobench check [--update] [--only UNIT ...] [--set FIELD=VALUE ...]
                                         CI regression of metrics against leaderboards/reference.json
 
@@ -257,11 +260,14 @@ def _bench_action(args: argparse.Namespace) -> None:
             out = Path(args.out) if args.out else None
             print(bc.train(args.policy, args.env_id, args.seed, args.iterations, out, args.ship))
         elif args.command == "eval":
-            print(bc.eval_policy(args.policy, args.env_id, args.checkpoint, args.episodes, args.seed))
+            print(bc.eval_policy(args.policy, args.env_id, args.checkpoint, args.episodes, args.seed,
+                                 run_id=args.run_id, resume=args.resume))
         elif args.command == "table":
             print(bc.table(args.run))
         elif args.command == "plot":
             print(bc.plot(args.run))
+        elif args.command == "leaderboard" and args.action == "compare":
+            print(bc.leaderboard_compare(args.run))
         elif args.command == "leaderboard":
             print(bc.leaderboard_update(args.run))
         elif args.command == "check":
@@ -272,14 +278,15 @@ def _bench_action(args: argparse.Namespace) -> None:
             print(text)
             if not ok:
                 raise SystemExit(1)
-    except (KeyError, ValueError, FileNotFoundError) as exc:
+    except (KeyError, ValueError, FileNotFoundError, FileExistsError) as exc:
         raise SystemExit(_message(exc)) from None
 
 
 def _add_bench_commands(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("bench", help="evaluate policies on env ids; tables, plots, results/RUN")
     sub.add_argument("--envs", nargs="+", help="env ids (default: the static benchmark ids)")
-    sub.add_argument("--policies", nargs="+", help="baselines (default: all, where compatible)")
+    sub.add_argument("--policies", nargs="+", help="registered baselines and outside policies "
+                     "(module:factory) (default: every registered baseline, where compatible)")
     sub.add_argument("--episodes", type=int, default=100, help="episodes per (env, policy, seed)")
     sub.add_argument("--seeds", nargs="+", type=int, help="training seeds (default: all shipped)")
     sub.add_argument("--run-id", default=None, help="results/<run-id> (default: a timestamp)")
@@ -296,19 +303,25 @@ def _add_bench_commands(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--ship", action="store_true", help="copy into the shipped checkpoints")
     sub.set_defaults(handler=_bench_action)
     sub = commands.add_parser("eval", help="evaluate one policy on one env id")
-    sub.add_argument("policy")
+    sub.add_argument("policy", help="a registered baseline, or module:factory: a callable that "
+                     "returns an object with act (called with the checkpoint path, or none)")
     sub.add_argument("env_id", metavar="ID")
-    sub.add_argument("--checkpoint", default=None, help="checkpoint (default: the shipped one)")
+    sub.add_argument("--checkpoint", default=None, help="checkpoint (default: the shipped one; an "
+                     "outside policy's factory is given it)")
     sub.add_argument("--episodes", type=int, default=100)
-    sub.add_argument("--seed", type=int, default=0, help="training seed of the shipped checkpoint")
+    sub.add_argument("--seed", type=int, default=0, help="training seed of the checkpoint")
+    sub.add_argument("--run-id", default=None, help="also store the records in results/<run-id> "
+                     "(as `bench --envs ID --policies POLICY` would)")
+    sub.add_argument("--resume", action="store_true", help="with --run-id: continue that run")
     sub.set_defaults(handler=_bench_action)
     for name, help_text in (("table", "print the tables of a run"),
                             ("plot", "write the box plots and learning curves of a run")):
         sub = commands.add_parser(name, help=help_text)
         sub.add_argument("run", metavar="RUN", help="results/<RUN> or a run directory")
         sub.set_defaults(handler=_bench_action)
-    sub = commands.add_parser("leaderboard", help="leaderboards/<env>.csv and .md from a run")
-    sub.add_argument("action", choices=["update"])
+    sub = commands.add_parser("leaderboard", help="update: leaderboards/<env>.csv and .md from a "
+                              "run; compare: a run's outside policies beside them")
+    sub.add_argument("action", choices=["update", "compare"])
     sub.add_argument("run", metavar="RUN")
     sub.set_defaults(handler=_bench_action)
     sub = commands.add_parser("check", help="re-evaluate shipped baselines against the references")

@@ -9,6 +9,9 @@ implements, is batched over episodes and arms::
         end-to-end id:    (B, I, 34) floats in the arm's action space (33 activation
                           coefficients + a crawl score, crawl when > 0)
 
+Outside policies may instead take PettingZoo's per-agent dict, ``act({agent: obs}) ->
+{agent: action}`` (:mod:`octobench.bench.outside` tells the two apart and adapts it).
+
 **A baseline** is a :class:`BaselineSpec`: a name, a capability predicate over
 :class:`~octobench.envs.EnvInfo` (which env ids it can act in), a builder ``(info, checkpoint,
 seed) -> policy``, and for a trained baseline the root of its checkpoints (one per training seed,
@@ -217,7 +220,8 @@ class BaselineRegistry:
     def baseline(self, name: str) -> BaselineSpec:
         specs = self.specs()
         if name not in specs:
-            raise KeyError(f"baseline {name!r} is not one of {sorted(specs)}")
+            raise KeyError(f"baseline {name!r} is not one of {sorted(specs)} (an outside policy is "
+                           f"given by its import path, module:factory)")
         return specs[name]
 
 
@@ -237,6 +241,19 @@ def registered() -> dict[str, BaselineSpec]:
 def baseline(name: str) -> BaselineSpec:
     """A registered baseline (KeyError listing the names)."""
     return REGISTRY.baseline(name)
+
+
+def resolve(policy: str) -> BaselineSpec:
+    """A registered baseline's spec, or, for an import path ``module:factory``, the spec of that
+    outside policy (:func:`octobench.bench.outside.outside_spec`)."""
+    if isinstance(policy, str) and ":" in policy:
+        from octobench.bench.outside import outside_spec
+
+        return outside_spec(policy)
+    if isinstance(policy, str) and policy not in registered() and "." in policy:
+        raise KeyError(f"policy {policy!r} is neither a registered baseline ({sorted(registered())}) "
+                       f"nor an import path module:factory (it has no ':')")
+    return baseline(policy)
 
 
 def compatible(env_id: str) -> list[str]:

@@ -1,6 +1,11 @@
 """The benchmark's commands: ``bench``, ``train``, ``eval``, ``table``, ``plot``,
-``leaderboard update`` and ``check`` (issue 5; docs/protocol.md 7-8). Each returns what it
-printed, so the tests read the same text a user sees.
+``leaderboard update``, ``leaderboard compare`` and ``check`` (issue 5; docs/protocol.md 7-8). Each
+returns what it printed, so the tests read the same text a user sees.
+
+Outside policies (``module:factory``) get into a run directory through the runner's resumable
+store like the baselines: ``octobench bench --policies module:factory ... --run-id RUN``, or
+``octobench eval module:factory ID --run-id RUN`` (the same as ``bench --envs ID --policies
+module:factory``); ``leaderboard compare RUN`` then sets their rows beside the committed ones.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ import pandas as pd
 
 from octobench.bench import plots, tables
 from octobench.bench.baselines import baseline, env_name, registered, train_command
-from octobench.bench.leaderboard import leaderboard_rows, update_leaderboard
+from octobench.bench.leaderboard import compare_rows, leaderboard_rows, update_leaderboard
 from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, long_format
 from octobench.bench.results import EpisodeStore, export_marl_eval, read_manifest
 from octobench.bench.runner import BenchConfig, eval_unit, evaluate, run_bench
@@ -136,10 +141,35 @@ def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path = LEAD
     return "\n".join(f"wrote {p} and {p.with_suffix('.md')}" for p in paths)
 
 
-def eval_policy(policy: str, env_id: str, checkpoint: str | None, episodes: int, seed: int) -> str:
-    """One registered baseline on one env id."""
-    records = evaluate(eval_unit(policy, env_id, checkpoint, seed),
-                       BenchConfig(envs=(env_id,), policies=(policy,), episodes=episodes).episode_seeds)
+def leaderboard_compare(run_id: str, root: Path = RESULTS, directory: Path = LEADERBOARDS) -> str:
+    """The outside rows of a run (policies that are not registered baselines) beside the
+    committed leaderboard's rows, per env id: the same medians, IQMs and intervals."""
+    run_dir = _run_dir(run_id, root)
+    df = EpisodeStore(run_dir).frame()
+    outside = sorted(set(df["policy"]) - set(registered()))
+    if not outside:
+        return (f"run {run_id} holds no outside policy (its policies: {sorted(set(df['policy']))}, "
+                f"all registered baselines); put one in with `octobench eval module:factory ID "
+                f"--run-id {run_id}` or `octobench bench --policies module:factory --run-id ...`")
+    rows = leaderboard_rows(df[df["policy"].isin(outside)], read_manifest(run_dir))
+    return compare_rows(rows, directory, run_id)
+
+
+def eval_policy(policy: str, env_id: str, checkpoint: str | None, episodes: int, seed: int,
+                run_id: str | None = None, resume: bool = False, root: Path = RESULTS) -> str:
+    """One policy (a registered baseline or ``module:factory``) on one env id; with ``run_id``
+    its records go into ``root/run_id`` as ``bench --envs ID --policies POLICY`` would put them."""
+    if resume and run_id is None:
+        raise ValueError("eval --resume continues a run: give its --run-id")
+    unit = eval_unit(policy, env_id, checkpoint, seed)
+    if run_id is not None:
+        config = BenchConfig(envs=(env_id,), policies=(policy,), episodes=episodes,
+                             train_seeds=None if unit.train_seed < 0 else (unit.train_seed,),
+                             checkpoints={f"{policy}|{env_id}|{unit.train_seed}": str(checkpoint)}
+                             if checkpoint else {})
+        return bench(config, run_id=run_id, resume=resume, root=root)
+    records = evaluate(unit, BenchConfig(envs=(env_id,), policies=(policy,),
+                                         episodes=episodes).episode_seeds)
     return format_tables(long_format(records))
 
 

@@ -65,6 +65,12 @@ def compact_ranges(values: Any) -> str:
     return ",".join(parts) if parts else "-"
 
 
+def _count(ranges: str) -> int:
+    """How many integers :func:`compact_ranges` text names: "0-2,5,7-8" -> 6."""
+    parts = [p.split("-") for p in ranges.split(",") if p and p != "-"]
+    return sum(int(p[-1]) - int(p[0]) + 1 for p in parts)
+
+
 def _commit(manifest: Mapping[str, Any]) -> str:
     git = manifest.get("git") or {}
     commit = git.get("commit")
@@ -121,10 +127,12 @@ def _ranked(frame: pd.DataFrame) -> pd.DataFrame:
                              kind="stable").reset_index(drop=True)
 
 
-def render_markdown(board: pd.DataFrame, env_id: str) -> str:
-    """The human-readable leaderboard of one env: medians [IQR], IQM [95% CI] over seeds, provenance."""
-    table = pd.DataFrame({"rank": range(1, len(board) + 1), "policy": board["policy"],
-                          "checkpoints": board["checkpoints"], "episodes": board["episodes"]})
+def board_table(board: pd.DataFrame) -> pd.DataFrame:
+    """The rendered columns of leaderboard rows (in their order): rank, policy, checkpoints,
+    episodes, median [IQR] and IQM [95% CI] cells, run id, commit, episode seeds."""
+    table = pd.DataFrame({"rank": range(1, len(board) + 1), "policy": board["policy"].to_numpy(),
+                          "checkpoints": board["checkpoints"].to_numpy(),
+                          "episodes": board["episodes"].to_numpy()})
     def cells(metric: str, stats: tuple[str, str, str]) -> list[str]:
         columns = [f"{metric}_{stat}" for stat in stats]
         return [format_iqr(*values) for values in board[columns].itertuples(index=False)]
@@ -133,9 +141,15 @@ def render_markdown(board: pd.DataFrame, env_id: str) -> str:
         table[f"{metric} median [IQR]"] = cells(metric, ("median", "q25", "q75"))
         if metric in SEED_METRICS:
             table[f"{metric} IQM [95% CI]"] = cells(metric, ("iqm", "ci_low", "ci_high"))
-    table["run_id"] = board["run_id"]
+    table["run_id"] = board["run_id"].to_numpy()
     table["commit"] = [c[:12] + ("-dirty" if c.endswith("-dirty") else "") for c in board["commit"]]
-    table["episode seeds"] = board["episode_seeds"]
+    table["episode seeds"] = board["episode_seeds"].to_numpy()
+    return table
+
+
+def render_markdown(board: pd.DataFrame, env_id: str) -> str:
+    """The human-readable leaderboard of one env: medians [IQR], IQM [95% CI] over seeds, provenance."""
+    table = board_table(board)
     return (f"# Leaderboard: {env_id}\n\n"
             f"Ranked by {RANK_BY} (higher is better). Median [q25, q75] over all evaluation episodes; "
             "IQM [95% stratified-bootstrap CI] over training seeds of per-seed means. "
@@ -205,3 +219,32 @@ def validate_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
     if raw.duplicated(["env_id", "policy"]).any():
         raise LeaderboardSchemaError(f"{path}: column 'policy' repeats a policy")
     return _typed(board)
+
+
+def compare_rows(rows: pd.DataFrame, directory: str | os.PathLike[str], run_id: str) -> str:
+    """Leaderboard rows of a run (``leaderboard_rows``) ranked among each env's committed rows in
+    ``directory``, one markdown table per env id; a ``from`` column tells them apart, and a note
+    says when the run's episode seeds differ from the board's."""
+    out = []
+    for env_id, new in _typed(rows[list(LEADERBOARD_COLUMNS)]).groupby("env_id", sort=True):
+        path = leaderboard_file(directory, str(env_id))
+        old = validate_leaderboard(path) if path.is_file() else new.iloc[0:0]
+        old = old[~old["policy"].isin(set(new["policy"]))]
+        board = _ranked(_typed(pd.concat([old, new], ignore_index=True) if len(old) else new))
+        table = board_table(board)
+        table.insert(2, "from", ["run " + run_id if p in set(new["policy"]) else "leaderboard"
+                                 for p in board["policy"]])
+        out.append(f"## {env_id}\n")
+        if not path.is_file():
+            out.append(f"(no committed leaderboard {path}: the run's rows alone)\n")
+        out.append(markdown_table(table))
+        seeds = set(old["episode_seeds"]) - set(new["episode_seeds"])
+        if seeds:
+            counts = sorted({_count(s) for s in seeds})
+            out.append(f"\nnote: the run's rows are over episode seeds "
+                       f"{', '.join(sorted(set(new['episode_seeds'])))}, the leaderboard's over "
+                       f"{', '.join(sorted(seeds))}: compare like with like (--episodes "
+                       f"{' or '.join(map(str, counts))})")
+        out.append("")
+    return "\n".join(out).rstrip()
+

@@ -12,7 +12,9 @@ Decisions: an episode's ``wall_time_s`` is its batch's wall time divided by the 
 (episodes run together); finished episodes wait, reaching with nothing to reach, until their batch
 ends. Untrained policies have ``train_seed`` -1; the random policy's own generator is seeded 0.
 
-Policies are the registered baselines (:mod:`octobench.bench.baselines`).
+Policies are registered baselines (:mod:`octobench.bench.baselines`) or outside policies given by
+their import path ``module:factory`` (:mod:`octobench.bench.outside`); :func:`evaluate_policy`
+also takes a policy object (``octobench.evaluate``).
 """
 
 from __future__ import annotations
@@ -21,13 +23,15 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
 import octobench.envs
-from octobench.bench.baselines import Policy, baseline, registered
+from octobench.bench.baselines import Policy, registered, resolve
 from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, episode_metrics
+from octobench.bench.outside import OutsidePolicy
 from octobench.bench.results import EpisodeStore, read_manifest, write_manifest
 from octobench.envs import EnvInfo
 
@@ -42,14 +46,15 @@ DEFAULT_ENVS = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octoben
 class BenchConfig:
     envs: tuple[str, ...] = DEFAULT_ENVS
     policies: tuple[str, ...] | None = None
-    """Registered baselines to run where compatible (incompatible pairs are skipped); None: every
-    registered baseline."""
+    """Registered baselines and outside policies (``module:factory``) to run where compatible
+    (incompatible pairs are skipped); None: every registered baseline."""
     episodes: int = 100
     train_seeds: tuple[int, ...] | None = None
     """Checkpoint seeds of trained policies (None: every shipped one)."""
     batch_size: int = 100
     checkpoints: dict[str, str] = field(default_factory=dict)
-    """Optional "policy|env_id|seed" -> checkpoint file overrides."""
+    """Optional "policy|env_id|seed" -> checkpoint file overrides (for an untrained or outside
+    policy: the checkpoint its factory is given, evaluated as that training seed)."""
 
     def __post_init__(self) -> None:
         for env_id in self.envs:
@@ -57,7 +62,7 @@ class BenchConfig:
         if self.policies is None:
             object.__setattr__(self, "policies", tuple(registered()))
         for name in self.policies:
-            baseline(name)  # KeyError naming the registered baselines
+            resolve(name)  # KeyError / ValueError naming the policy
         for name in ("episodes", "batch_size"):
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
@@ -82,11 +87,15 @@ def units(config: BenchConfig) -> tuple[list[Unit], list[str]]:
     for env_id in config.envs:
         info = EnvInfo.of(env_id)
         for name in config.policies:
-            spec = baseline(name)
+            spec = resolve(name)
             if not spec.supports(info):
                 continue
             if not spec.trains:
-                out.append(Unit(env_id, name, -1, None))
+                given = {int(key.rpartition("|")[2]): Path(path)
+                         for key, path in config.checkpoints.items()
+                         if key.rpartition("|")[0] == f"{name}|{env_id}"}
+                out += [Unit(env_id, name, seed, path) for seed, path in sorted(given.items())] \
+                    or [Unit(env_id, name, -1, None)]
                 continue
             trained_on = octobench.envs.spec(env_id).checkpoint_env
             seeds = config.train_seeds if config.train_seeds is not None else \
@@ -108,13 +117,16 @@ def units(config: BenchConfig) -> tuple[list[Unit], list[str]]:
 DETAILS = ("arm_returns", "tip_distance")
 
 
-def evaluate(unit: Unit, episode_seeds: list[int], batch_size: int = 100) -> list[dict]:
-    """Episode records of one unit on ``episode_seeds``."""
-    return evaluate_detailed(unit, episode_seeds, batch_size)[0]
+def evaluate(unit: Unit, episode_seeds: list[int], batch_size: int = 100,
+             policy: Policy | None = None) -> list[dict]:
+    """Episode records of one unit on ``episode_seeds`` (``policy``: act with this object instead
+    of the one ``unit.policy`` builds)."""
+    return evaluate_detailed(unit, episode_seeds, batch_size, policy=policy)[0]
 
 
 def evaluate_detailed(unit: Unit, episode_seeds: list[int], batch_size: int = 100,
-                      overrides: dict | None = None) -> tuple[list[dict], dict[str, np.ndarray]]:
+                      overrides: dict | None = None, policy: Policy | None = None
+                      ) -> tuple[list[dict], dict[str, np.ndarray]]:
     """:func:`evaluate`, plus per-episode values the records do not hold (``DETAILS``):
     ``arm_returns`` (episodes, arms), each arm's own undiscounted return
     (``ForagingTask.arm_returns``; a row sums to the record's ``return``), and ``tip_distance``
@@ -129,7 +141,8 @@ def evaluate_detailed(unit: Unit, episode_seeds: list[int], batch_size: int = 10
     overrides = dict(overrides or {})
     arm = overrides.pop("arm", None)
     info = EnvInfo.of(unit.env_id, **overrides)
-    policy = baseline(unit.policy).build(info, unit.checkpoint, 0)
+    if policy is None:
+        policy = resolve(unit.policy).build(info, unit.checkpoint, 0)
     if arm is not None:
         overrides["arm"] = arm
     records: list[dict] = []
@@ -147,8 +160,8 @@ def evaluate_detailed(unit: Unit, episode_seeds: list[int], batch_size: int = 10
 def eval_unit(policy: str, env_id: str, checkpoint: str | Path | None = None, seed: int = 0) -> Unit:
     """The unit ``octobench eval POLICY ID`` evaluates: an untrained policy with train seed -1; a
     trained baseline from ``checkpoint``, else from its shipped checkpoint of training seed
-    ``seed``."""
-    spec = baseline(policy)
+    ``seed``; an outside policy given a ``checkpoint`` counts as training seed ``seed``."""
+    spec = resolve(policy)
     if not spec.supports(EnvInfo.of(env_id)):
         raise ValueError(f"{policy} does not support {env_id}; see `octobench envs` and the "
                          f"baselines registry")
@@ -158,6 +171,27 @@ def eval_unit(policy: str, env_id: str, checkpoint: str | Path | None = None, se
         if not ckpt.is_file():
             raise FileNotFoundError(f"no shipped checkpoint {ckpt}; pass --checkpoint")
     return Unit(env_id, policy, seed if ckpt else -1, ckpt)
+
+
+def evaluate_policy(policy: str | Any, env_id: str, episodes: int = 100, *,
+                    checkpoint: str | Path | None = None, seed: int = 0, name: str | None = None,
+                    batch_size: int = 100) -> list[dict]:
+    """Episode records of one policy on ``env_id``, episode seeds 0..episodes-1 in batches of
+    ``batch_size``, as the benchmark evaluates them. ``policy``: a registered baseline's name, an
+    outside policy's import path ``module:factory`` (:func:`eval_unit`: ``checkpoint`` and
+    ``seed``), or a policy object of either form (recorded as ``name``, default its class name,
+    train seed -1; a ``supports(info)`` method of it is asked first)."""
+    config = BenchConfig(envs=(env_id,), policies=(policy,) if isinstance(policy, str) else (),
+                         episodes=episodes, batch_size=batch_size)
+    if isinstance(policy, str):
+        return evaluate(eval_unit(policy, env_id, checkpoint, seed), config.episode_seeds, batch_size)
+    info = EnvInfo.of(env_id)
+    name = name or type(policy).__name__
+    supports = getattr(policy, "supports", None)
+    if callable(supports) and not supports(info):
+        raise ValueError(f"{name} does not support {env_id} (its supports(info) is false)")
+    return evaluate(Unit(env_id, name, -1, None), config.episode_seeds, batch_size,
+                    policy=OutsidePolicy(policy, info, name))
 
 
 def _make_batch(env_id: str, num_envs: int, overrides: dict):
@@ -191,7 +225,10 @@ def _run_batch(unit: Unit, info: EnvInfo, policy: Policy, seeds: list[int],
         if done.any():  # finished episodes idle (their metrics are already taken)
             actions = actions.copy()
             actions[done] = 0
-        out = batch.step(actions)
+        try:
+            out = batch.step(actions)
+        except ValueError as exc:  # the batch names the row, arm and value at fault
+            raise ValueError(f"policy {unit.policy!r} on {unit.env_id}: {exc}") from exc
         newly = (out.terminated | out.truncated) & ~done
         tips = batch.shapes[:, :, :, -1] - batch.shapes[:, :, :, 0]      # (B, I, 2), L0
         tip_distance[~done] += np.hypot(tips[..., 0], tips[..., 1]).sum(axis=1)[~done]

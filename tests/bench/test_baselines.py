@@ -1,5 +1,5 @@
 """The baseline protocol and registry (octobench/bench/baselines.py): entry point discovery,
-duplicates, broken plugins, spec validation, the checkpoint layout."""
+duplicates, broken plugins, spec validation, the checkpoint layout and name resolution."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from octobench.bench.baselines import (
     BaselineSpec,
     PluginError,
     installed_entry_points,
+    resolve,
 )
 
 ONE = "octobench/forage-1arm-v0"
@@ -138,6 +139,16 @@ def test_checkpoint_layout(tmp_path):
     assert spec.shipped_seeds(ONE) == [2, 10]
     with pytest.raises(ValueError, match="not trained"):
         _spec("x").checkpoint_dir(ONE)
+
+
+def test_resolve_takes_names_and_import_paths():
+    assert resolve("greedy") is baselines.baseline("greedy")
+    outside = resolve(f"{__name__}:CrawlPolicy")
+    assert outside.name == f"{__name__}:CrawlPolicy" and not outside.trains
+    with pytest.raises(KeyError, match="module:factory"):
+        resolve("greedier")
+    with pytest.raises(KeyError, match="no ':'"):
+        resolve("my_package.policies.make")
 
 
 def test_the_registry_is_consulted_only_through_bench_modules():
