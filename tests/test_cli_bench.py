@@ -152,3 +152,60 @@ def test_speed_env_quick_json(capsys):
     for key in ("batched_static_agent_steps_per_s", "pettingzoo_static_steps_per_s", "dynamic_reach_ms"):
         assert isinstance(result[key], float) and result[key] > 0
     assert result["batch_size"] == 16
+
+
+# ---- train: any baseline with a train function -------------------------------------------------
+
+def _fake_trainer(*, env_id, seed, iterations, out_dir, progress):
+    import pandas as pd
+
+    from octobench.bench.baselines import TrainResult
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "weights.bin").write_bytes(bytes([seed]))
+    return TrainResult(checkpoint=out_dir / "weights.bin", iterations=iterations or 7, env_steps=11,
+                       wall_s=0.5, stats={"iterations": iterations or 7}, config={"env_id": env_id},
+                       curves=pd.DataFrame({"step": [0], "metric": ["net_energy"], "value": [1.0]}))
+
+
+@pytest.fixture
+def fake_trained(monkeypatch, tmp_path):
+    """A trainable baseline that is not PPO, shipping into tmp_path/ckpts."""
+    from octobench.bench import baselines
+
+    monkeypatch.setattr(baselines, "REGISTRY", baselines.BaselineRegistry())
+    baselines.register(baselines.BaselineSpec(
+        name="fake", description="trains in no time", supports=lambda info: True,
+        build=lambda info, checkpoint, seed: None, checkpoints=tmp_path / "ckpts", train=_fake_trainer))
+    return tmp_path / "ckpts"
+
+
+def test_train_serves_any_trainable_baseline_and_ships_it(fake_trained, tmp_path, capsys):
+    cli.main(["train", "fake", ONE, "--seed", "3", "--ship"])
+    out = capsys.readouterr().out
+    run = tmp_path / "results" / "train" / "fake" / "forage-1arm-v0" / "seed_3"
+    shipped = fake_trained / "fake" / "forage-1arm-v0" / "seed_3.pt"
+    assert "-> results/train/fake/forage-1arm-v0/seed_3/weights.bin" in out
+    assert f"shipped as {shipped}" in out
+    info = json.loads(shipped.with_suffix(".json").read_text())
+    assert info == {"iterations": 7, "command": f"octobench train fake {ONE} --seed 3 --iterations 7 --ship",
+                    "config": {"env_id": ONE}}
+    assert json.loads((run / "train.json").read_text()) == info
+    assert shipped.read_bytes() == bytes([3])
+    assert (fake_trained / "fake" / "forage-1arm-v0" / "seed_3.curves.csv").is_file()
+    assert (run / "curves.csv").is_file()
+
+
+@pytest.mark.parametrize(("args", "match"), [(["greedy", ONE], "greedy does not train"),
+                                             (["e2e", ONE], f"e2e does not support {ONE}")])
+def test_train_of_what_cannot_train_exits_naming_it(args, match):
+    with pytest.raises(SystemExit, match=match):
+        cli.main(["train", *args, "--iterations", "1"])
+
+
+def test_train_of_ppo_writes_the_command_that_rebuilds_it(tmp_path, capsys):
+    cli.main(["train", "e2e", E2E, "--seed", "1", "--iterations", "1", "--out", str(tmp_path / "e2e")])
+    info = json.loads((tmp_path / "e2e" / "train.json").read_text())
+    assert info["command"] == f"octobench train e2e {E2E} --seed 1 --iterations 1 --ship"
+    assert info["config"]["policy"] == "e2e" and info["env_steps"] == 64 * 32
+    assert (tmp_path / "e2e" / "checkpoint.pt").is_file() and (tmp_path / "e2e" / "curves.csv").is_file()
