@@ -14,14 +14,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from octobench.bench.metrics import LONG_COLUMNS
+from octobench.bench.metrics import LONG_COLUMNS, shown_in
 from octobench.bench.tables import episode_summary, format_iqr, markdown_table, seed_summary
 from octobench.files import atomic_write_text
 
-IQR_METRICS: tuple[str, ...] = (
-    "food_collected_pct", "net_energy", "steps_per_food", "crawl_steps_per_food", "muscle_energy",
-)
-SEED_METRICS: tuple[str, ...] = ("food_collected_pct", "net_energy")
+#: The median [IQR] columns and, of those, the IQM-over-seeds columns (Metric.shown).
+IQR_METRICS: tuple[str, ...] = shown_in("leaderboard")
+SEED_METRICS: tuple[str, ...] = shown_in("seeds")
 STRING_COLUMNS: tuple[str, ...] = ("env_id", "policy", "checkpoints", "run_id", "commit", "episode_seeds")
 
 

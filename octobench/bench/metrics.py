@@ -132,8 +132,11 @@ def episode_metrics(
     ret: float,
     gamma: float,
     wall_time_s: float,
+    obstacle_encounters: int | None = None,
+    encounters_overcome: int | None = None,
 ) -> dict[str, float | int]:
-    """The metrics of one episode, keyed by `METRIC_NAMES` (each :attr:`Metric.formula`).
+    """The metrics of one episode, keyed by `METRIC_NAMES` (each :attr:`Metric.formula`), and
+    by `OBSTACLE_METRIC_NAMES` too when the obstacle counts are given (obstacle envs).
 
     Args:
         food_collected: items collected, 0 <= food_collected <= n_food.
@@ -144,6 +147,7 @@ def episode_metrics(
         ret: episode return.
         gamma: energy value of one food item (the reward's gamma).
         wall_time_s: wall-clock seconds, >= 0.
+        obstacle_encounters, encounters_overcome: the obstacle counts, both or neither.
     """
     if n_food <= 0:
         raise ValueError(f"n_food must be > 0, got {n_food}")
@@ -153,9 +157,14 @@ def episode_metrics(
                         ("wall_time_s", wall_time_s)):
         if not value >= 0:
             raise ValueError(f"{name} must be >= 0, got {value}")
+    obstacles = (obstacle_encounters, encounters_overcome)
+    if (obstacles[0] is None) != (obstacles[1] is None):
+        raise ValueError("obstacle_encounters and encounters_overcome go together: give both or neither")
     stats = EpisodeStats(int(food_collected), float(muscle_energy), int(steps), int(crawl_steps),
-                         float(ret), float(wall_time_s), int(n_food), float(gamma))
-    return {m.name: m.formula(stats) for m in METRICS}
+                         float(ret), float(wall_time_s), int(n_food), float(gamma),
+                         *(int(n) for n in obstacles if n is not None))
+    declared = METRICS_DECLARED if obstacles[0] is not None else METRICS
+    return {m.name: m.formula(stats) for m in declared}
 
 
 def validate_record(record: Mapping[str, Any]) -> dict[str, Any]:

@@ -230,11 +230,12 @@ def _run_batch(unit: Unit, info: EnvInfo, policy: Policy, seeds: list[int],
         except ValueError as exc:  # the batch names the row, arm and value at fault
             raise ValueError(f"policy {unit.policy!r} on {unit.env_id}: {exc}") from exc
         newly = (out.terminated | out.truncated) & ~done
-        tips = batch.shapes[:, :, :, -1] - batch.shapes[:, :, :, 0]      # (B, I, 2), L0
+        tips = out.shapes[:, :, :, -1] - out.shapes[:, :, :, 0]      # (B, I, 2), L0
         tip_distance[~done] += np.hypot(tips[..., 0], tips[..., 1]).sum(axis=1)[~done]
-        for name, values in batch.task.episode.items():
-            stats.setdefault(name, np.zeros(len(seeds)))[newly] = values[newly]
-        arm_returns[newly] = batch.task.arm_returns[newly]
+        for name, values in out.episode.items():
+            if name != "arm_return":
+                stats.setdefault(name, np.zeros(len(seeds)))[newly] = values[newly]
+        arm_returns[newly] = out.episode["arm_return"][newly]
         done |= newly
     wall = (time.perf_counter() - start) / len(seeds)
     obstacle_metrics = OBSTACLE_METRIC_NAMES if cfg.n_obstacles else ()
@@ -243,8 +244,8 @@ def _run_batch(unit: Unit, info: EnvInfo, policy: Policy, seeds: list[int],
                 **episode_metrics(int(stats["food_collected"][k]), cfg.n_food,
                                   float(stats["muscle_energy"][k]), int(stats["steps"][k]),
                                   int(stats["crawl_steps"][k]), float(stats["return"][k]),
-                                  cfg.gamma, wall),
-                **{name: int(stats[name][k]) for name in obstacle_metrics}}
+                                  cfg.gamma, wall,
+                                  **{name: int(stats[name][k]) for name in obstacle_metrics})}
                for k, seed in enumerate(seeds)]
     return records, {"arm_returns": arm_returns, "tip_distance": tip_distance}
 
