@@ -1,0 +1,58 @@
+"""The ``octobench`` command line.
+
+    octobench speed sim [--json]        simulator throughput, side by side with PyElastica
+    octobench validate sim [--json]     validation figures (static map, dt, PyElastica)
+    octobench demo sim [--out FILE]     one arm reaching; saves a PNG of its centreline over time
+    octobench control workspace         rebuild the shipped workspace W (and plot W and V)
+    octobench control basis             rebuild the shipped activation basis from ES solutions
+    octobench control train-nnes        retrain the shipped NN-ES weights (deterministic from --seed)
+    octobench control eval [--json]     NN-ES against iterative ES and L-BFGS-B (docs/model.md 3.4)
+    octobench envs [--json]             every registered env id: scenario, control, physics, spaces
+    octobench render ID [--policy random|greedy] [--seed S] [--out FILE.gif|.mp4] [--max-steps N]
+                                        one episode rendered to an animation (.mp4 needs ffmpeg)
+    octobench speed env [--json]        env throughput: batched, PettingZoo, dynamic reach/episode
+    octobench bench [--envs ...] [--policies ...] [--episodes N] [--seeds ...] [--resume]
+                                        the benchmark: tables, plots and results/<run id>/
+    octobench train POLICY ID --seed S  train a trainable baseline (--ship: into its shipped checkpoints)
+    octobench eval POLICY ID [--checkpoint FILE] [--episodes N] [--run-id RUN]
+                                        one policy on one env id: a registered baseline, or an
+                                        outside policy's import path module:factory
+    octobench table|plot RUN            the tables / figures of a run
+    octobench leaderboard update RUN    leaderboards/<env id>.csv and .md from a run
+    octobench leaderboard compare RUN   a run's outside policies beside the committed leaderboards
+    octobench check [--update] [--only UNIT ...] [--set FIELD=VALUE ...]
+                                        CI regression of metrics against leaderboards/reference.json
+
+Arm parameters are overridden with ``--set FIELD=VALUE`` (fields of ``ArmConfig``), e.g.
+``octobench demo sim --set damping_rate=5 --set drag=true``.
+
+One module per command group (``sim``, ``control``, ``envs``, ``bench``), each turning its
+arguments into typed calls of the layers below (no ``argparse.Namespace`` below the CLI).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from octobench.cli import bench, control, envs, sim
+from octobench.cli.common import parse_overrides
+
+__all__ = ["build_parser", "main", "parse_overrides"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="octobench", description=__doc__.split("\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    for group in (sim, control, envs, bench):
+        group.add_parsers(commands)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
+    args.handler(args)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -1,0 +1,132 @@
+"""``octobench bench``, ``train``, ``eval``, ``table``, ``plot``, ``leaderboard update|compare``
+and ``check``: the benchmark (octobench.bench) from the command line. Each handler turns its
+arguments into one typed call and prints what it returns; a user error exits with its message."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+
+from octobench.cli.common import message
+
+#: Errors that are the user's to fix: printed as the message alone, exit status 1.
+USER_ERRORS = (KeyError, ValueError, FileNotFoundError, FileExistsError)
+
+
+@contextlib.contextmanager
+def _user_errors() -> Iterator[None]:
+    try:
+        yield
+    except USER_ERRORS as exc:
+        raise SystemExit(message(exc)) from None
+
+
+def _bench(args: argparse.Namespace) -> None:
+    from octobench.bench import bench_commands
+    from octobench.bench.runner import BenchConfig
+
+    with _user_errors():
+        kwargs = {k: tuple(v) for k, v in (("envs", args.envs), ("policies", args.policies),
+                                           ("train_seeds", args.seeds)) if v}
+        config = BenchConfig(episodes=args.episodes, **kwargs)
+        print(bench_commands.bench(config, run_id=args.run_id, resume=args.resume))
+
+
+def _train(args: argparse.Namespace) -> None:
+    from octobench.bench.bench_commands import train
+
+    with _user_errors():
+        out = Path(args.out) if args.out else None
+        print(train(args.policy, args.env_id, args.seed, args.iterations, out, args.ship))
+
+
+def _eval(args: argparse.Namespace) -> None:
+    from octobench.bench.bench_commands import eval_policy
+
+    with _user_errors():
+        print(eval_policy(args.policy, args.env_id, args.checkpoint, args.episodes, args.seed,
+                          run_id=args.run_id, resume=args.resume))
+
+
+def _table(args: argparse.Namespace) -> None:
+    from octobench.bench.bench_commands import table
+
+    with _user_errors():
+        print(table(args.run))
+
+
+def _plot(args: argparse.Namespace) -> None:
+    from octobench.bench.bench_commands import plot
+
+    with _user_errors():
+        print(plot(args.run))
+
+
+def _leaderboard(args: argparse.Namespace) -> None:
+    from octobench.bench.bench_commands import leaderboard_compare, leaderboard_update
+
+    with _user_errors():
+        print((leaderboard_compare if args.action == "compare" else leaderboard_update)(args.run))
+
+
+def _check(args: argparse.Namespace) -> None:
+    from octobench.bench.check import check, parse_overrides
+
+    with _user_errors():
+        text, ok = check(update=args.update, only=args.only, overrides=parse_overrides(args.set))
+    print(text)
+    if not ok:
+        raise SystemExit(1)
+
+
+def add_parsers(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("bench", help="evaluate policies on env ids; tables, plots, results/RUN")
+    sub.add_argument("--envs", nargs="+", help="env ids (default: the static benchmark ids)")
+    sub.add_argument("--policies", nargs="+", help="registered baselines and outside policies "
+                     "(module:factory) (default: every registered baseline, where compatible)")
+    sub.add_argument("--episodes", type=int, default=100, help="episodes per (env, policy, seed)")
+    sub.add_argument("--seeds", nargs="+", type=int, help="training seeds (default: all shipped)")
+    sub.add_argument("--run-id", default=None, help="results/<run-id> (default: a timestamp)")
+    sub.add_argument("--resume", action="store_true", help="continue an interrupted run")
+    sub.set_defaults(handler=_bench)
+    sub = commands.add_parser("train", help="train a baseline that trains (octobench's: ppo-central, "
+                              "ppo-decentral, e2e)")
+    sub.add_argument("policy", help="a registered baseline with a train function")
+    sub.add_argument("env_id", metavar="ID")
+    sub.add_argument("--seed", type=int, default=0)
+    sub.add_argument("--iterations", type=int, default=None,
+                     help="the training budget (default: the baseline's; PPO: 500 iterations)")
+    sub.add_argument("--out", default=None, help="run directory (default: results/train/...)")
+    sub.add_argument("--ship", action="store_true", help="copy into the shipped checkpoints")
+    sub.set_defaults(handler=_train)
+    sub = commands.add_parser("eval", help="evaluate one policy on one env id")
+    sub.add_argument("policy", help="a registered baseline, or module:factory: a callable that "
+                     "returns an object with act (called with the checkpoint path, or none)")
+    sub.add_argument("env_id", metavar="ID")
+    sub.add_argument("--checkpoint", default=None, help="checkpoint (default: the shipped one; an "
+                     "outside policy's factory is given it)")
+    sub.add_argument("--episodes", type=int, default=100)
+    sub.add_argument("--seed", type=int, default=0, help="training seed of the checkpoint")
+    sub.add_argument("--run-id", default=None, help="also store the records in results/<run-id> "
+                     "(as `bench --envs ID --policies POLICY` would)")
+    sub.add_argument("--resume", action="store_true", help="with --run-id: continue that run")
+    sub.set_defaults(handler=_eval)
+    for name, help_text in (("table", "print the tables of a run"),
+                            ("plot", "write the box plots and learning curves of a run")):
+        sub = commands.add_parser(name, help=help_text)
+        sub.add_argument("run", metavar="RUN", help="results/<RUN> or a run directory")
+        sub.set_defaults(handler=_table if name == "table" else _plot)
+    sub = commands.add_parser("leaderboard", help="update: leaderboards/<env>.csv and .md from a "
+                              "run; compare: a run's outside policies beside them")
+    sub.add_argument("action", choices=["update", "compare"])
+    sub.add_argument("run", metavar="RUN")
+    sub.set_defaults(handler=_leaderboard)
+    sub = commands.add_parser("check", help="re-evaluate shipped baselines against the references")
+    sub.add_argument("--update", action="store_true", help="rewrite the reference values")
+    sub.add_argument("--only", nargs="+", metavar="UNIT",
+                     help="units whose key env|policy|seed matches (glob or substring)")
+    sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                     help="mutate a ForagingConfig field (arm.FIELD: ArmConfig) for this run")
+    sub.set_defaults(handler=_check)

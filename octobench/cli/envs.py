@@ -1,0 +1,85 @@
+"""``octobench envs`` and ``render``: the registered ids and episode animations."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from octobench.cli.common import message, print_result
+
+
+def _space_summary(space: object) -> dict:
+    """``Discrete(2)`` -> {"type": "Discrete", "n": 2}; a Box -> its shape and dtype."""
+    n = getattr(space, "n", None)
+    if n is not None:
+        return {"type": type(space).__name__, "n": int(n), "text": f"{type(space).__name__}({n})"}
+    shape = list(getattr(space, "shape", None) or ())
+    dtype = str(getattr(space, "dtype", ""))
+    return {"type": type(space).__name__, "shape": shape, "dtype": dtype,
+            "text": f"{type(space).__name__}({', '.join(map(str, shape))},) {dtype}"}
+
+
+def _envs(args: argparse.Namespace) -> None:
+    import octobench.envs
+
+    result = {}
+    for env_id, spec in octobench.envs.REGISTRY.items():
+        env = octobench.envs.make(env_id)
+        agent = env.possible_agents[0]
+        result[env_id] = {"scenario": spec.scenario, "control": spec.control,
+                          "physics": env.config.physics, "agents": len(env.possible_agents),
+                          "observation_space": _space_summary(env.observation_space(agent)),
+                          "action_space": _space_summary(env.action_space(agent)),
+                          "state_space": _space_summary(env.state_space),
+                          "description": spec.description}
+        env.close()
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return
+    header = ("id", "scenario", "control", "physics", "agents", "observation", "action", "state")
+    rows = [(env_id, r["scenario"], r["control"], r["physics"], str(r["agents"]),
+             r["observation_space"]["text"], r["action_space"]["text"], r["state_space"]["text"])
+            for env_id, r in result.items()]
+    widths = [max(len(row[k]) for row in [header, *rows]) for k in range(len(header))]
+    for row in [header, *rows]:
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())
+
+
+def _render(args: argparse.Namespace) -> None:
+    from octobench.bench.render_command import render_episode
+
+    if args.env_id == "reflex-demo":
+        from octobench.bench.reflex_demo import render_reflex_demo
+
+        try:
+            result = render_reflex_demo(Path(args.out or "results/render/reflex-demo.gif"))
+        except ValueError as exc:
+            raise SystemExit(message(exc)) from None
+        print_result(result, args.json)
+        return
+    out = args.out or f"results/render/{args.env_id.rpartition('/')[2]}-{args.policy}-seed{args.seed}.gif"
+    try:
+        result = render_episode(args.env_id, args.policy, args.seed, Path(out),
+                                max_steps=args.max_steps, fps=args.fps)
+    except (KeyError, ValueError) as exc:
+        raise SystemExit(message(exc)) from None
+    print_result(result, args.json)
+
+
+def add_parsers(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("envs", help="list the registered env ids with their spaces")
+    sub.add_argument("--json", action="store_true", help="print one JSON object")
+    sub.set_defaults(handler=_envs)
+    sub = commands.add_parser("render", help="render one episode of an env id to a .gif or .mp4")
+    sub.add_argument("env_id", metavar="ID", help="a registered env id (see: octobench envs), or "
+                     "reflex-demo: one arm reaching past an obstacle without and with the reflex")
+    sub.add_argument("--policy", default="random", help="baseline to act: random or greedy "
+                     "(greedy: hierarchical ids only)")
+    sub.add_argument("--seed", type=int, default=0, help="reset seed (and the random policy's)")
+    sub.add_argument("--out", default=None, help="file to write, .gif or .mp4 (default: "
+                     "results/render/<name>-<policy>-seed<S>.gif)")
+    sub.add_argument("--max-steps", type=int, default=None, help="stop after N steps")
+    sub.add_argument("--fps", type=float, default=4.0, help="frames per second")
+    sub.add_argument("--json", action="store_true", help="print one JSON object")
+    sub.set_defaults(handler=_render)

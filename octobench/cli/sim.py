@@ -1,0 +1,63 @@
+"""``octobench speed sim|env``, ``validate sim``, ``demo sim``: the simulator's (and the envs')
+throughput beside the reference, its validation figures, a demonstration."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from octobench.cli.common import arm_config, print_result
+
+
+def _speed(args: argparse.Namespace) -> None:
+    if args.target == "env":
+        from octobench.bench.env_commands import speed_env
+
+        print_result(speed_env(num_envs=args.batch_size, quick=args.quick), args.json)
+        return
+    from octobench.validation.sim_report import speed_sim
+
+    print_result(speed_sim(arm_config(args.set)), args.json)
+
+
+def _validate(args: argparse.Namespace) -> None:
+    from octobench.validation.sim_report import validate_sim
+
+    print_result(validate_sim(arm_config(args.set), seed=args.seed), args.json)
+
+
+def _demo(args: argparse.Namespace) -> None:
+    from octobench.validation.sim_report import demo_sim
+
+    result = demo_sim(Path(args.out), arm_config(args.set))
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return
+    print(f"{'t (s)':>7} {'tip x/L0':>9} {'tip y/L0':>9}")
+    for t, (x, y) in zip(result["times_s"], result["tips_L0"], strict=True):
+        print(f"{t:7.2f} {x:9.4f} {y:9.4f}")
+    print(f"final distance to the static map: {result['final_err_vs_static_L0']:.2e} L0")
+    print(f"saved {result['png']}")
+
+
+def add_parsers(commands: argparse._SubParsersAction) -> None:
+    for name, handler, help_text in (
+        ("speed", _speed, "throughput benchmarks, side by side with the reference"),
+        ("validate", _validate, "validation figures"),
+        ("demo", _demo, "demonstrations that save a figure"),
+    ):
+        sub = commands.add_parser(name, help=help_text)
+        sub.add_argument("target", choices=["sim", "env"] if name == "speed" else ["sim"],
+                         help="what to run it on")
+        sub.add_argument("--json", action="store_true", help="print one JSON object")
+        sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                         help="override an ArmConfig field (repeatable)")
+        if name == "validate":
+            sub.add_argument("--seed", type=int, default=0, help="seed of the random profiles")
+        if name == "demo":
+            sub.add_argument("--out", default="results/demo-sim.png", help="PNG to write")
+        if name == "speed":
+            sub.add_argument("--batch-size", type=int, default=256, help="env: batch of episodes")
+            sub.add_argument("--quick", action="store_true", help="env: a seconds-long smoke run")
+        sub.set_defaults(handler=handler)
