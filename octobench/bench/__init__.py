@@ -1,1 +1,2 @@
-"""octobench.bench: CLI-level commands: speed, validation, demos, (later) the benchmark runner."""
+"""octobench.bench: the benchmark core: the runner, metrics, statistics, tables, plots, results,
+leaderboards, ``octobench check``, the baseline protocol and registry, and outside policies."""

@@ -50,7 +50,7 @@ def _render(args: argparse.Namespace) -> None:
     from octobench.bench.render_command import render_episode
 
     if args.env_id == "reflex-demo":
-        from octobench.bench.reflex_demo import render_reflex_demo
+        from octobench.validation.reflex_demo import render_reflex_demo
 
         try:
             result = render_reflex_demo(Path(args.out or "results/render/reflex-demo.gif"))

@@ -10,6 +10,8 @@
 - :mod:`~octobench.validation.controller` and
   :mod:`~octobench.validation.controller_plots`: NN-ES against iterative ES and L-BFGS-B
   (``octobench control eval``, docs/model.md 3.4).
+- :mod:`~octobench.validation.reflex_demo`: one arm reaching past an obstacle without and with
+  the sensory reflex (``octobench render reflex-demo``, docs/model.md 6).
 
 It sits beside ``octobench.envs`` in the layers: it uses ``sim`` and ``control`` only.
 """
