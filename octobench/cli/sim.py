@@ -12,7 +12,7 @@ from octobench.cli.common import arm_config, print_result
 
 def _speed(args: argparse.Namespace) -> None:
     if args.target == "env":
-        from octobench.bench.env_commands import speed_env
+        from octobench.bench.speed import speed_env
 
         print_result(speed_env(num_envs=args.batch_size, quick=args.quick), args.json)
         return

@@ -9,8 +9,8 @@ from PIL import Image
 
 import octobench
 from octobench import cli
-from octobench.bench import render_command
-from octobench.bench.render_command import render_episode
+from octobench.bench import render as render_command
+from octobench.bench.render import render_episode
 from octobench.envs import REGISTRY
 from octobench.envs.render import Renderer
 
