@@ -25,3 +25,15 @@ def test_import_layers_hold():
     text = " ".join(result.stdout.split())
     assert "baselines import octobench's public API only KEPT" in text
     assert "octobench never imports baselines" in text
+
+
+def test_no_import_cycle_in_the_packages():
+    """No module imports, directly or through others, a module that imports it back (lazy
+    function-level imports included): the layer contracts alone allow cycles inside a layer."""
+    import grimp
+
+    graph = grimp.build_graph("octobench", "baselines")
+    cycles = sorted((module, imported) for module in graph.modules
+                    for imported in graph.find_modules_directly_imported_by(module)
+                    if imported in graph.modules and module in graph.find_upstream_modules(imported))
+    assert cycles == []

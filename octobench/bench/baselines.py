@@ -243,19 +243,6 @@ def baseline(name: str) -> BaselineSpec:
     return REGISTRY.baseline(name)
 
 
-def resolve(policy: str) -> BaselineSpec:
-    """A registered baseline's spec, or, for an import path ``module:factory``, the spec of that
-    outside policy (:func:`octobench.bench.outside.outside_spec`)."""
-    if isinstance(policy, str) and ":" in policy:
-        from octobench.bench.outside import outside_spec
-
-        return outside_spec(policy)
-    if isinstance(policy, str) and policy not in registered() and "." in policy:
-        raise KeyError(f"policy {policy!r} is neither a registered baseline ({sorted(registered())}) "
-                       f"nor an import path module:factory (it has no ':')")
-    return baseline(policy)
-
-
 def compatible(env_id: str) -> list[str]:
     """Registered baselines that can act in ``env_id``."""
     from octobench.envs import EnvInfo

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from octobench.bench.baselines import BaselineSpec
+from octobench.bench.baselines import BaselineSpec, baseline, registered
 from octobench.envs import EnvInfo
 
 FORMS = ("batched", "dict")
@@ -192,3 +192,14 @@ class OutsidePolicy:
                              f"expected a dict with one action for each agent {agents}: "
                              f"{self._allowed()}")
         return [out[a] for a in agents]
+
+
+def resolve(policy: str) -> BaselineSpec:
+    """A registered baseline's spec, or, for an import path ``module:factory``, the spec of that
+    outside policy (:func:`outside_spec`)."""
+    if isinstance(policy, str) and ":" in policy:
+        return outside_spec(policy)
+    if isinstance(policy, str) and policy not in registered() and "." in policy:
+        raise KeyError(f"policy {policy!r} is neither a registered baseline ({sorted(registered())}) "
+                       f"nor an import path module:factory (it has no ':')")
+    return baseline(policy)

@@ -29,9 +29,9 @@ import numpy as np
 from tqdm import tqdm
 
 import octobench.envs
-from octobench.bench.baselines import Policy, registered, resolve
+from octobench.bench.baselines import Policy, registered
 from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, episode_metrics
-from octobench.bench.outside import OutsidePolicy
+from octobench.bench.outside import OutsidePolicy, resolve
 from octobench.bench.results import EpisodeStore, read_manifest, write_manifest
 from octobench.envs import EnvInfo
 

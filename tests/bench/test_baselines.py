@@ -16,8 +16,8 @@ from octobench.bench.baselines import (
     BaselineSpec,
     PluginError,
     installed_entry_points,
-    resolve,
 )
+from octobench.bench.outside import resolve
 
 ONE = "octobench/forage-1arm-v0"
 OCTOBENCH_BASELINES = ["random", "greedy", "q-policy", "ppo-central", "ppo-decentral", "e2e"]
