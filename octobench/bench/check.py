@@ -68,7 +68,7 @@ import numpy as np
 
 from octobench.bench.leaderboard import compact_ranges, leaderboard_file
 from octobench.bench.metrics import FLOAT, METRICS, METRICS_DECLARED, OBSTACLE_METRIC_NAMES
-from octobench.bench.results import package_versions
+from octobench.bench.results import MANIFEST_NAME, package_versions, read_manifest
 from octobench.bench.runner import DEFAULT_ENVS, BenchConfig, Unit, evaluate_detailed, units
 from octobench.files import atomic_write_text
 
@@ -249,12 +249,12 @@ def version_warnings(keys: Iterable[str], leaderboards: Path = LEADERBOARDS,
     differ: dict[tuple[str, str | None], list[str]] = {}
     missing = []
     for run_id in sorted(runs):
-        manifest = results / run_id / "manifest.json"
+        manifest = results / run_id / MANIFEST_NAME
         if not manifest.is_file():
             missing.append(f"warning: {manifest} (the run behind {', '.join(sorted(runs[run_id]))}) "
                            f"is missing; its package versions cannot be compared")
             continue
-        for name, version in sorted(json.loads(manifest.read_text()).get("packages", {}).items()):
+        for name, version in sorted(read_manifest(manifest.parent).get("packages", {}).items()):
             if name in installed and installed[name] != version:
                 differ.setdefault((name, version), []).append(str(manifest.parent))
     lines = [f"warning: {name} {installed[name]} is installed, {version} in the manifest of "

@@ -116,8 +116,7 @@ class OctopusParallelEnv(ParallelEnv):
     and attribute, default True): add the nested ``episode`` dict on the last step (see Info);
     set it False for torchrl::
 
-        env = octobench.make(id)
-        env.episode_dict = False
+        env = octobench.make(id, episode_dict=False)
         env = torchrl.envs.PettingZooWrapper(env, categorical_actions=True, return_state=True)
 
     >>> import octobench
@@ -235,9 +234,8 @@ class OctopusParallelEnv(ParallelEnv):
                              "reflex": bool(contact.reflex[0, i]),
                              "encounters": int(contact.encounters[0, i]),
                              "overcome": int(contact.overcome[0, i])})
-            info["episode_return"] = totals["episode_return"]
-            info["episode_arm_return"] = float(ep["arm_return"][0, i])
             info.update(totals)
+            info["episode_arm_return"] = float(ep["arm_return"][0, i])
             infos[agent] = info
         return infos
 
