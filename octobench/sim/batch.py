@@ -35,6 +35,7 @@ from octobench.sim.errors import SimulationDivergedError
 from octobench.sim.kernels import HEALTH_QUANTITIES
 from octobench.sim.muscles import muscle_loads
 from octobench.sim.rod import rod_parameters
+from octobench.sim.settle import SettleProgress, settle_batch
 from octobench.sim.statics import static_map
 from octobench.sim.stepper import (
     advance_batch,
@@ -270,41 +271,65 @@ class ArmBatch:
         is independent of the rest of the batch.
 
         Returns the tip of every arm at the end of each sample, (S, B, 2) in m (a settled arm's
-        tip repeats), and the time each arm advanced (B,). One call replaces S calls of
-        :meth:`advance` at a fraction of the Python cost; on divergence the whole batch is
-        restored to its state before the call."""
+        tip repeats), and the time each arm advanced (B,). The whole call is one compiled call,
+        ``prange`` over the arms (:func:`~octobench.sim.settle.settle_batch`), bit for bit a loop
+        of :meth:`advance` calls of one sample each; on divergence the whole batch is restored to
+        its state before the call and the error names the failure that loop would meet first."""
         for name, value in (("max_duration", max_duration), ("sample_every", sample_every),
                             ("settle_speed", settle_speed), ("min_duration", min_duration)):
             _check_duration(value, name)
         if sample_every == 0:
             raise ValueError("sample_every = 0 is invalid: expected a finite number > 0 s")
         n_samples = max(1, math.ceil(max_duration / sample_every - 1e-9))
-        tips = np.empty((n_samples, self.n_arms, 2))
-        elapsed = np.zeros(self.n_arms)
-        active = np.ones(self.n_arms, dtype=np.bool_)
-        backup = self._backup()
-        for k in range(n_samples):
-            self._integrate(sample_every, backup, active)
-            elapsed[active] += sample_every
-            tips[k] = self._state.position[:, :, -1]
-            if (k + 1) * sample_every >= min_duration - 1e-12:
-                v = self._state.velocity
-                active &= np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2).max(axis=1) > settle_speed
-                if not active.any():
-                    return tips[: k + 1], elapsed
-        return tips, elapsed
+        progress = SettleProgress.zeros(self.n_arms)
+        tips = self.advance_settling(progress, np.arange(self.n_arms), n_samples, n_samples,
+                                     sample_every, settle_speed, min_duration)
+        return tips, progress.elapsed
 
-    def _backup(self) -> tuple:
-        """What a call changes: restored when it diverges."""
-        return (self._state.copy(), self._time.copy(), self._drive.ramp_elapsed.copy(),
-                self._contact.stats.copy(), self._contact.reflex_offset.copy())
+    def advance_settling(self, progress: SettleProgress, rows: np.ndarray, max_samples: int,
+                         slice_samples: int, sample_every: float, settle_speed: float,
+                         min_duration: float) -> np.ndarray:
+        """:meth:`advance_until_settled` by slices, for callers that change one arm's commands
+        while others move: advance the arms ``rows`` by at most ``slice_samples`` samples each
+        within their settle runs of at most ``max_samples`` samples, which ``progress`` records
+        (:class:`~octobench.sim.settle.SettleProgress`: ``restart`` an arm's run after commanding
+        it). Arms are independent, so an arm's motion is bit for bit the same however its run is
+        sliced. Returns the tips (S, B, 2) in m after each sample of the call (meaningful in
+        ``rows`` only; an arm's repeats after its last sample). Arguments are trusted (no
+        checks); on divergence the batch and ``progress`` are restored and the error names the
+        failure a sample-by-sample loop would meet first."""
+        rows = np.asarray(rows, dtype=np.int64)
+        n_steps, dt = self._substeps(sample_every)
+        tips = np.empty((slice_samples, self.n_arms, 2))
+        status = np.zeros((self.n_arms, 4))
+        backup = self._backup(rows)
+        saved = [a[rows] for a in progress]
+        ran = settle_batch(self.params, self._rod, self._drive, self._ends, self._contact,
+                           self._reflex, n_steps, dt, float(sample_every), int(max_samples),
+                           int(slice_samples), float(settle_speed), float(min_duration), rows,
+                           self._time, progress, tips, status)
+        failed = rows[status[rows, 0] != 0]
+        if failed.size:
+            for target, value in zip(progress, saved, strict=True):
+                target[rows] = value
+            first = failed[np.lexsort((failed, status[failed, 1], status[failed, 3]))[0]]
+            self._fail(first, status[first, :3], dt, backup)
+        return tips[:ran]
+
+    def _backup(self, rows: np.ndarray | slice = slice(None)) -> tuple:
+        """What a call changes in the arms ``rows`` (default all): restored when it diverges."""
+        return (rows, [a[rows].copy() for a in self._changed()])
+
+    def _changed(self) -> tuple:
+        """The arrays a compiled call writes."""
+        return (*self._state, self._time, self._drive.ramp_elapsed, self._contact.stats,
+                self._contact.reflex_offset)
 
     def _integrate(self, duration: float, backup: tuple,
                    active: np.ndarray | None = None) -> None:
         """One compiled call over ``duration`` for the ``active`` arms (default all); on
         divergence restore ``backup`` and raise."""
-        n_steps = max(1, math.ceil(duration / self.config.dt - 1e-9))
-        dt = duration / n_steps
+        n_steps, dt = self._substeps(duration)
         status = np.zeros((self.n_arms, 3))
         if active is None:
             active = np.ones(self.n_arms, dtype=np.bool_)
@@ -313,20 +338,27 @@ class ArmBatch:
         failed = np.flatnonzero(status[:, 0])
         if failed.size:
             arm = int(failed[np.argmin(status[failed, 1])])  # the earliest to diverge
-            code, step, value = status[arm]
-            t_fail = self._time[arm] + step * dt
-            state, *arrays = backup
-            for target, saved in zip(self._state, state, strict=True):
-                target[:] = saved
-            for target, saved in zip((self._time, self._drive.ramp_elapsed, self._contact.stats,
-                                      self._contact.reflex_offset), arrays, strict=True):
-                target[:] = saved
-            raise SimulationDivergedError(
-                arm, float(t_fail), HEALTH_QUANTITIES[int(code)], float(value),
-                f"dt = {dt:.3g} s; the explicit stability limit of the default arm is about "
-                f"{STABILITY_LIMIT_DT:.2g} s. The batch was restored to its state before the call.")
+            self._fail(arm, status[arm], dt, backup)
         self._time[active] += duration
         self._drive.ramp_elapsed[active] += duration
+
+    def _substeps(self, duration: float) -> tuple[int, float]:
+        """ceil(duration / dt) equal substeps of at most ``config.dt``: (count, length)."""
+        n_steps = max(1, math.ceil(duration / self.config.dt - 1e-9))
+        return n_steps, duration / n_steps
+
+    def _fail(self, arm: int, status: np.ndarray, dt: float, backup: tuple) -> None:
+        """Restore ``backup`` and raise the divergence of ``arm``: ``status`` is (code, substep,
+        value) of its failed health check, the substep counted from its clock's present time."""
+        code, step, value = status
+        t_fail = self._time[arm] + step * dt
+        rows, arrays = backup
+        for target, saved in zip(self._changed(), arrays, strict=True):
+            target[rows] = saved
+        raise SimulationDivergedError(
+            int(arm), float(t_fail), HEALTH_QUANTITIES[int(code)], float(value),
+            f"dt = {dt:.3g} s; the explicit stability limit of the default arm is about "
+            f"{STABILITY_LIMIT_DT:.2g} s. The batch was restored to its state before the call.")
 
     # ---- read-out (copies) --------------------------------------------------------------------
     @property
