@@ -21,6 +21,7 @@ see :meth:`octobench.sim.ArmBatch.set_clamped_end`).
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from typing import NamedTuple
 
@@ -29,10 +30,21 @@ import torch
 
 from octobench.control.cost import activation_energy_weights, activation_increase
 from octobench.control.nnes import NNESController
-from octobench.sim import NO_SECTION, ArmBatch, ArmConfig, rod_parameters, static_map
+from octobench.sim import (
+    NO_SECTION,
+    ArmBatch,
+    ArmConfig,
+    SimulationDivergedError,
+    rod_parameters,
+    static_map,
+)
+from octobench.sim.settle import SettleProgress
 
 #: Dynamic physics: how often the simulated tip is checked against the targets (s).
 DYNAMIC_SAMPLE_S = 0.005
+#: Dynamic physics, pipelined schedule: samples per compiled call between two rounds of queries
+#: (0.1 s of simulated time; see :meth:`Reacher._run_reaches`).
+DYNAMIC_SLICE_SAMPLES = 20
 #: Queries are padded to at least this many rows: torch's CPU matmul rounds rows of 1-5 differently
 #: from rows of a larger batch (2e-7), which would make an episode's outcome depend on which other
 #: episodes share its batch. From 6 rows on a row's result is independent of the batch
@@ -176,9 +188,32 @@ class Reacher:
     def _simulate(self, targets: np.ndarray, valid: np.ndarray, capture_radius: float,
                   budget_s: float, settle_speed: float, obstacles: np.ndarray, reflex: bool,
                   reflex_increase: float, reflex_time: float) -> ReachOutcome:
-        """:meth:`dynamic` without the memo. An arm's shape is taken when its last motor step
-        ends (the batch holds it while the others go on), so nothing of an arm's outcome
-        depends on the other arms of the batch."""
+        """:meth:`dynamic` without the memo, by the :func:`_run_reaches` schedules: pipelined,
+        and in lockstep to name the divergence if the pipelined run meets one."""
+        args = (targets, valid, capture_radius, budget_s, settle_speed, obstacles, reflex,
+                reflex_increase, reflex_time)
+        try:
+            return self._run_reaches(*args, lockstep=False)
+        except SimulationDivergedError:
+            pass
+        return self._run_reaches(*args, lockstep=True)
+
+    def _run_reaches(self, targets: np.ndarray, valid: np.ndarray, capture_radius: float,
+                     budget_s: float, settle_speed: float, obstacles: np.ndarray, reflex: bool,
+                     reflex_increase: float, reflex_time: float, lockstep: bool) -> ReachOutcome:
+        """Every arm's greedy sequence of motor steps in one :class:`ArmBatch`. An arm's shape is
+        taken when its last motor step ends, so nothing of an arm's outcome depends on the other
+        arms of the batch.
+
+        **Decision (schedule).** Pipelined (``lockstep=False``), an arm starts its next motor
+        step as soon as its last one has settled: the batch advances by slices of
+        :data:`DYNAMIC_SLICE_SAMPLES` samples in one compiled call (``prange`` over the arms in flight), and
+        between slices the arms whose step ended get their next NN-ES query. In lockstep, the
+        schedule the outcomes were first recorded with, every motor step waits for the batch's
+        slowest arm and the arms already done settle again. Each arm sees the same commands and
+        samples either way (arms are independent, queries row-stable), so the outcomes are bit
+        for bit the same; only which divergence is met first may differ, so a divergence is
+        reported as the lockstep schedule meets it."""
         alpha, energy, captured, remaining = self._start(valid)
         n_arms, length = len(alpha), self.arm.length
         sim_time = np.zeros(n_arms)
@@ -194,23 +229,38 @@ class Reacher:
             batch.set_obstacles(_sections_in_m(obstacles[moving], length))
             batch.set_reflex(bool(reflex), reflex_increase, reflex_time)
         row = np.full(n_arms, -1)
-        row[moving] = np.arange(moving.size)
-        ramp = self.arm.activation_ramp_time
-        while remaining.any():
-            a, m, new, cost = self._next_targets(alpha, targets, remaining)
-            alpha[a], remaining[a, m] = new, False
-            energy[a] += cost
-            batch.set_activations(new, indices=row[a])
-            batch.reset_contact_stats()
-            tips, elapsed = batch.advance_until_settled(budget_s, DYNAMIC_SAMPLE_S,
-                                                        settle_speed * length, ramp)
-            miss = np.hypot(*np.moveaxis(tips[:, row[a]] / length - targets[a, m], -1, 0))
-            hit = (miss <= capture_radius).any(axis=0)
-            captured[a, m] |= hit
-            sim_time[a] += elapsed[row[a]]
+        every = np.arange(moving.size)
+        row[moving] = every
+        max_samples = max(1, math.ceil(budget_s / DYNAMIC_SAMPLE_S - 1e-9))
+        slice_samples = max_samples if lockstep else DYNAMIC_SLICE_SAMPLES
+        progress = SettleProgress.zeros(moving.size)
+        item = np.zeros(n_arms, dtype=np.int64)      # the target of the motor step in flight
+        hit = np.zeros(n_arms, dtype=bool)
+        flying = np.zeros(n_arms, dtype=bool)
+        while flying.any() or remaining.any():
+            idle = remaining.any(axis=1) & ~flying
+            if idle.any() and not (lockstep and flying.any()):
+                a, m, new, cost = self._next_targets(alpha, targets, remaining & idle[:, None])
+                alpha[a], remaining[a, m] = new, False
+                energy[a] += cost
+                batch.set_activations(new, indices=row[a])
+                batch.reset_contact_stats(row[a])
+                item[a], hit[a], flying[a] = m, False, True
+                progress.restart(every if lockstep else row[a])  # lockstep: the done arms too
+            a = np.flatnonzero(flying)
+            tips = batch.advance_settling(progress, every if lockstep else row[a], max_samples,
+                                          slice_samples, DYNAMIC_SAMPLE_S, settle_speed * length,
+                                          self.arm.activation_ramp_time)
+            miss = np.hypot(*np.moveaxis(tips[:, row[a]] / length - targets[a, item[a]], -1, 0))
+            hit[a] |= (miss <= capture_radius).any(axis=0)
+            ended = a[progress.done[row[a]]]
+            captured[ended, item[ended]] |= hit[ended]
+            sim_time[ended] += progress.elapsed[row[ended]]
             if felt:
-                _add_contact(contact, a, hit, batch.contact_stats, row[a], self.arm.n_elements)
-            finished = a[~remaining[a].any(axis=1)]
+                _add_contact(contact, ended, hit[ended], batch.contact_stats, row[ended],
+                             self.arm.n_elements)
+            flying[ended] = False
+            finished = ended[~remaining[ended].any(axis=1)]
             shape[finished] = batch.centrelines[row[finished]] / length
         return ReachOutcome(captured, energy, alpha, shape, sim_time, contact)
 

@@ -7,7 +7,7 @@ import pytest
 from octobench.control import default_controller, default_workspace
 from octobench.control.cost import activation_energy_weights
 from octobench.control.primitives import MIN_QUERY_ROWS, Reacher, row_stable
-from octobench.sim import rod_parameters, static_map
+from octobench.sim import SimulationDivergedError, rod_parameters, static_map
 from octobench.sim.profiles import smooth_random_activations
 from octobench.tasks import forage_1arm
 
@@ -193,3 +193,44 @@ def test_dynamic_arm_does_not_depend_on_its_batch(reacher, dynamic_runs):
     np.testing.assert_array_equal(alone.captured[0], together.captured[0])
     assert alone.sim_time[0] == together.sim_time[0]
     np.testing.assert_allclose(alone.centreline[0], together.centreline[0], atol=1e-9)
+
+
+# ---- dynamic schedules ---------------------------------------------------------------------------
+def _reach_problems(seed: int, n_arms: int = 10, n_items: int = 3):
+    """Random targets in W, some arms with an obstacle section above them (L0, arm frame)."""
+    rng = np.random.default_rng(seed)
+    targets = default_workspace().sample_uniform(rng, n_arms * n_items).reshape(n_arms, n_items, 2)
+    valid = rng.random((n_arms, n_items)) < 0.7
+    valid[0] = False
+    obstacles = np.zeros((n_arms, 1, 5))
+    obstacles[1::2, 0] = np.column_stack([np.ones(n_arms // 2), rng.uniform(0.2, 0.8, n_arms // 2),
+                                          rng.uniform(0.3, 0.5, n_arms // 2),
+                                          rng.uniform(0.05, 0.15, n_arms // 2),
+                                          np.zeros(n_arms // 2)])
+    return targets, valid, obstacles
+
+
+@pytest.mark.parametrize("seed, reflex", [(0, False), (1, True)])
+def test_the_pipelined_schedule_equals_lockstep_bit_for_bit(reacher, seed, reflex):
+    targets, valid, obstacles = _reach_problems(seed)
+    runs = [reacher._run_reaches(targets, valid, RADIUS, 8.0, 0.01, obstacles, reflex, 0.5, 0.5,
+                                 lockstep=lockstep) for lockstep in (False, True)]
+    assert runs[0].contact.encounters.sum() > 0
+    for name in runs[0]._fields[:-1]:
+        np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name), err_msg=name)
+    for x, y in zip(runs[0].contact, runs[1].contact, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_a_divergence_is_reported_as_the_lockstep_schedule_meets_it(reacher):
+    """Obstacles overlapping the resting arms make them diverge."""
+    targets, valid, obstacles = _reach_problems(2)
+    obstacles[:, 0] = [1.0, 0.5, 0.1, 0.1, 0.0]
+    errors = []
+    for run in (lambda: reacher._run_reaches(targets, valid, RADIUS, 8.0, 0.01, obstacles, False,
+                                             0.5, 0.5, lockstep=True),
+                lambda: reacher.dynamic(targets, valid, RADIUS, 8.0, 0.01, obstacles)):
+        with pytest.raises(SimulationDivergedError) as info:
+            run()
+        errors.append(str(info.value))
+    assert errors[0] == errors[1]
