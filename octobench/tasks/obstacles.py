@@ -24,7 +24,7 @@ from octobench.tasks.geometry import arm_frames, inside_polygon
 from octobench.tasks.scenarios import MAX_DRAWS, Region
 
 SPHERE, BOX = OBSTACLE_SHAPES.index("sphere"), OBSTACLE_SHAPES.index("box")
-_FLAT = 1e-12  # a direction component below this is parallel to the slab
+FLAT = 1e-12  # a direction component below this is parallel to the slab
 
 
 class Obstacles(NamedTuple):
@@ -53,7 +53,7 @@ def _slab(origin: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray
           ) -> tuple[np.ndarray, np.ndarray]:
     """Interval [t0, t1] of the parameter t for which origin + t step lies in [lo, hi] along one
     axis; (-inf, inf) or empty (t0 > t1) when ``step`` is 0."""
-    flat = np.abs(step) < _FLAT
+    flat = np.abs(step) < FLAT
     with np.errstate(divide="ignore", invalid="ignore"):
         a, b = (lo - origin) / step, (hi - origin) / step
     inside = (lo <= origin) & (origin <= hi)

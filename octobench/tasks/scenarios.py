@@ -10,6 +10,7 @@ the start with replacement and redraws items reachable at the start.
 
 from __future__ import annotations
 
+import functools
 from typing import Protocol
 
 import numpy as np
@@ -28,6 +29,15 @@ class Region(Protocol):
 
     @property
     def extent(self) -> tuple[float, float, float, float]: ...
+
+
+class FixedRegion:
+    """A region with its extent read once: the samplers ask for it at every draw, and the
+    workspace computes it from its whole grid each time."""
+
+    def __init__(self, region: Region) -> None:
+        self.contains = region.contains
+        self.extent = region.extent
 
 
 def forage_1arm(**overrides: object) -> ForagingConfig:
@@ -77,8 +87,10 @@ def _heights(rng: np.random.Generator, n: int, workspace: Region, crawl_step: fl
     raise ValueError("no food height in [0, max height of W] is reachable from the grid")
 
 
+@functools.lru_cache(maxsize=16)
 def grid_points_in_arena(config: ForagingConfig) -> np.ndarray:
-    """(K, 2) grid points (x, z) inside the arena other than the start, in a fixed order."""
+    """(K, 2) grid points (x, z) inside the arena other than the start, in a fixed order
+    (read-only: cached per config, every reset draws from it)."""
     step = config.crawl_step
     poly = np.asarray(config.arena, dtype=np.float64)
     lo, hi = poly.min(axis=0), poly.max(axis=0)
@@ -88,7 +100,9 @@ def grid_points_in_arena(config: ForagingConfig) -> np.ndarray:
     ii, jj = np.meshgrid(i, j, indexing="ij")
     pts = start + step * np.stack([ii.ravel(), jj.ravel()], axis=1)
     keep = inside_polygon(pts, poly) & ((ii.ravel() != 0) | (jj.ravel() != 0))
-    return pts[keep]
+    points = pts[keep]
+    points.flags.writeable = False
+    return points
 
 
 def sample_food(config: ForagingConfig, workspace: Region, rng: np.random.Generator) -> np.ndarray:
