@@ -33,6 +33,7 @@ import io
 import json
 import shutil
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from itertools import chain
 from pathlib import Path
@@ -249,11 +250,20 @@ def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
 
 
 def train_baseline(policy: str, *, env_id: str, seed: int, iterations: int | None, out_dir: Path,
-                   progress: bool = True) -> BaselineTrainResult:
+                   progress: bool = True, overrides: Mapping[str, object] | None = None
+                   ) -> BaselineTrainResult:
     """``octobench train POLICY ID`` (the registry's ``train``): :meth:`PPOConfig.for_env` with
-    ``iterations`` (None: :attr:`PPOConfig.iterations`), trained into ``out_dir``."""
+    ``iterations`` (None: :attr:`PPOConfig.iterations`) and ``overrides`` (PPOConfig fields,
+    ``--set``; lists become tuples), trained into ``out_dir``."""
     iterations = iterations or PPOConfig.iterations
-    config = PPOConfig.for_env(policy, env_id, seed=seed, iterations=iterations)
+    settings = {name: tuple(v) if isinstance(v, list) else v for name, v in (overrides or {}).items()}
+    fixed = {"policy", "env_id", "seed", "iterations"}
+    allowed = sorted(f.name for f in dataclasses.fields(PPOConfig) if f.name not in fixed)
+    unknown = sorted(set(settings) - set(allowed))
+    if unknown:
+        raise ValueError(f"training settings {unknown} are invalid for {policy}: expected PPOConfig "
+                         f"fields {allowed}")
+    config = PPOConfig.for_env(policy, env_id, seed=seed, iterations=iterations, **settings)
     result = train(config, out_dir, progress=progress)
     return BaselineTrainResult(checkpoint=result.checkpoint, iterations=iterations,
                                env_steps=result.env_steps, wall_s=result.wall_s, stats=result.stats,

@@ -189,8 +189,8 @@ def test_train_serves_any_trainable_baseline_and_ships_it(fake_trained, tmp_path
     assert f"shipped as {shipped}" in out
     info = json.loads(shipped.with_suffix(".json").read_text())
     assert info == {"iterations": 7, "command": f"octobench train fake {ONE} --seed 3 --iterations 7 --ship",
-                    "config": {"env_id": ONE}}
-    assert json.loads((run / "train.json").read_text()) == info
+                    "config": {"env_id": ONE}, "env_steps": 11, "wall_s": 0.5}
+    assert json.loads((run / "train.json").read_text()) == {**info, "checkpoint": "weights.bin"}
     assert shipped.read_bytes() == bytes([3])
     assert (fake_trained / "fake" / "forage-1arm-v0" / "seed_3.curves.csv").is_file()
     assert (run / "curves.csv").is_file()

@@ -73,9 +73,12 @@ class TrainResult:
 
 class Trainer(Protocol):
     def __call__(self, *, env_id: str, seed: int, iterations: int | None, out_dir: Path,
-                 progress: bool) -> TrainResult:
+                 progress: bool, overrides: Mapping[str, Any] | None = None) -> TrainResult:
         """Train on ``env_id`` from ``seed`` for ``iterations`` (None: the baseline's default
-        budget) into ``out_dir``."""
+        budget) into ``out_dir``. ``overrides``: training settings by name (``octobench train
+        --set``, ``octobench sweep --set``); it is passed only when not empty, so a trainer
+        without settings may omit the argument, and one with settings raises ValueError naming
+        an unknown one."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -134,9 +137,14 @@ def env_name(env_id: str) -> str:
     return env_id.split("/", 1)[-1]
 
 
-def train_command(policy: str, env_id: str, seed: int, iterations: int) -> str:
-    """The CLI command that rebuilds a shipped checkpoint."""
-    return f"octobench train {policy} {env_id} --seed {seed} --iterations {iterations} --ship"
+def train_command(policy: str, env_id: str, seed: int, iterations: int,
+                  overrides: Mapping[str, Any] | None = None) -> str:
+    """The CLI command that rebuilds a shipped checkpoint (``overrides``: its ``--set`` values)."""
+    import json
+
+    settings = "".join(f" --set {name}={json.dumps(value, separators=(',', ':'))}"
+                       for name, value in (overrides or {}).items())
+    return f"octobench train {policy} {env_id} --seed {seed} --iterations {iterations}{settings} --ship"
 
 
 class PluginError(RuntimeError):

@@ -18,6 +18,7 @@ import pandas as pd
 
 from octobench.bench import plots, tables
 from octobench.bench.baselines import baseline, env_name, registered, train_command
+from octobench.bench.executors import Executor
 from octobench.bench.leaderboard import compare_rows, leaderboard_rows, update_leaderboard
 from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, long_format
 from octobench.bench.results import EpisodeStore, export_marl_eval, read_manifest
@@ -59,7 +60,10 @@ def format_tables(df: pd.DataFrame) -> str:
     return "\n".join(out)
 
 
-def write_plots(df: pd.DataFrame, directory: Path) -> list[Path]:
+def write_plots(df: pd.DataFrame, directory: Path, curves: pd.DataFrame | None = None) -> list[Path]:
+    """Box plots per env id, the obstacle bars, and the learning curves: ``curves`` (long format,
+    :func:`learning_curve_frame`'s columns), by default the shipped checkpoints' of the run's
+    trained policies."""
     directory.mkdir(parents=True, exist_ok=True)
     written = []
     for env_id in sorted(df["env_id"].unique()):
@@ -71,7 +75,8 @@ def write_plots(df: pd.DataFrame, directory: Path) -> list[Path]:
         path = directory / "obstacles-food.png"
         plots.obstacle_bars(df).savefig(path, dpi=110, bbox_inches="tight")
         written.append(path)
-    curves = learning_curve_frame(sorted(df["policy"].unique()), sorted(df["env_id"].unique()))
+    if curves is None:
+        curves = learning_curve_frame(sorted(df["policy"].unique()), sorted(df["env_id"].unique()))
     if len(curves):
         fig = plots.learning_curves(curves)
         path = directory / "learning-curves.png"
@@ -88,41 +93,70 @@ CURVE_BIN = 10
 
 def learning_curve_frame(policies: list[str], env_ids: list[str]) -> pd.DataFrame:
     """The shipped checkpoints' learning curves (``seed_<s>.curves.csv``) of the trained
-    baselines among ``policies``, in long format, averaged per seed over bins of
-    :data:`CURVE_BIN` iterations."""
+    baselines among ``policies``, in long format (:func:`binned_curves`)."""
     trained = {name: spec for name, spec in registered().items() if spec.trains}
-    frames = []
-    for policy in (p for p in policies if p in trained):
-        for env_id in env_ids:
-            for path in sorted(trained[policy].checkpoint_dir(env_id).glob("seed_*.curves.csv")):
-                frame = pd.read_csv(path)
-                # team metrics only: rsl-rl's mean_reward is per row, so per arm for decentral
-                frame = frame[frame["metric"].isin(["food_collected_pct", "net_energy"])]
-                frame["step"] = (frame["step"] // CURVE_BIN) * CURVE_BIN
-                frame = frame.groupby(["step", "metric"], as_index=False)["value"].mean()
-                frame["policy"], frame["env_id"] = policy, env_id
-                frame["train_seed"] = int(path.name.split("_")[1].split(".")[0])
-                frames.append(frame)
+    frames = [binned_curves(path, policy, env_id, int(path.name.split("_")[1].split(".")[0]))
+              for policy in policies if policy in trained for env_id in env_ids
+              for path in sorted(trained[policy].checkpoint_dir(env_id).glob("seed_*.curves.csv"))]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
+def binned_curves(path: Path, policy: str, env_id: str, train_seed: int) -> pd.DataFrame:
+    """One training run's learning curves (a ``curves.csv``): the team metrics, averaged over
+    bins of :data:`CURVE_BIN` iterations, labelled with the policy, env id and seed."""
+    frame = pd.read_csv(path)
+    # team metrics only: rsl-rl's mean_reward is per row, so per arm for decentral
+    frame = frame[frame["metric"].isin(["food_collected_pct", "net_energy"])]
+    frame["step"] = (frame["step"] // CURVE_BIN) * CURVE_BIN
+    frame = frame.groupby(["step", "metric"], as_index=False)["value"].mean()
+    frame["policy"], frame["env_id"], frame["train_seed"] = policy, env_id, train_seed
+    return frame
+
+
+class RunFailedError(RuntimeError):
+    """Units of a run raised; the others are stored. ``text`` is the run's report (its tables and
+    the failed units with their errors), printed before the command exits with status 1."""
+
+    def __init__(self, text: str) -> None:
+        super().__init__(text)
+        self.text = text
+
+
 def bench(config: BenchConfig, run_id: str | None = None, resume: bool = False,
-          root: Path = RESULTS, progress: bool = True) -> str:
+          root: Path = RESULTS, progress: bool = True, executor: Executor | None = None) -> str:
+    """``octobench bench``: the run into ``root/run_id`` on ``executor`` (None: local), then its
+    tables and plots. :class:`RunFailedError` when a unit raised."""
     run_id = run_id or datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = root / run_id
-    store, manifest, skipped = run_bench(config, run_dir, resume=resume, progress=progress)
-    df = store.frame()
+    store, manifest, skipped = run_bench(config, run_dir, resume=resume, progress=progress,
+                                         executor=executor)
+    text = report(run_id, run_dir, store.frame(), manifest, skipped)
+    if manifest["failed"]:
+        raise RunFailedError(text)
+    return text
+
+
+def report(run_id: str, run_dir: Path, df: pd.DataFrame, manifest: dict, skipped: list[str],
+           curves: pd.DataFrame | None = None) -> str:
+    """What ``bench`` and ``sweep`` print: the tables, what was skipped, the plots written, and
+    the units that failed with their errors (also in the manifest's ``failed``)."""
+    failed = [f"FAILED: {f['unit']}: {f['error'].rstrip()}" for f in manifest["failed"]]
+    if failed:
+        failed.append(f"{len(manifest['failed'])} unit(s) failed; the others are stored. Fix the "
+                      f"cause and rerun the same command with --run-id {run_id} --resume to "
+                      f"compute only what is missing.")
     if df.empty:
         return "\n".join([f"run {run_id}: nothing to evaluate (no compatible policy and env, or no "
-                           f"checkpoint)", *[f"skipped: {s}" for s in skipped]])
+                           f"checkpoint)", *[f"skipped: {s}" for s in skipped], *failed])
     export_marl_eval(df, run_dir / "marl_eval.json")
-    written = write_plots(df, run_dir / "plots")
+    written = write_plots(df, run_dir / "plots", curves)
     episodes = len(df.drop_duplicates(["env_id", "policy", "train_seed", "episode_seed"]))
     lines = [f"run {run_id}: {episodes} episodes in "
-             f"{manifest['wall_time_s']:.1f} s -> {run_dir}", format_tables(df)]
+             f"{manifest['wall_time_s']:.1f} s on {manifest['executor']} -> {run_dir}",
+             format_tables(df)]
     lines += [f"skipped: {s}" for s in skipped]
     lines += [f"plot: {p}" for p in written]
-    return "\n".join(lines)
+    return "\n".join(lines + failed)
 
 
 def table(run_id: str, root: Path = RESULTS) -> str:
@@ -173,11 +207,13 @@ def eval_policy(policy: str, env_id: str, checkpoint: str | None, episodes: int,
     return format_tables(long_format(records))
 
 
-def train(policy: str, env_id: str, seed: int, iterations: int | None, out: Path | None, ship: bool,
-          progress: bool = True) -> str:
-    """Train one trainable baseline (its spec's ``train``); with ``ship`` copy the checkpoint,
-    its ``.json`` (statistics and the command) and its learning curves into the baseline's
-    checkpoints."""
+def train_run(policy: str, env_id: str, seed: int, iterations: int | None, out: Path,
+              overrides: dict | None = None, progress: bool = False) -> dict:
+    """Train one trainable baseline (its spec's ``train``) into ``out``: the checkpoint, its
+    ``curves.csv`` and, written last, ``train.json`` (statistics, the command that rebuilds it,
+    the config, ``checkpoint``: the file's path inside ``out``). Returns what ``train.json``
+    holds. ``octobench train`` and each training of ``octobench sweep`` run this same call, so
+    they give the same weights."""
     spec = baseline(policy)
     if spec.train is None:
         trainable = sorted(name for name, s in registered().items() if s.train is not None)
@@ -185,22 +221,40 @@ def train(policy: str, env_id: str, seed: int, iterations: int | None, out: Path
     if not spec.supports(EnvInfo.of(env_id)):
         raise ValueError(f"{policy} does not support {env_id}; see `octobench envs` and the "
                          f"baselines registry")
-    out = out or RESULTS / "train" / policy / env_name(env_id) / f"seed_{seed}"
+    extra = {"overrides": dict(overrides)} if overrides else {}
     result = spec.train(env_id=env_id, seed=seed, iterations=iterations, out_dir=out,
-                        progress=progress)
+                        progress=progress, **extra)
     if result.curves is not None:
-        result.curves.to_csv(out / "curves.csv", index=False)
-    info = {**result.stats, "command": train_command(policy, env_id, seed, result.iterations),
-            "config": result.config}
+        atomic_write_text(out / "curves.csv", result.curves.to_csv(index=False))
+    info = {**result.stats, "command": train_command(policy, env_id, seed, result.iterations,
+                                                     overrides),
+            "config": result.config, "env_steps": result.env_steps, "wall_s": result.wall_s,
+            "checkpoint": str(Path(result.checkpoint).relative_to(out))}
     atomic_write_text(out / "train.json", json.dumps(info, indent=2) + "\n")
-    lines = [f"trained {policy} on {env_id} seed {seed}: {result.env_steps} env steps in "
-             f"{result.wall_s:.0f} s -> {result.checkpoint}"]
-    if ship:
-        target = spec.checkpoint_path(env_id, seed)
-        atomic_write_bytes(target, result.checkpoint.read_bytes())
-        atomic_write_text(target.with_suffix(".json"), json.dumps(info, indent=2) + "\n")
-        if result.curves is not None:
-            atomic_write_text(target.with_name(f"seed_{seed}.curves.csv"),
-                              result.curves.to_csv(index=False))
-        lines.append(f"shipped as {target}")
+    return info
+
+
+def ship(policy: str, env_id: str, seed: int, out: Path) -> Path:
+    """Copy a training run of :func:`train_run` in ``out`` into the baseline's shipped
+    checkpoints: ``seed_<s>.pt``, ``.json`` and ``.curves.csv``."""
+    info = json.loads((out / "train.json").read_text())
+    target = baseline(policy).checkpoint_path(env_id, seed)
+    atomic_write_bytes(target, (out / info.pop("checkpoint")).read_bytes())
+    atomic_write_text(target.with_suffix(".json"), json.dumps(info, indent=2) + "\n")
+    if (out / "curves.csv").is_file():
+        atomic_write_text(target.with_name(f"seed_{seed}.curves.csv"),
+                          (out / "curves.csv").read_text())
+    return target
+
+
+def train(policy: str, env_id: str, seed: int, iterations: int | None, out: Path | None, ship_it: bool,
+          progress: bool = True, overrides: dict | None = None) -> str:
+    """``octobench train``: :func:`train_run` into ``out`` (default ``results/train/...``); with
+    ``ship_it`` also :func:`ship`."""
+    out = out or RESULTS / "train" / policy / env_name(env_id) / f"seed_{seed}"
+    info = train_run(policy, env_id, seed, iterations, out, overrides, progress)
+    lines = [f"trained {policy} on {env_id} seed {seed}: {info['env_steps']} env steps in "
+             f"{info['wall_s']:.0f} s -> {out / info['checkpoint']}"]
+    if ship_it:
+        lines.append(f"shipped as {ship(policy, env_id, seed, out)}")
     return "\n".join(lines)

@@ -30,6 +30,7 @@ from tqdm import tqdm
 
 import octobench.envs
 from octobench.bench.baselines import Policy, registered
+from octobench.bench.executors import Executor, LocalExecutor
 from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, episode_metrics
 from octobench.bench.outside import OutsidePolicy, resolve
 from octobench.bench.results import EpisodeStore, read_manifest, write_manifest
@@ -77,8 +78,17 @@ class BenchConfig:
 class Unit:
     env_id: str
     policy: str
+    """The registered baseline or outside policy that acts."""
     train_seed: int
     checkpoint: Path | None
+    variant: str = ""
+    """A sweep's training settings (``octobench sweep --set``), e.g. ``learning_rate=0.001``;
+    empty for the benchmark's own units."""
+
+    @property
+    def name(self) -> str:
+        """The records' ``policy``: the policy, with its variant in brackets if it has one."""
+        return f"{self.policy}[{self.variant}]" if self.variant else self.policy
 
 
 def units(config: BenchConfig) -> tuple[list[Unit], list[str]]:
@@ -228,7 +238,7 @@ def _run_batch(unit: Unit, info: EnvInfo, policy: Policy, seeds: list[int],
         try:
             out = batch.step(actions)
         except ValueError as exc:  # the batch names the row, arm and value at fault
-            raise ValueError(f"policy {unit.policy!r} on {unit.env_id}: {exc}") from exc
+            raise ValueError(f"policy {unit.name!r} on {unit.env_id}: {exc}") from exc
         newly = (out.terminated | out.truncated) & ~done
         tips = out.shapes[:, :, :, -1] - out.shapes[:, :, :, 0]      # (B, I, 2), L0
         tip_distance[~done] += np.hypot(tips[..., 0], tips[..., 1]).sum(axis=1)[~done]
@@ -239,7 +249,7 @@ def _run_batch(unit: Unit, info: EnvInfo, policy: Policy, seeds: list[int],
         done |= newly
     wall = (time.perf_counter() - start) / len(seeds)
     obstacle_metrics = OBSTACLE_METRIC_NAMES if cfg.n_obstacles else ()
-    records = [{"env_id": unit.env_id, "policy": unit.policy, "train_seed": unit.train_seed,
+    records = [{"env_id": unit.env_id, "policy": unit.name, "train_seed": unit.train_seed,
                 "episode_seed": int(seed),
                 **episode_metrics(int(stats["food_collected"][k]), cfg.n_food,
                                   float(stats["muscle_energy"][k]), int(stats["steps"][k]),
@@ -250,10 +260,52 @@ def _run_batch(unit: Unit, info: EnvInfo, policy: Policy, seeds: list[int],
     return records, {"arm_returns": arm_returns, "tip_distance": tip_distance}
 
 
-def run_bench(config: BenchConfig, run_dir: Path, resume: bool = False, progress: bool = True
-              ) -> tuple[EpisodeStore, dict, list[str]]:
-    """Evaluate every unit into ``run_dir`` (records + manifest). ``resume`` continues a run
-    directory with the same config; without it the directory must not hold a run yet."""
+def run_units(store: EpisodeStore, todo: list[Unit], seeds: list[int], batch_size: int,
+              executor: Executor | None = None, progress: bool = True) -> list[dict]:
+    """Evaluate the episodes of ``todo`` on ``seeds`` that ``store`` lacks, each unit one call of
+    ``executor`` (None: local), storing each unit's records as soon as it finishes. Returns the
+    failed units, ``{"unit": key, "error": ...}``; the others are stored whatever failed."""
+    done = store.done_keys()
+    work = {}
+    for unit in todo:
+        missing = [s for s in seeds if (unit.env_id, unit.name, unit.train_seed, s) not in done]
+        if missing:
+            work[unit] = missing
+    failed = []
+    executor = executor or LocalExecutor()
+    finished = executor.map(evaluate, sorted(work, key=unit_cost, reverse=True),
+                            lambda unit: (unit, work[unit], batch_size))
+    bar = tqdm(total=len(todo), initial=len(todo) - len(work), desc="bench", unit="unit",
+               disable=not progress)
+    with bar:
+        for unit, outcome in finished:
+            if outcome.ok:
+                store.append(outcome.value)
+            else:
+                failed.append({"unit": unit_key(unit), "error": outcome.error})
+            bar.update()
+    return failed
+
+
+def unit_key(unit: Unit) -> str:
+    """``env_id|policy|train_seed``, as tables, ``--only`` and failure reports name a unit."""
+    return f"{unit.env_id}|{unit.name}|{unit.train_seed}"
+
+
+def unit_cost(unit: Unit) -> float:
+    """A unit's relative cost, for the order the executors start units in (the longest first,
+    so that the last worker to finish is not the one that drew the longest unit last): arms x
+    (50 in dynamic physics)."""
+    config = octobench.envs.spec(unit.env_id).config()
+    return config.n_arms * (50.0 if config.physics == "dynamic" else 1.0)
+
+
+def run_bench(config: BenchConfig, run_dir: Path, resume: bool = False, progress: bool = True,
+              executor: Executor | None = None) -> tuple[EpisodeStore, dict, list[str]]:
+    """Evaluate every unit into ``run_dir`` (records + manifest) on ``executor`` (None: local).
+    ``resume`` continues a run directory with the same config, whichever executor started it;
+    without it the directory must not hold a run yet. The manifest's ``failed`` lists the units
+    that raised (their error included); ``--resume`` retries them."""
     run_dir = Path(run_dir)
     manifest_config = {**dataclasses.asdict(config), "episode_seeds": config.episode_seeds}
     if (run_dir / "manifest.json").exists():
@@ -264,22 +316,20 @@ def run_bench(config: BenchConfig, run_dir: Path, resume: bool = False, progress
         if _comparable(previous) != _comparable(manifest_config):
             raise ValueError(f"{run_dir} holds a run with another config; resume needs the same "
                              f"arguments (stored: {previous})")
+    executor = executor or LocalExecutor()
     store = EpisodeStore(run_dir)
     todo, skipped = units(config)
     seeds = config.episode_seeds
     started = write_manifest(run_dir, {"config": manifest_config, "seeds": seeds,
                                        "skipped": skipped})
     start = time.perf_counter()
-    done = store.done_keys()
-    for unit in tqdm(todo, desc="bench", unit="unit", disable=not progress):
-        missing = [s for s in seeds if (unit.env_id, unit.policy, unit.train_seed, s) not in done]
-        if missing:
-            store.append(evaluate(unit, missing, config.batch_size))
+    failed = run_units(store, todo, seeds, config.batch_size, executor, progress)
     # The commit and time the run started from: the tree may change while it runs.
     manifest = write_manifest(run_dir, {"config": manifest_config, "seeds": seeds,
                                         "skipped": skipped, "git": started["git"],
                                         "created": started["created"],
                                         "wall_time_s": time.perf_counter() - start,
+                                        **executor.describe(), "failed": failed,
                                         "units": [dataclasses.asdict(u) | {"checkpoint": str(u.checkpoint)}
                                                   for u in todo]})
     return store, manifest, skipped

@@ -1,23 +1,32 @@
 """``octobench speed env``: throughput of the foraging envs (issue targets: batched static
 >= 20,000 agent-steps/s on one core, one dynamic reach <= 50 ms, a 4-arm dynamic episode in
-seconds).
+seconds). Everything runs on one core (torch and numba limited to one thread) in this process,
+side by side, so the ratios are meaningful on a loaded machine.
 
-Everything runs on one core (torch and numba limited to one thread) in this process, side by
-side, so the ratios are meaningful on a loaded machine.
+``octobench speed bench``: the default benchmark (``octobench bench``) on the local executor and
+on a private Ray cluster, one after the other in this process, and whether their records agree
+(issue 15); with the model of the full leaderboard sweep's wall time on more cores.
 """
 
 from __future__ import annotations
 
 import contextlib
+import heapq
+import json
+import tempfile
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import numba
 import numpy as np
 import torch
 
 import octobench.envs
-from octobench.bench.baselines import act_on_dict, baseline
+from octobench.bench.baselines import act_on_dict, baseline, registered
+from octobench.bench.executors import RayExecutor
+from octobench.bench.results import EpisodeStore
+from octobench.bench.runner import BenchConfig, run_bench
 from octobench.control.primitives import Reacher
 from octobench.envs import EnvInfo
 from octobench.envs.core import shipped_controller, shipped_workspace
@@ -138,3 +147,70 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
         **episode,
         "threads": "torch 1, numba 1",
     }
+
+
+def speed_bench(episodes: int = 100, num_cpus: int = 2, cores: tuple[int, ...] = (1, 8, 64)) -> dict:
+    """The default benchmark (every registered baseline and shipped checkpoint on the static ids,
+    ``episodes`` each) on the local executor, then on a private Ray cluster of ``num_cpus`` CPUs.
+
+    ``ray_s`` is the run on the started cluster (the workers' imports and first loads included),
+    ``ray_start_s`` starting the cluster; ``identical``: every record equal apart from wall time.
+    ``sweep_model_s``: the expected wall time of the full leaderboard sweep (train every shipped
+    checkpoint again, then evaluate every unit) on each of ``cores``: :func:`sweep_model`."""
+    config = BenchConfig(episodes=episodes)
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        local, manifest, _ = run_bench(config, Path(tmp) / "local", progress=False)
+        local_s = time.perf_counter() - start
+        start = time.perf_counter()
+        executor = RayExecutor(num_cpus=num_cpus)
+        ray_start_s = time.perf_counter() - start
+        try:
+            start = time.perf_counter()
+            remote, _, _ = run_bench(config, Path(tmp) / "ray", progress=False, executor=executor)
+            ray_s = time.perf_counter() - start
+        finally:
+            executor.close()
+        identical = _comparable(local) == _comparable(remote)
+    unit_s = _unit_seconds(local)
+    overhead_s = max(0.0, ray_s * num_cpus - sum(unit_s)) / len(unit_s)
+    return {"units": len(manifest["units"]), "episodes": episodes, "local_s": local_s,
+            "ray_s": ray_s, "ray_start_s": ray_start_s, "ray_cpus": num_cpus,
+            "speedup": local_s / ray_s, "identical": identical,
+            "ray_overhead_per_unit_s": overhead_s,
+            "sweep_model_s": {str(n): sweep_model(_training_seconds(), unit_s, n, overhead_s)
+                              for n in cores}}
+
+
+def sweep_model(train_s: list[float], unit_s: list[float], cores: int, overhead_s: float) -> float:
+    """Wall time of trainings ``train_s``, then evaluation units ``unit_s``, each a task that
+    also pays ``overhead_s``, on ``cores`` workers: each phase scheduled longest task first on
+    the worker free first (as Ray starts the longest units first, ``runner.unit_cost``)."""
+    return sum(_makespan([t + overhead_s for t in tasks], cores) for tasks in (train_s, unit_s))
+
+
+def _makespan(tasks: list[float], cores: int) -> float:
+    free = [0.0] * cores
+    for task in sorted(tasks, reverse=True):
+        heapq.heappush(free, heapq.heappop(free) + task)
+    return max(free) if tasks else 0.0
+
+
+def _training_seconds() -> list[float]:
+    """The measured wall time of every shipped checkpoint's training (its ``seed_<s>.json``)."""
+    return [json.loads(path.read_text())["wall_s"]
+            for spec in registered().values() if spec.trains
+            for path in sorted(Path(spec.checkpoints).glob("*/*/seed_*.json"))]
+
+
+def _unit_seconds(store: EpisodeStore) -> list[float]:
+    """Each unit's evaluation time in a run (its records' wall times add up to it)."""
+    totals: dict[tuple, float] = {}
+    for record in store.records():
+        key = (record["env_id"], record["policy"], record["train_seed"])
+        totals[key] = totals.get(key, 0.0) + record["wall_time_s"]
+    return list(totals.values())
+
+
+def _comparable(store: EpisodeStore) -> str:
+    return json.dumps([{k: v for k, v in r.items() if k != "wall_time_s"} for r in store.records()])

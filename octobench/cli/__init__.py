@@ -12,8 +12,14 @@
                                         one episode rendered to an animation (.mp4 needs ffmpeg)
     octobench speed env [--json]        env throughput: batched, PettingZoo, dynamic reach/episode
     octobench bench [--envs ...] [--policies ...] [--episodes N] [--seeds ...] [--resume]
+                    [--executor local|ray [--address auto|HOST:PORT] [--num-cpus N]]
                                         the benchmark: tables, plots and results/<run id>/
-    octobench train POLICY ID --seed S  train a trainable baseline (--ship: into its shipped checkpoints)
+    octobench sweep --policies ... --envs ... [--seeds 0-4] [--set FIELD=V1,V2 ...] [--ship]
+                                        train every combination and evaluate each checkpoint
+                                        (the executor flags of bench): one run in results/
+    octobench speed bench [--json]      the default benchmark locally and on a 2-CPU Ray cluster
+    octobench train POLICY ID --seed S  train a trainable baseline (--ship: into its shipped checkpoints;
+                                        --set FIELD=VALUE: a training setting)
     octobench eval POLICY ID [--checkpoint FILE] [--episodes N] [--run-id RUN]
                                         one policy on one env id: a registered baseline, or an
                                         outside policy's import path module:factory

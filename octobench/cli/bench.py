@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -17,10 +18,31 @@ USER_ERRORS = (KeyError, ValueError, FileNotFoundError, FileExistsError)
 
 @contextlib.contextmanager
 def _user_errors() -> Iterator[None]:
+    from octobench.bench.bench_commands import RunFailedError
+    from octobench.bench.executors import MissingExtraError
+
     try:
         yield
-    except USER_ERRORS as exc:
+    except RunFailedError as exc:  # the report (tables and failures), then status 1
+        print(exc.text)
+        raise SystemExit(1) from None
+    except (*USER_ERRORS, MissingExtraError) as exc:
         raise SystemExit(message(exc)) from None
+    except KeyboardInterrupt:  # what finished is stored (octobench.bench.executors)
+        print("interrupted: the finished units are stored; rerun the same command with --resume "
+              "to compute only what is missing", file=sys.stderr)
+        raise SystemExit(130) from None
+
+
+@contextlib.contextmanager
+def _executor(args: argparse.Namespace) -> Iterator[object]:
+    from octobench.bench.executors import make_executor
+
+    executor = make_executor(args.executor, args.address, args.num_cpus)
+    try:
+        yield executor
+    finally:
+        executor.close()
 
 
 def _bench(args: argparse.Namespace) -> None:
@@ -31,15 +53,41 @@ def _bench(args: argparse.Namespace) -> None:
         kwargs = {k: tuple(v) for k, v in (("envs", args.envs), ("policies", args.policies),
                                            ("train_seeds", args.seeds)) if v}
         config = BenchConfig(episodes=args.episodes, **kwargs)
-        print(bench_commands.bench(config, run_id=args.run_id, resume=args.resume))
+        with _executor(args) as executor:
+            print(bench_commands.bench(config, run_id=args.run_id, resume=args.resume,
+                                       executor=executor))
+
+
+def _sweep(args: argparse.Namespace) -> None:
+    from octobench.bench.sweep import SweepConfig, parse_grid, parse_seeds, sweep
+
+    with _user_errors():
+        config = SweepConfig(policies=tuple(args.policies), envs=tuple(args.envs),
+                             seeds=parse_seeds(args.seeds), grid=parse_grid(args.set),
+                             iterations=args.iterations, episodes=args.episodes)
+        with _executor(args) as executor:
+            print(sweep(config, run_id=args.run_id, resume=args.resume, ship=args.ship,
+                        executor=executor))
+
+
+def _add_executor_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("--executor", choices=["local", "ray"], default="local",
+                     help="where units run: this process (default), or Ray tasks (octobench[ray])")
+    sub.add_argument("--address", default=None, help="ray: join a running cluster (auto, or "
+                     "HOST:PORT; default: start a private one on this machine)")
+    sub.add_argument("--num-cpus", type=int, default=None,
+                     help="ray: CPUs of the private cluster (default: all of this machine's)")
 
 
 def _train(args: argparse.Namespace) -> None:
     from octobench.bench.bench_commands import train
+    from octobench.bench.sweep import parse_settings
 
     with _user_errors():
         out = Path(args.out) if args.out else None
-        print(train(args.policy, args.env_id, args.seed, args.iterations, out, args.ship))
+        overrides = parse_settings(args.set)
+        print(train(args.policy, args.env_id, args.seed, args.iterations, out, args.ship,
+                    overrides=overrides))
 
 
 def _eval(args: argparse.Namespace) -> None:
@@ -89,8 +137,28 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--episodes", type=int, default=100, help="episodes per (env, policy, seed)")
     sub.add_argument("--seeds", nargs="+", type=int, help="training seeds (default: all shipped)")
     sub.add_argument("--run-id", default=None, help="results/<run-id> (default: a timestamp)")
-    sub.add_argument("--resume", action="store_true", help="continue an interrupted run")
+    sub.add_argument("--resume", action="store_true", help="continue an interrupted run "
+                     "(whichever executor started it)")
+    _add_executor_arguments(sub)
     sub.set_defaults(handler=_bench)
+    sub = commands.add_parser("sweep", help="train every policy x env x seed x --set combination, "
+                              "evaluate each checkpoint; one run in results/RUN")
+    sub.add_argument("--policies", nargs="+", required=True, help="baselines that train")
+    sub.add_argument("--envs", nargs="+", required=True, help="env ids")
+    sub.add_argument("--seeds", nargs="+", default=["0-2"], help="training seeds: 0 1 2, or "
+                     "ranges 0-4 (default 0-2)")
+    sub.add_argument("--set", action="append", default=[], metavar="FIELD=V1,V2",
+                     help="a training setting and the values to sweep (repeatable: the grid is "
+                     "their product); values are JSON ([64,64] for a tuple), else strings")
+    sub.add_argument("--iterations", type=int, default=None,
+                     help="training budget (default: the baseline's)")
+    sub.add_argument("--episodes", type=int, default=100, help="evaluation episodes per checkpoint")
+    sub.add_argument("--run-id", default=None, help="results/<run-id> (default: a timestamp)")
+    sub.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    sub.add_argument("--ship", action="store_true", help="copy the checkpoints into the shipped "
+                     "ones (only without --set)")
+    _add_executor_arguments(sub)
+    sub.set_defaults(handler=_sweep)
     sub = commands.add_parser("train", help="train a baseline that trains (octobench's: ppo-central, "
                               "ppo-decentral, e2e)")
     sub.add_argument("policy", help="a registered baseline with a train function")
@@ -100,6 +168,9 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
                      help="the training budget (default: the baseline's; PPO: 500 iterations)")
     sub.add_argument("--out", default=None, help="run directory (default: results/train/...)")
     sub.add_argument("--ship", action="store_true", help="copy into the shipped checkpoints")
+    sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                     help="a training setting (PPO: a PPOConfig field); VALUE is JSON ([64,64] "
+                     "for a tuple), else a string")
     sub.set_defaults(handler=_train)
     sub = commands.add_parser("eval", help="evaluate one policy on one env id")
     sub.add_argument("policy", help="a registered baseline, or module:factory: a callable that "

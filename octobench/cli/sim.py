@@ -1,4 +1,4 @@
-"""``octobench speed sim|env``, ``validate sim``, ``demo sim``: the simulator's (and the envs')
+"""``octobench speed sim|env|bench``, ``validate sim``, ``demo sim``: the simulator's (and the envs')
 throughput beside the reference, its validation figures, a demonstration."""
 
 from __future__ import annotations
@@ -11,6 +11,11 @@ from octobench.cli.common import arm_config, print_result
 
 
 def _speed(args: argparse.Namespace) -> None:
+    if args.target == "bench":
+        from octobench.bench.speed import speed_bench
+
+        print_result(speed_bench(episodes=args.episodes, num_cpus=args.num_cpus), args.json)
+        return
     if args.target == "env":
         from octobench.bench.speed import speed_env
 
@@ -48,7 +53,7 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
         ("demo", _demo, "demonstrations that save a figure"),
     ):
         sub = commands.add_parser(name, help=help_text)
-        sub.add_argument("target", choices=["sim", "env"] if name == "speed" else ["sim"],
+        sub.add_argument("target", choices=["sim", "env", "bench"] if name == "speed" else ["sim"],
                          help="what to run it on")
         sub.add_argument("--json", action="store_true", help="print one JSON object")
         sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
@@ -60,4 +65,8 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
         if name == "speed":
             sub.add_argument("--batch-size", type=int, default=256, help="env: batch of episodes")
             sub.add_argument("--quick", action="store_true", help="env: a seconds-long smoke run")
+            sub.add_argument("--episodes", type=int, default=100,
+                             help="bench: episodes per unit of the default benchmark")
+            sub.add_argument("--num-cpus", type=int, default=2,
+                             help="bench: CPUs of the private Ray cluster")
         sub.set_defaults(handler=handler)

@@ -1,0 +1,251 @@
+"""``octobench sweep``: training and evaluation as one grid (issue 15).
+
+Every (policy, env id, training settings, seed) is trained with :func:`bench_commands.train_run`,
+the call ``octobench train`` makes, so a sweep's checkpoint is the one ``octobench train`` gives
+for the same seed and settings. Each checkpoint is then evaluated on the benchmark's episode
+seeds like a shipped one. Both phases run on an executor (:mod:`octobench.bench.executors`:
+local, or Ray tasks), one training or one evaluation unit a task.
+
+Layout of ``results/<run id>/``: ``manifest.json`` (the sweep's config, each training's stats and
+the command that rebuilds it, failures), ``episodes/`` (the records, as ``octobench bench``
+writes them), ``checkpoints/<policy>/<env>/<settings>/seed_<s>/`` (``checkpoint.pt``,
+``curves.csv``, ``train.json``) and ``plots/``.
+
+Decisions: a training is done when its ``train.json`` exists (written last, atomically), so
+``--resume`` retrains only what did not finish; settings are labelled in the records' ``policy``
+as ``ppo-central[learning_rate=0.001]`` (none: the plain name), so their rows stay apart in the
+tables; ``--ship`` copies checkpoints into the shipped ones only for a sweep without ``--set``
+(the shipped checkpoints are the baseline's defaults).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import itertools
+import json
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+from tqdm import tqdm
+
+import octobench.envs
+from octobench.bench import bench_commands
+from octobench.bench.baselines import baseline, env_name
+from octobench.bench.executors import Executor, LocalExecutor
+from octobench.bench.results import EpisodeStore, read_manifest, write_manifest
+from octobench.bench.runner import EPISODE_SEED_BASE, Unit, run_units
+from octobench.envs import EnvInfo
+
+CHECKPOINTS_DIR = "checkpoints"
+
+
+def parse_seeds(items: list[str]) -> tuple[int, ...]:
+    """``["0-4"]`` -> (0, 1, 2, 3, 4); ``["0", "3"]`` -> (0, 3); ranges include both ends."""
+    seeds: list[int] = []
+    for item in items:
+        match = re.fullmatch(r"(\d+)(?:-(\d+))?", str(item).strip())
+        if not match or (match[2] is not None and int(match[2]) < int(match[1])):
+            raise ValueError(f"--seeds {item!r} is invalid: expected a seed (3) or a range (0-4)")
+        seeds += range(int(match[1]), int(match[2] or match[1]) + 1)
+    return tuple(dict.fromkeys(seeds))
+
+
+def _split_values(text: str) -> list[str]:
+    """``1,[64,64],x`` -> ["1", "[64,64]", "x"]: commas outside brackets separate values."""
+    values, depth, current = [], 0, ""
+    for char in text:
+        depth += {"[": 1, "]": -1}.get(char, 0)
+        if char == "," and depth == 0:
+            values.append(current)
+            current = ""
+        else:
+            current += char
+    return [*values, current]
+
+
+def _value(text: str) -> object:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def parse_grid(items: list[str]) -> dict[str, list]:
+    """``--set FIELD=V1,V2`` items -> {field: [values]}; a value is JSON if it parses (numbers,
+    true/false, [64,64]), else a string."""
+    grid: dict[str, list] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip() or not text.strip():
+            raise ValueError(f"--set {item!r} is invalid: expected FIELD=VALUE[,VALUE...]")
+        if name.strip() in grid:
+            raise ValueError(f"--set {name.strip()} is given twice; list its values once: "
+                             f"{name.strip()}=V1,V2")
+        grid[name.strip()] = [_value(v.strip()) for v in _split_values(text)]
+    return grid
+
+
+def parse_settings(items: list[str]) -> dict[str, object]:
+    """``--set FIELD=VALUE`` items of ``octobench train`` -> {field: value} (one value each)."""
+    grid = parse_grid(items)
+    several = {name: values for name, values in grid.items() if len(values) > 1}
+    if several:
+        raise ValueError(f"--set {several} gives several values; `octobench train` takes one per "
+                         f"setting (`octobench sweep` trains every combination)")
+    return {name: values[0] for name, values in grid.items()}
+
+
+def settings_label(settings: dict) -> str:
+    """``{"learning_rate": 0.001}`` -> ``learning_rate=0.001`` (empty for none)."""
+    return ",".join(f"{k}={json.dumps(v, separators=(',', ':'))}" for k, v in settings.items())
+
+
+@dataclass(frozen=True)
+class Training:
+    policy: str
+    env_id: str
+    seed: int
+    settings: tuple[tuple[str, object], ...] = ()
+
+    @property
+    def label(self) -> str:
+        return settings_label(dict(self.settings))
+
+    @property
+    def name(self) -> str:
+        """The records' ``policy`` of its checkpoint (:attr:`Unit.name`)."""
+        return self.unit(Path()).name
+
+    def unit(self, checkpoint: Path) -> Unit:
+        return Unit(self.env_id, self.policy, self.seed, checkpoint, self.label)
+
+    def directory(self, run_dir: Path) -> Path:
+        folder = re.sub(r"[^A-Za-z0-9.=,_-]+", "_", self.label) or "default"
+        return (run_dir / CHECKPOINTS_DIR / self.policy / env_name(self.env_id) / folder
+                / f"seed_{self.seed}")
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    policies: tuple[str, ...]
+    envs: tuple[str, ...]
+    seeds: tuple[int, ...] = (0, 1, 2)
+    grid: dict = dataclasses.field(default_factory=dict)
+    """Training settings to sweep, {field: [values]}; every combination is trained."""
+    iterations: int | None = None
+    """The training budget (None: each baseline's default)."""
+    episodes: int = 100
+    batch_size: int = 100
+
+    def __post_init__(self) -> None:
+        for name in ("policies", "envs", "seeds"):
+            if not getattr(self, name):
+                raise ValueError(f"sweep {name} is empty: give at least one")
+        for env_id in self.envs:
+            octobench.envs.spec(env_id)  # KeyError naming the registered ids
+        for name in self.policies:
+            if baseline(name).train is None:  # KeyError naming the registered baselines
+                raise ValueError(f"sweep policy {name!r} does not train; `octobench sweep` trains "
+                                 f"baselines with a train function (see `octobench train`)")
+        for name, value in (("episodes", self.episodes), ("batch_size", self.batch_size),
+                            ("iterations", 1 if self.iterations is None else self.iterations)):
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+                raise ValueError(f"sweep {name} = {value!r} is invalid: expected an integer >= 1")
+        if any(not values for values in self.grid.values()):
+            raise ValueError(f"sweep grid {self.grid} has a setting without values")
+
+    def trainings(self) -> list[Training]:
+        """Every supported (policy, env id, settings, seed), in that order."""
+        combos = [tuple(zip(self.grid, values, strict=True))
+                  for values in itertools.product(*self.grid.values())]
+        return [Training(policy, env_id, seed, settings)
+                for policy in self.policies for env_id in self.envs
+                if baseline(policy).supports(EnvInfo.of(env_id))
+                for settings in combos for seed in self.seeds]
+
+    @property
+    def episode_seeds(self) -> list[int]:
+        return [EPISODE_SEED_BASE + k for k in range(self.episodes)]
+
+
+def train_one(training: Training, iterations: int | None, out: Path) -> dict:
+    """One training of a sweep (an executor task): :func:`bench_commands.train_run`."""
+    return bench_commands.train_run(training.policy, training.env_id, training.seed, iterations,
+                                    out, dict(training.settings))
+
+
+def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
+          root: Path = bench_commands.RESULTS, ship: bool = False, progress: bool = True,
+          executor: Executor | None = None) -> str:
+    """Train and evaluate the grid into ``root/run_id``; returns the report (tables, trainings,
+    failures). Raises :class:`bench_commands.RunFailedError` when a training or unit failed."""
+    if ship and config.grid:
+        raise ValueError("--ship copies a sweep's checkpoints into the shipped ones, which hold the "
+                         "baselines' default settings: run it without --set")
+    run_id = run_id or datetime.datetime.now().strftime("sweep-%Y%m%d-%H%M%S")
+    # absolute: the trainings write into it from Ray workers (on a cluster of several machines,
+    # put results/ on storage every node mounts; README "Run on a cluster")
+    run_dir = (root / run_id).resolve()
+    stored = _jsonable({**dataclasses.asdict(config), "episode_seeds": config.episode_seeds})
+    if (run_dir / "manifest.json").exists():
+        if not resume:
+            raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it "
+                                  f"or choose another --run-id")
+        if read_manifest(run_dir)["config"] != stored:
+            raise ValueError(f"{run_dir} holds a sweep with another config; resume needs the same "
+                             f"arguments (stored: {read_manifest(run_dir)['config']})")
+    executor = executor or LocalExecutor()
+    started = write_manifest(run_dir, {"config": stored, "seeds": config.episode_seeds,
+                                       "kind": "sweep"})
+    start = time.perf_counter()
+    trainings = config.trainings()
+    todo = [t for t in trainings if not (t.directory(run_dir) / "train.json").is_file()]
+    failed = []
+    bar = tqdm(total=len(trainings), initial=len(trainings) - len(todo), desc="train",
+               unit="run", disable=not progress)
+    with bar:
+        for training, outcome in executor.map(
+                train_one, todo, lambda t: (t, config.iterations, t.directory(run_dir))):
+            if not outcome.ok:
+                failed.append({"unit": f"train {training.name} on {training.env_id} seed "
+                                       f"{training.seed}",
+                               "error": outcome.error})
+            bar.update()
+    trained = {t: json.loads((t.directory(run_dir) / "train.json").read_text())
+               for t in trainings if (t.directory(run_dir) / "train.json").is_file()}
+    units = [t.unit(t.directory(run_dir) / info["checkpoint"]) for t, info in trained.items()]
+    store = EpisodeStore(run_dir)
+    failed += run_units(store, units, config.episode_seeds, config.batch_size, executor, progress)
+    shipped = [str(bench_commands.ship(t.policy, t.env_id, t.seed, t.directory(run_dir)))
+               for t in trained] if ship and not failed else []
+    manifest = write_manifest(run_dir, {
+        "config": stored, "seeds": config.episode_seeds, "kind": "sweep", "git": started["git"],
+        "created": started["created"], "wall_time_s": time.perf_counter() - start,
+        **executor.describe(), "failed": failed, "shipped": shipped,
+        "trainings": [{"policy": t.policy, "env_id": t.env_id, "seed": t.seed,
+                       "settings": dict(t.settings), "directory": str(t.directory(run_dir)),
+                       **{k: info[k] for k in ("command", "wall_s", "env_steps", "iterations")
+                          if k in info}}
+                      for t, info in trained.items()]})
+    curves = [bench_commands.binned_curves(t.directory(run_dir) / "curves.csv", t.name,
+                                           t.env_id, t.seed)
+              for t in trained if (t.directory(run_dir) / "curves.csv").is_file()]
+    text = bench_commands.report(run_id, run_dir, store.frame(), manifest, [],
+                                 pd.concat(curves, ignore_index=True) if curves else pd.DataFrame())
+    lines = [text, "", "trainings (env steps, wall s, the command that rebuilds each):"]
+    lines += [f"  {t.name} {t.env_id} seed {t.seed}: {info.get('env_steps')} steps, "
+              f"{info.get('wall_s', float('nan')):.1f} s: {info['command']}"
+              for t, info in trained.items()]
+    lines += [f"shipped: {path}" for path in shipped]
+    if failed:
+        raise bench_commands.RunFailedError("\n".join(lines))
+    return "\n".join(lines)
+
+
+def _jsonable(config: dict) -> dict:
+    """The config as it reads back from the manifest (tuples become lists)."""
+    return json.loads(json.dumps(config))

@@ -1,0 +1,97 @@
+"""``octobench sweep`` (issue 15): a training of the sweep gives the weights ``octobench train``
+gives, on Ray as locally; settings are labelled rows; a resumed sweep does not retrain."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from octobench import cli
+from octobench.bench.bench_commands import RunFailedError, train_run
+from octobench.bench.executors import RayExecutor
+from octobench.bench.metrics import validate_record
+from octobench.bench.results import EpisodeStore, read_manifest
+from octobench.bench.runner import evaluate
+from octobench.bench.sweep import (
+    SweepConfig,
+    Training,
+    parse_grid,
+    parse_seeds,
+    parse_settings,
+    sweep,
+)
+
+ONE = "octobench/forage-1arm-v0"
+
+
+def without_wall_time(records: list[dict]) -> str:
+    """The records as the store holds them, as JSON (NaN equals NaN there), wall time dropped."""
+    return json.dumps([{k: v for k, v in validate_record(r).items() if k != "wall_time_s"}
+                       for r in records])
+
+
+def weights(path):
+    return torch.load(path, weights_only=False)["actor_state_dict"]
+
+
+def test_a_sweep_on_ray_trains_what_octobench_train_trains(cluster, tmp_path):
+    config = SweepConfig(policies=("ppo-central",), envs=(ONE,), seeds=(0, 1), iterations=2,
+                         episodes=3)
+    text = sweep(config, run_id="grid", root=tmp_path, progress=False, executor=RayExecutor())
+    assert "ppo-central octobench/forage-1arm-v0 seed 1: 4096 steps" in text
+    run = tmp_path / "grid"
+    manifest = read_manifest(run)
+    assert manifest["executor"] == "ray" and manifest["failed"] == []
+    assert [t["seed"] for t in manifest["trainings"]] == [0, 1]
+    alone = train_run("ppo-central", ONE, 1, 2, tmp_path / "alone")
+    swept = Training("ppo-central", ONE, 1).directory(run) / "checkpoint.pt"
+    expected = weights(tmp_path / "alone" / alone["checkpoint"])
+    assert all(torch.equal(value, weights(swept)[key]) for key, value in expected.items())
+    stored = [r for r in EpisodeStore(run).records() if r["train_seed"] == 1]
+    direct = evaluate(Training("ppo-central", ONE, 1).unit(swept), [0, 1, 2])
+    assert without_wall_time(stored) == without_wall_time(direct)
+    assert (run / "plots" / "learning-curves.png").is_file()
+
+
+def test_settings_are_labelled_rows_and_resume_does_not_retrain(tmp_path, capsys):
+    args = ["sweep", "--policies", "ppo-central", "--envs", ONE, "--seeds", "0",
+            "--set", "learning_rate=0.001,0.0003", "--iterations", "1", "--episodes", "2",
+            "--run-id", str(tmp_path / "lr")]
+    cli.main(args)
+    out = capsys.readouterr().out
+    assert "ppo-central[learning_rate=0.001]" in out and "ppo-central[learning_rate=0.0003]" in out
+    assert "--set learning_rate=0.0003 --ship" in out             # the command that rebuilds it
+    policies = set(EpisodeStore(tmp_path / "lr").frame()["policy"])
+    assert policies == {"ppo-central[learning_rate=0.001]", "ppo-central[learning_rate=0.0003]"}
+    done = sorted((tmp_path / "lr").rglob("train.json"))
+    before = {p: p.stat().st_mtime_ns for p in done}
+    cli.main([*args, "--resume"])
+    assert {p: p.stat().st_mtime_ns for p in done} == before and len(done) == 2
+
+
+def test_a_training_that_fails_is_reported(tmp_path):
+    config = SweepConfig(policies=("ppo-central",), envs=(ONE,), seeds=(0,), iterations=1,
+                         episodes=2, grid={"no_such_setting": [1]})
+    with pytest.raises(RunFailedError, match="training settings \\['no_such_setting'\\] are "
+                       "invalid for ppo-central"):
+        sweep(config, run_id="bad", root=tmp_path, progress=False)
+    assert read_manifest(tmp_path / "bad")["failed"][0]["unit"].startswith("train ppo-central[")
+
+
+def test_arguments_are_checked():
+    assert parse_seeds(["0-2", "5"]) == (0, 1, 2, 5)
+    assert parse_grid(["actor_hidden=[64,64],[32,32]", "learning_rate=1e-3"]) == {
+        "actor_hidden": [[64, 64], [32, 32]], "learning_rate": [0.001]}
+    with pytest.raises(ValueError, match="`octobench train` takes one per setting"):
+        parse_settings(["learning_rate=0.1,0.2"])
+    with pytest.raises(ValueError, match="--seeds '3-1' is invalid"):
+        parse_seeds(["3-1"])
+    with pytest.raises(ValueError, match="expected FIELD=VALUE"):
+        parse_grid(["learning_rate"])
+    with pytest.raises(ValueError, match="'greedy' does not train"):
+        SweepConfig(policies=("greedy",), envs=(ONE,))
+    with pytest.raises(ValueError, match="run it without --set"):
+        sweep(SweepConfig(policies=("ppo-central",), envs=(ONE,), grid={"gamma": [0.9]}),
+              ship=True)
