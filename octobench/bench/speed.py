@@ -70,16 +70,64 @@ def batched_static(env_id: str, num_envs: int, steps: int, seed: int = 0) -> dic
 
 def pettingzoo_static(env_id: str, steps: int, seed: int = 0) -> float:
     """Environment steps per second of the PettingZoo env under random actions."""
-    env = octobench.envs.make(env_id)
+    return pettingzoo_loop(octobench.envs.make(env_id), steps, seed)
+
+
+def pettingzoo_loop(env, steps: int, seed: int = 0) -> float:
+    """Steps per second of a PettingZoo parallel env with Discrete actions under uniform random
+    actions, resetting when every agent is done: the loop a CleanRL-style trainer runs."""
     env.reset(seed=seed)
+    n_actions = {a: int(env.action_space(a).n) for a in env.possible_agents}
     rng = np.random.default_rng(seed)
-    start, done = time.perf_counter(), 0
+    start = time.perf_counter()
     for _ in range(steps):
         if not env.agents:
             env.reset()
-        env.step({a: int(rng.integers(0, 2)) for a in env.agents})
-        done += 1
-    return done / (time.perf_counter() - start)
+        env.step({a: int(rng.integers(0, n_actions[a])) for a in env.agents})
+    return steps / (time.perf_counter() - start)
+
+
+def mpe2_spread(steps: int, seed: int = 0) -> float:
+    """The peer PettingZoo env: mpe2's ``simple_spread_v4`` with N = 4, through
+    :func:`pettingzoo_loop` (env steps per second)."""
+    from mpe2 import simple_spread_v4
+
+    return pettingzoo_loop(simple_spread_v4.parallel_env(N=4), steps, seed)
+
+
+def vmas_balance(num_envs: int, steps: int, seed: int = 0) -> float:
+    """The peer batched simulator: VMAS's ``balance`` with 4 agents on the CPU, ``num_envs``
+    vectorised episodes under uniform random actions, no resets (agent-steps per second)."""
+    import vmas
+
+    env = vmas.make_env("balance", num_envs=num_envs, device="cpu", continuous_actions=True,
+                        n_agents=4, seed=seed)
+    env.reset()
+    generator = torch.Generator().manual_seed(seed)
+
+    def actions() -> list[torch.Tensor]:
+        return [torch.rand(num_envs, 2, generator=generator) * 2 - 1 for _ in env.agents]
+
+    env.step(actions())  # warm-up
+    start = time.perf_counter()
+    for _ in range(steps):
+        env.step(actions())
+    return num_envs * len(env.agents) * steps / (time.perf_counter() - start)
+
+
+#: Batch sizes of ``batched_scaling`` (issue 16: throughput must not fall as B grows).
+SCALING_SIZES = (1, 16, 256, 1024, 4096)
+
+
+def batched_scaling(sizes: tuple[int, ...] = SCALING_SIZES, agent_steps: int = 400_000) -> dict:
+    """Agent-steps per second of the 4-arm batch at each B (about ``agent_steps`` per size, at
+    least 10 steps), and the process's peak resident memory after the largest."""
+    import resource
+
+    rates = {str(b): batched_static(SPEED_ENV_ID, b, max(10, agent_steps // (4 * b)))
+             ["agent_steps_per_s"] for b in sizes}
+    return {"agent_steps_per_s": rates,
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
 def dynamic_reaches(n_targets: int, seed: int = 0) -> dict:
@@ -124,10 +172,15 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
     """The figures of ``octobench speed env``."""
     if quick:
         num_envs, steps = 16, 10
+    pz_steps = 20 if quick else 4000
     with one_core():
         batched = batched_static(SPEED_ENV_ID, num_envs, steps)
         batched_1arm = batched_static("octobench/forage-1arm-v0", num_envs, steps)
-        pz = pettingzoo_static(SPEED_ENV_ID, 20 if quick else 400)
+        pz = pettingzoo_static(SPEED_ENV_ID, pz_steps)
+        mpe2 = mpe2_spread(pz_steps)
+        vmas = {b: vmas_balance(b, 10 if quick else 50) for b in (256, 4096)}
+        scaling = batched_scaling((1, 16) if quick else SCALING_SIZES,
+                                  10_000 if quick else 400_000)
         reaches = dynamic_reaches(3 if quick else 20)
         episode = {} if quick else {
             **dynamic_episode(),
@@ -143,6 +196,16 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
         "pettingzoo_static_steps_per_s": pz,
         "pettingzoo_static_agent_steps_per_s": pz * n_arms,
         "batched_over_pettingzoo": batched["env_steps_per_s"] / pz,
+        "mpe2_simple_spread_steps_per_s": mpe2,
+        "pettingzoo_vs_mpe2": pz / mpe2,
+        "vmas_balance_agent_steps_per_s_b256": vmas[256],
+        "vmas_balance_agent_steps_per_s_b4096": vmas[4096],
+        "batched_vs_vmas_b256": (scaling["agent_steps_per_s"]["256"] / vmas[256]
+                                 if "256" in scaling["agent_steps_per_s"] else None),
+        "batched_scaling": scaling,
+        "batched_4096_over_256": (scaling["agent_steps_per_s"]["4096"] /
+                                  scaling["agent_steps_per_s"]["256"]
+                                  if "4096" in scaling["agent_steps_per_s"] else None),
         **reaches,
         **episode,
         "threads": "torch 1, numba 1",
