@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import functools
 import importlib.resources
+from typing import NamedTuple
 
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from octobench.control import NNESController, Workspace, default_controller
-from octobench.control.primitives import ReachContact, Reacher, ReachOutcome
+from octobench.control.primitives import ReachContact, Reacher
 from octobench.control.workspace import default_workspace_path
 from octobench.envs.spaces import box, observation_bounds, stack_box
 from octobench.sim import ArmConfig
@@ -45,6 +47,43 @@ def shipped_workspace(arm: ArmConfig) -> Workspace:
         return Workspace.load(path, arm)
 
 
+class BatchOutcome(NamedTuple):
+    """What the reaching arms of a step did, for the task and the shapes."""
+
+    captured: np.ndarray
+    """(A, M) bool, for every reaching arm of the candidates."""
+    energy: np.ndarray
+    """(A,) E_r."""
+    env: np.ndarray
+    """(A',) episode of each arm whose final shape is ``centreline``."""
+    arm: np.ndarray
+    """(A',) its arm."""
+    centreline: np.ndarray
+    """(A', 2, N+1) those arms' final shapes (L0, arm frame)."""
+    contact: ReachContact | None
+
+
+#: ``ForagingBatch._shape_kinds``: what an arm's row of ``shapes`` holds.
+SHAPE_OTHER, SHAPE_EXTENDED, SHAPE_IDLE = 0, 1, 2
+
+
+@njit(cache=True)
+def fill_shapes(shapes, kinds, actions, extended, idle, env, arm, centreline):
+    """Write every arm's shape (B, I, 2, N+1): ``extended`` where it crawled (``actions``
+    (B, I)), else ``idle``, then the ``centreline`` rows of the arms (``env``, ``arm``).
+    ``kinds`` (B, I) records which of the two constant shapes a row holds, so a row that holds
+    it already is not written again (at B = 4096 the array is 26 MB)."""
+    for b in range(actions.shape[0]):
+        for i in range(actions.shape[1]):
+            kind = SHAPE_EXTENDED if actions[b, i] == CRAWL else SHAPE_IDLE
+            if kinds[b, i] != kind:
+                shapes[b, i] = extended if kind == SHAPE_EXTENDED else idle
+                kinds[b, i] = kind
+    for a in range(env.shape[0]):
+        shapes[env[a], arm[a]] = centreline[a]
+        kinds[env[a], arm[a]] = SHAPE_OTHER
+
+
 class ForagingBatch:
     """B foraging episodes with the shipped controller (or ``controller``/``workspace`` given)."""
 
@@ -65,18 +104,31 @@ class ForagingBatch:
         self.observation_space = box(*observation_bounds(config, self.attention))
         self.action_space: spaces.Space = spaces.Discrete(2)
         self.state_space = stack_box(self.observation_space, config.n_arms)
-        #: (B, I, 2, N+1) each arm's shape after the last step, in its frame (L0), for rendering.
+        #: (B, I, 2, N+1) each arm's shape after the last step, in its frame (L0), for rendering
+        #: (written by the batch only: it skips rows that already hold the shape they need).
         self.shapes = np.zeros((num_envs, config.n_arms, 2, config.arm.n_elements + 1))
         #: What each arm felt of the obstacles in the last step, (B, I) each (see
         #: :class:`~octobench.control.primitives.ReachContact`; zeros and NaN without contact).
         self.contact = ReachContact.empty((num_envs, config.n_arms))
+        self._no_contact: ReachContact | None = None
+        #: (B, I) int8 which constant shape each row of ``shapes`` holds (``fill_shapes``).
+        self._shape_kinds = np.zeros((num_envs, config.n_arms), np.int8)
+        self._shapes_view = self.shapes.view()
+        self._shapes_view.flags.writeable = False
+        self._rest = np.zeros((2, config.arm.n_elements + 1))
+        self._rest[0] = np.linspace(0.0, 1.0, config.arm.n_elements + 1)
+        self._crawled = self._rest.copy()
+        self._crawled[0] *= 1.0 + config.crawl_step  # extended by full TM
+        #: What ``reacher.static`` gives an arm with nothing to reach (no capture, its energy and
+        #: shape): computed once, since an arm's outcome depends on its own targets only.
+        self._idle = self.reacher.static(np.zeros((1, 0, 2)), np.zeros((1, 0), bool),
+                                         config.capture_radius)
         self._rest_shape()
 
     def _rest_shape(self, indices: object = None) -> None:
-        s = np.linspace(0.0, 1.0, self.config.arm.n_elements + 1)
         rows = slice(None) if indices is None else indices
-        self.shapes[rows] = 0.0
-        self.shapes[rows, :, 0, :] = s
+        self.shapes[rows] = self._rest
+        self._shape_kinds[rows] = SHAPE_OTHER
 
     # ---- the episode -------------------------------------------------------------------------
     def reset(self, indices: object = None, seeds: list[int | None] | None = None) -> None:
@@ -87,6 +139,8 @@ class ForagingBatch:
         """(B, I) integer array of 0/1, or ValueError naming the row and arm at fault."""
         a = np.asarray(actions)
         shape = (self.num_envs, self.n_arms)
+        if a.dtype == np.int64 and a.shape == shape and not (a.view(np.uint64) > 1).any():
+            return a  # the common case, checked in two array operations
         if a.shape != shape:
             raise ValueError(f"actions have shape {a.shape}; expected {shape} (episodes, arms)")
         if a.dtype == bool or not (np.issubdtype(a.dtype, np.integer)):
@@ -102,7 +156,11 @@ class ForagingBatch:
     def step(self, actions: np.ndarray) -> StepOutput:
         """One behavioural step of every episode (docs/protocol.md 5.3); rows already done are stepped too,
         so reset them first (the trainer adapters do)."""
-        actions = self.check_actions(actions)
+        return self.step_checked(self.check_actions(actions))
+
+    def step_checked(self, actions: np.ndarray) -> StepOutput:
+        """:meth:`step` for actions that passed :meth:`check_actions` ((B, I) int64 of 0/1; the
+        PettingZoo view checks its own)."""
         candidates = self.task.reach_candidates(actions == REACH)
         outcome = self._reach(candidates)
         contact = outcome.contact
@@ -110,37 +168,62 @@ class ForagingBatch:
                              None if contact is None else contact.encounters,
                              None if contact is None else contact.overcome)
         out = self.task.step(actions, candidates, result)
-        self._store_shapes(candidates.env, candidates.arm, outcome, actions)
+        self._store_shapes(outcome.env, outcome.arm, outcome.centreline, actions)
         self._store_contact(candidates.env, candidates.arm, contact)
         return self._output(out)
 
     def _output(self, out: StepOutput) -> StepOutput:
         """The task's step output with what the arms did: contact and shapes (StepOutput)."""
-        shapes = self.shapes.view()
-        shapes.flags.writeable = False
-        return out._replace(contact=self.contact, shapes=shapes)
+        return StepOutput(*out[:-2], self.contact, self._shapes_view)
 
-    def _reach(self, candidates: ReachCandidates) -> ReachOutcome:
+    def _reach(self, candidates: ReachCandidates) -> BatchOutcome:
         cfg = self.config
         if cfg.physics == "dynamic":
-            return self.reacher.dynamic(candidates.targets, candidates.valid, cfg.capture_radius,
-                                        cfg.dynamic_budget_s, cfg.settle_speed,
-                                        candidates.obstacles, cfg.reflex, cfg.reflex_increase,
-                                        cfg.reflex_muscle_time)
-        return self.reacher.static(candidates.targets, candidates.valid, cfg.capture_radius)
+            outcome = self.reacher.dynamic(candidates.targets, candidates.valid,
+                                           cfg.capture_radius, cfg.dynamic_budget_s,
+                                           cfg.settle_speed, candidates.obstacles, cfg.reflex,
+                                           cfg.reflex_increase, cfg.reflex_muscle_time)
+            return BatchOutcome(outcome.captured, outcome.energy, candidates.env, candidates.arm,
+                                outcome.centreline, outcome.contact)
+        return self._static_reach(candidates)
+
+    def _static_reach(self, candidates: ReachCandidates) -> BatchOutcome:
+        """``reacher.static`` on the arms with something to reach; the others get the outcome of
+        an empty reach (``_idle``). Bit for bit the call on every arm: a row's outcome does not
+        depend on the rows beside it (:data:`octobench.control.primitives.MIN_QUERY_ROWS`)."""
+        valid = candidates.valid
+        if not valid.size:  # nothing to reach for any arm (M = 0): no call at all
+            n = len(valid)
+            return BatchOutcome(valid, np.full(n, self._idle.energy[0]), candidates.env[:0],
+                                candidates.arm[:0], self._idle.centreline[:0], None)
+        busy = valid.any(axis=1)
+        energy = np.full(len(busy), self._idle.energy[0])
+        captured = np.zeros(valid.shape, dtype=bool)
+        env, arm = candidates.env[busy], candidates.arm[busy]
+        outcome = self.reacher.static(candidates.targets[busy], valid[busy],
+                                      self.config.capture_radius)
+        captured[busy] = outcome.captured
+        energy[busy] = outcome.energy
+        return BatchOutcome(captured, energy, env, arm, outcome.centreline, None)
 
     def _store_contact(self, env: np.ndarray, arm: np.ndarray, contact: ReachContact | None) -> None:
+        if contact is None:  # static physics: one read-only record of no contact, shared
+            if self._no_contact is None:
+                self._no_contact = ReachContact.empty((self.num_envs, self.n_arms))
+                for array in self._no_contact:
+                    array.flags.writeable = False
+            self.contact = self._no_contact
+            return
         self.contact = ReachContact.empty((self.num_envs, self.n_arms))
-        if contact is not None:
-            for mine, reached in zip(self.contact, contact, strict=True):
-                mine[env, arm] = reached
+        for mine, reached in zip(self.contact, contact, strict=True):
+            mine[env, arm] = reached
 
-    def _store_shapes(self, env: np.ndarray, arm: np.ndarray, outcome: ReachOutcome,
+    def _store_shapes(self, env: np.ndarray, arm: np.ndarray, centreline: np.ndarray,
                       actions: np.ndarray) -> None:
-        self._rest_shape()
-        self.shapes[env, arm] = outcome.centreline
-        crawled = actions == CRAWL
-        self.shapes[crawled, 0, :] *= 1.0 + self.config.crawl_step  # extended by full TM
+        """Every arm's shape after a step: crawled arms extended by full TM, the reaching arms
+        (``env``, ``arm``) their ``centreline`` (A, 2, N+1), the others an empty reach's."""
+        fill_shapes(self.shapes, self._shape_kinds, actions, self._crawled,
+                    self._idle.centreline[0], env, arm, centreline)
 
     # ---- views -------------------------------------------------------------------------------
     def episode_stats(self) -> dict[str, np.ndarray]:

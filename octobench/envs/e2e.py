@@ -19,7 +19,7 @@ import torch
 
 from octobench.control import NNESController, Workspace
 from octobench.control.cost import activation_increase
-from octobench.control.primitives import ReachOutcome, row_stable
+from octobench.control.primitives import row_stable
 from octobench.envs.core import ForagingBatch
 from octobench.envs.spaces import E2E_COEFFICIENT_BOUND, box, coefficient_bounds, stack_box
 from octobench.sim import static_map
@@ -86,8 +86,7 @@ class EndToEndBatch(ForagingBatch):
         out = self.task.step(behaviour, candidates, ReachResult(captured, energy))
         self.activation[behaviour == CRAWL] = 0.0
         self.activation[env, arm] = new
-        self._store_shapes(env, arm, ReachOutcome(captured, energy, new, shape, np.zeros(len(env))),
-                           behaviour)
+        self._store_shapes(env, arm, shape, behaviour)
         return self._output(out)
 
     def observations(self) -> np.ndarray:

@@ -28,6 +28,10 @@ OBSTACLE_SUMMARY_TYPES: dict[str, type] = {"obstacle_encounters": int, "encounte
 #: in [0, 1] L0). Not NaN: NaN != NaN, so PettingZoo's ``parallel_seed_test`` and every ``==``
 #: determinism check would call two identical runs different.
 NO_CONTACT_S = -1.0
+#: The per-arm contact keys of obstacle envs' infos, in their order.
+CONTACT_KEYS = ("contact", "contact_s", "contact_force", "reflex", "encounters", "overcome")
+#: Action types :meth:`OctopusParallelEnv.step` checks without the space (0 or 1 is then valid).
+_PLAIN_INTS = (int, np.int64, np.int32)
 
 
 class OctopusParallelEnv(ParallelEnv):
@@ -155,6 +159,9 @@ class OctopusParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.state_space = self.batch.state_space
         self._agent_spaces: dict[str, tuple[spaces.Space, spaces.Space]] = {}
+        summary = dict(SUMMARY_TYPES, **(OBSTACLE_SUMMARY_TYPES if self.config.n_obstacles else {}))
+        #: (info key, ``ForagingTask.episode`` stat, Python type) of the running totals.
+        self._totals = tuple((f"episode_{k}", k, kind) for k, kind in summary.items())
         self._renderer = None
 
     # ---- spaces (one cached object per agent, PettingZoo convention) -------------------------
@@ -220,22 +227,27 @@ class OctopusParallelEnv(ParallelEnv):
         else:
             collected, energy, team = out.collected, out.energy, out.team_reward
             phi, cancelled, contact, ep = out.phi, out.cancelled, out.contact, out.episode
-        summary = dict(SUMMARY_TYPES, **(OBSTACLE_SUMMARY_TYPES if self.config.n_obstacles else {}))
-        totals = {f"episode_{k}": kind(ep[k][0]) for k, kind in summary.items()}
+        step = {"team_reward": float(team[0]), "phi": bool(phi[0]), "cancelled": bool(cancelled[0])}
+        totals = {key: kind(ep[stat][0]) for key, stat, kind in self._totals}
+        per_arm = [collected[0].tolist(), energy[0].tolist(), ep["arm_return"][0].tolist()]
+        if self.config.n_obstacles:
+            per_arm += [(contact.encounters[0] > 0).tolist(),
+                        [_contact_s(s) for s in contact.contact_s[0].tolist()],
+                        contact.force[0].astype(np.float64).tolist(),
+                        contact.reflex[0].astype(bool).tolist(),
+                        contact.encounters[0].astype(np.int64).tolist(),
+                        contact.overcome[0].astype(np.int64).tolist()]
+        template: dict[str, int | float | bool] = {"collected": 0, "energy": 0.0, **step}
+        if self.config.n_obstacles:
+            template.update(dict.fromkeys(CONTACT_KEYS))
+        template.update(totals)
+        template["episode_arm_return"] = 0.0
         infos = {}
-        for i, agent in enumerate(self.possible_agents):
-            info: dict[str, int | float | bool] = {
-                "collected": int(collected[0, i]), "energy": float(energy[0, i]),
-                "team_reward": float(team[0]), "phi": bool(phi[0]), "cancelled": bool(cancelled[0])}
+        for agent, values in zip(self.possible_agents, zip(*per_arm, strict=True), strict=True):
+            info = template.copy()  # the key order of the template, the values of this arm
+            info["collected"], info["energy"], info["episode_arm_return"] = values[:3]
             if self.config.n_obstacles:
-                info.update({"contact": bool(contact.encounters[0, i] > 0),
-                             "contact_s": _contact_s(contact.contact_s[0, i]),
-                             "contact_force": float(contact.force[0, i]),
-                             "reflex": bool(contact.reflex[0, i]),
-                             "encounters": int(contact.encounters[0, i]),
-                             "overcome": int(contact.overcome[0, i])})
-            info.update(totals)
-            info["episode_arm_return"] = float(ep["arm_return"][0, i])
+                info.update(zip(CONTACT_KEYS, values[3:], strict=True))
             infos[agent] = info
         return infos
 
@@ -248,6 +260,42 @@ class OctopusParallelEnv(ParallelEnv):
             info["episode"] = {"r": info["episode_arm_return"], "l": info["episode_steps"]}
 
     def step(self, actions: dict[str, object]):
+        agents = self.agents
+        stacked = self._fast_actions(actions)
+        out = self.batch.step(self._checked_actions(actions)) if stacked is None else \
+            self.batch.step_checked(stacked)
+        obs = self.batch.observations()[0]
+        done_t, done_f = bool(out.terminated[0]), bool(out.truncated[0])
+        infos = self._infos(out)
+        if (done_t or done_f) and self.episode_dict:
+            self._episode_dicts(infos)
+        result = (dict(zip(agents, obs, strict=True)),
+                  dict(zip(agents, out.rewards[0].tolist(), strict=True)),
+                  dict.fromkeys(agents, done_t), dict.fromkeys(agents, done_f), infos)
+        if done_t or done_f:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return result
+
+    def _fast_actions(self, actions: object) -> np.ndarray | None:
+        """(1, I) int64 actions when they are plainly valid: a dict naming every live agent once,
+        each a Python or NumPy int 0 or 1 (hierarchical control). None otherwise, and
+        :meth:`_checked_actions` decides (and words the error)."""
+        agents = self.agents
+        if (self.control != "hierarchical" or type(actions) is not dict or not agents
+                or len(actions) != len(agents)):
+            return None
+        values = []
+        for agent in agents:
+            value = actions.get(agent)
+            if type(value) not in _PLAIN_INTS or not 0 <= value <= 1:
+                return None
+            values.append(value)
+        return np.array([values], dtype=np.int64)
+
+    def _checked_actions(self, actions: object) -> np.ndarray:
+        """The actions as a (1, I, ...) array, or the error that names what is wrong."""
         if not self.agents:
             raise RuntimeError("step() called with no live agents: the episode ended; call reset()")
         if not isinstance(actions, dict):
@@ -267,21 +315,7 @@ class OctopusParallelEnv(ParallelEnv):
         stacked = np.stack([np.asarray(actions[a]) for a in self.agents])[None]
         if isinstance(self.action_space(self.agents[0]), spaces.Discrete):
             stacked = stacked.astype(np.int64)
-        out = self.batch.step(stacked)
-        obs = self.batch.observations()[0]
-        done_t, done_f = bool(out.terminated[0]), bool(out.truncated[0])
-        agents = self.agents
-        infos = self._infos(out)
-        if (done_t or done_f) and self.episode_dict:
-            self._episode_dicts(infos)
-        result = ({a: obs[i] for i, a in enumerate(agents)},
-                  {a: float(out.rewards[0, i]) for i, a in enumerate(agents)},
-                  dict.fromkeys(agents, done_t), dict.fromkeys(agents, done_f), infos)
-        if done_t or done_f:
-            self.agents = []
-        if self.render_mode == "human":
-            self.render()
-        return result
+        return stacked
 
     def state(self) -> np.ndarray:
         return self.batch.state()[0]
