@@ -2,9 +2,10 @@
 over many arms, in static and dynamic physics.
 
 Greedy order: from the current activation, NN-ES computes the activation for every remaining
-target; the arm takes the one whose activation *increase* costs least (paper eq. Ereach,
-(1/L0) integral sum_m max(alpha - alpha_prev, 0)^2 ds, relaxing is free), makes it current and
-repeats until every target in W was attempted. Each arm starts straight (alpha = 0).
+target (:class:`~octobench.control.inference.PaddedQuery`, bit for bit the padded torch call); the
+arm takes the one whose activation *increase* costs least (paper eq. Ereach, (1/L0) integral
+sum_m max(alpha - alpha_prev, 0)^2 ds, relaxing is free), makes it current and repeats until
+every target in W was attempted. Each arm starts straight (alpha = 0).
 
 - static: a target is captured when the static tip of the commanded activation lies within the
   capture radius of it.
@@ -26,9 +27,9 @@ from collections import OrderedDict
 from typing import NamedTuple
 
 import numpy as np
-import torch
 
 from octobench.control.cost import activation_energy_weights, activation_increase
+from octobench.control.inference import MIN_QUERY_ROWS, PaddedQuery, row_stable
 from octobench.control.nnes import NNESController
 from octobench.sim import (
     NO_SECTION,
@@ -40,16 +41,14 @@ from octobench.sim import (
 )
 from octobench.sim.settle import SettleProgress
 
+__all__ = ["DYNAMIC_MEMO_SIZE", "DYNAMIC_SAMPLE_S", "DYNAMIC_SLICE_SAMPLES", "MIN_QUERY_ROWS",
+           "ReachContact", "ReachOutcome", "Reacher", "row_stable"]
+
 #: Dynamic physics: how often the simulated tip is checked against the targets (s).
 DYNAMIC_SAMPLE_S = 0.005
 #: Dynamic physics, pipelined schedule: samples per compiled call between two rounds of queries
 #: (0.1 s of simulated time; see :meth:`Reacher._run_reaches`).
 DYNAMIC_SLICE_SAMPLES = 20
-#: Queries are padded to at least this many rows: torch's CPU matmul rounds rows of 1-5 differently
-#: from rows of a larger batch (2e-7), which would make an episode's outcome depend on which other
-#: episodes share its batch. From 6 rows on a row's result is independent of the batch
-#: (``tests/control/test_primitives.py`` checks it).
-MIN_QUERY_ROWS = 8
 #: Dynamic physics: how many arm outcomes :meth:`Reacher.dynamic` remembers (about 4 kB each).
 DYNAMIC_MEMO_SIZE = 8192
 
@@ -90,23 +89,12 @@ class ReachContact(NamedTuple):
                    np.zeros(shape), np.full(shape, np.nan))
 
 
-def row_stable(fn, *arrays: np.ndarray) -> np.ndarray:
-    """``fn(*tensors)`` on float32 copies of ``arrays`` (same first axis), zero-padded to
-    :data:`MIN_QUERY_ROWS` rows, as float64 numpy without the padding."""
-    n = len(arrays[0])
-    pad = max(0, MIN_QUERY_ROWS - n)
-    tensors = [torch.from_numpy(np.concatenate([np.asarray(x, dtype=np.float32),
-                                                np.zeros((pad, *x.shape[1:]), np.float32)]))
-               for x in arrays]
-    with torch.no_grad():
-        return fn(*tensors).numpy()[:n].astype(np.float64)
-
-
 class Reacher:
     """*reach all* for one arm design: ``static(targets, valid)`` and ``dynamic(...)``."""
 
     def __init__(self, controller: NNESController, arm: ArmConfig | None = None) -> None:
         self.controller = controller
+        self.query = PaddedQuery(controller)
         self.arm = arm or controller.arm
         self.params = rod_parameters(self.arm)
         self.weights = activation_energy_weights(self.params)
@@ -118,7 +106,7 @@ class Reacher:
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """For every arm with targets left: (arm, item, new activation, cost) of the cheapest."""
         a, m = np.nonzero(remaining)
-        new = row_stable(self.controller.solve_torch, targets[a, m], alpha[a])
+        new = self.query(targets[a, m], alpha[a])
         cost = activation_increase(new, alpha[a], self.weights)
         order = np.lexsort((m, cost, a))              # by arm, then cost, then item (ties)
         first = order[np.r_[True, a[order][1:] != a[order][:-1]]]
