@@ -174,6 +174,9 @@ class ForagingBatch:
 
     def _output(self, out: StepOutput) -> StepOutput:
         """The task's step output with what the arms did: contact and shapes (StepOutput)."""
+        if self._shapes_view.base is not self.shapes:  # a copy of the batch: view its own
+            self._shapes_view = self.shapes.view()
+            self._shapes_view.flags.writeable = False
         return StepOutput(*out[:-2], self.contact, self._shapes_view)
 
     def _reach(self, candidates: ReachCandidates) -> BatchOutcome:

@@ -110,7 +110,7 @@ class ForagingTask:
         k = config.n_obstacles
         self.obstacles = Obstacles(np.zeros((b, k), dtype=np.int64), np.zeros((b, k, 3)),
                                    np.zeros((b, k, 3)))  # (B, K) of each row's episode
-        self.episode = {name: np.zeros(b) for name in EPISODE_STATS}
+        self._stats = np.zeros((len(EPISODE_STATS), b))  # the rows of ``episode``
         self.arm_returns = np.zeros((b, i))
         """(B, I) undiscounted sum of each arm's own rewards this episode (docs/protocol.md 5.4 split); the
         sum over arms is ``episode["return"]``."""
@@ -118,6 +118,13 @@ class ForagingTask:
         self.reset()
 
     # ---- state -----------------------------------------------------------------------------
+    @property
+    def episode(self) -> dict[str, np.ndarray]:
+        """Per-episode accumulators (:data:`EPISODE_STATS`), (B,) each: views of the rows of one
+        array, which the step kernel updates at once (built on access, so that copies and
+        pickles of the task keep them views)."""
+        return dict(zip(EPISODE_STATS, self._stats, strict=True))
+
     @property
     def head(self) -> np.ndarray:
         """(B, 2) head position (x, z) in L0: start + Delta_r sum_i (crawls of arm i) d_i."""
@@ -150,8 +157,7 @@ class ForagingTask:
         self.crawl_counts[idx] = 0
         self.steps[idx] = 0
         self.prev_actions[idx] = 0
-        for stat in self.episode.values():
-            stat[idx] = 0.0
+        self._stats[:, idx] = 0.0
         self.arm_returns[idx] = 0.0
 
     # ---- NumPy views (not part of a step: the renderer and the tests) -------------------------
@@ -208,19 +214,24 @@ class ForagingTask:
             return out._replace(episode=self.episode_stats())
         cfg = self.config
         start, crawl_step, directions, polygon = self._constants()
-        captured = np.logical_and(result.captured, candidates.valid)
-        outputs = kernels.step(
+        b, i = self.num_envs, cfg.n_arms
+        out = StepOutput(np.empty((b, i)), np.empty(b), np.empty(b, bool), np.empty(b, bool),
+                         np.zeros((b, i), np.int64), np.zeros((b, i)), np.empty(b, bool),
+                         np.empty(b, bool), np.empty(b, bool))
+        kernels.step(
             np.ascontiguousarray(actions, dtype=np.int64), candidates.env, candidates.arm,
-            candidates.food, captured, np.asarray(result.energy, dtype=np.float64),
-            _counts(result.encounters), _counts(result.overcome), self.alive, self.crawl_counts,
-            self.steps, self.prev_actions, tuple(self.episode[name] for name in EPISODE_STATS),
-            self.arm_returns, start, crawl_step, directions, polygon, *self.obstacles,
-            float(cfg.crawl_energy), float(cfg.gamma), float(cfg.phi), cfg.max_steps)
-        return StepOutput(*outputs, episode=self.episode_stats())
+            candidates.food, np.logical_and(result.captured, candidates.valid),
+            np.asarray(result.energy, dtype=np.float64), _counts(result.encounters),
+            _counts(result.overcome), self.alive, self.crawl_counts, self.steps,
+            self.prev_actions, self._stats, self.arm_returns, start, crawl_step, directions,
+            polygon, *self.obstacles, float(cfg.crawl_energy), float(cfg.gamma), float(cfg.phi),
+            cfg.max_steps, *out[:9])
+        return out._replace(episode=self.episode_stats())
 
     def episode_stats(self) -> dict[str, np.ndarray]:
         """Copies of each row's episode statistics so far (:attr:`StepOutput.episode`)."""
-        return {**{name: value.copy() for name, value in self.episode.items()},
+        stats = self._stats.copy()
+        return {**dict(zip(EPISODE_STATS, stats, strict=True)),
                 "arm_return": self.arm_returns.copy()}
 
     # ---- observation -----------------------------------------------------------------------
@@ -232,11 +243,13 @@ class ForagingTask:
         cfg = self.config
         start, crawl_step, directions, polygon = self._constants()
         v = self.grids[1]
-        obs, heights, forwards = kernels.observe(
-            self.food, self.alive, self.crawl_counts, self.prev_actions, start, crawl_step,
-            directions, cfg.plane_tolerance, v.grid, v.origin, v.cell, polygon, *self.obstacles,
-            cfg.observed_food, self.layout.size)
-        elevation = np.arctan2(heights, forwards)  # NumPy's, as the reference (see kernels)
+        b, i, f = self.num_envs, cfg.n_arms, cfg.observed_food
+        obs = np.zeros((b, i, self.layout.size), np.float32)
+        elevation, forwards = np.zeros((b, i, f)), np.zeros((b, i, f))
+        kernels.observe(self.food, self.alive, self.crawl_counts, self.prev_actions, start,
+                        crawl_step, directions, cfg.plane_tolerance, v.grid, v.origin, v.cell,
+                        polygon, *self.obstacles, obs, elevation, forwards)
+        np.arctan2(elevation, forwards, out=elevation)  # NumPy's, as the reference (see kernels)
         elevation /= np.pi
         obs[:, :, 1:self.layout.wall:2] = elevation
         return obs

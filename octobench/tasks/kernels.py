@@ -63,17 +63,20 @@ def reach_candidates(food, alive, crawl_counts, reaching, start, crawl_step, dir
     env = np.empty(n_reaching, np.int64)
     arm = np.empty(n_reaching, np.int64)
     count = np.zeros(n_reaching, np.int64)
-    item = np.empty((n_reaching, n_food), np.int64)
-    forward = np.empty((n_reaching, n_food))
-    row = np.empty(n_arms, np.int64)  # the candidate row of each reaching arm of episode b
+    first = np.zeros(n_reaching, np.int64)  # where each arm's items start in the flat lists
+    item = np.empty(n_reaching * n_food, np.int64)  # filled in order: pages touched as used
+    forward = np.empty(n_reaching * n_food)
+    row_item = np.empty((n_arms, n_food), np.int64)  # one episode's lists, per arm
+    row_forward = np.empty((n_arms, n_food))
+    row_count = np.zeros(n_arms, np.int64)
     a = 0
+    used = 0
     for b in range(n_envs):
-        first = a
+        any_reaching = False
         for i in range(n_arms):
-            if reaching[b, i]:
-                env[a], arm[a], row[i] = b, i, a
-                a += 1
-        if a == first:
+            row_count[i] = 0
+            any_reaching |= reaching[b, i]
+        if not any_reaching:
             continue
         head_x, head_z = head_of(crawl_counts[b], start, crawl_step, directions)
         for t in range(n_food):
@@ -91,10 +94,17 @@ def reach_candidates(food, alive, crawl_counts, reaching, start, crawl_step, dir
                     continue
                 if within_workspace and not in_grid(grid, origin, cell, f, food[b, t, 1]):
                     continue
-                r = row[i]
-                item[r, count[r]] = t
-                forward[r, count[r]] = f
-                count[r] += 1
+                row_item[i, row_count[i]] = t
+                row_forward[i, row_count[i]] = f
+                row_count[i] += 1
+        for i in range(n_arms):
+            if reaching[b, i]:
+                env[a], arm[a], first[a], count[a] = b, i, used, row_count[i]
+                for j in range(row_count[i]):
+                    item[used] = row_item[i, j]
+                    forward[used] = row_forward[i, j]
+                    used += 1
+                a += 1
     m = count.max() if n_reaching else 0
     targets = np.zeros((n_reaching, m, 2))
     index = np.full((n_reaching, m), -1, np.int64)
@@ -102,9 +112,10 @@ def reach_candidates(food, alive, crawl_counts, reaching, start, crawl_step, dir
     sections = np.zeros((n_reaching, n_obstacles, 5))
     for a in range(n_reaching):
         for j in range(count[a]):
-            targets[a, j, 0] = forward[a, j]
-            targets[a, j, 1] = food[env[a], item[a, j], 1]
-            index[a, j] = item[a, j]
+            t = item[first[a] + j]
+            targets[a, j, 0] = forward[first[a] + j]
+            targets[a, j, 1] = food[env[a], t, 1]
+            index[a, j] = t
             valid[a, j] = True
         if n_obstacles:
             b, i = env[a], arm[a]
@@ -119,31 +130,24 @@ def reach_candidates(food, alive, crawl_counts, reaching, start, crawl_step, dir
 def step(actions, env, arm, index, captured, reach_energy, encounters, overcome, alive,
          crawl_counts, steps, prev_actions, stats, arm_returns, start, crawl_step, directions,
          polygon, obstacle_shape, obstacle_centre, obstacle_half, crawl_energy, gamma, phi,
-         max_steps):
+         max_steps, rewards, team, terminated, truncated, collected, energy, penalised,
+         cancelled, blocked):
     """One behavioural step of every row (docs/protocol.md 5.3, 5.4) given the reach outcome
     (``captured`` (A, M), already masked by ``valid``; ``reach_energy`` (A,); ``encounters`` and
     ``overcome`` (A,) float, or empty when not reported). Updates ``alive``, ``crawl_counts``,
-    ``steps``, ``prev_actions``, ``stats`` (the EPISODE_STATS arrays) and ``arm_returns``; returns
-    (rewards, team, terminated, truncated, collected, energy, phi, cancelled, blocked)."""
+    ``steps``, ``prev_actions``, ``stats`` (EPISODE_STATS x B) and ``arm_returns``; writes the
+    outputs (the fields of StepOutput; ``collected`` and ``energy`` zeroed by the caller)."""
     n_envs, n_arms = actions.shape
     n_obstacles = obstacle_shape.shape[1]
-    collected = np.zeros((n_envs, n_arms), np.int64)
-    energy = np.zeros((n_envs, n_arms))
     for a in range(captured.shape[0]):
         for m in range(captured.shape[1]):
             if captured[a, m]:
                 alive[env[a], index[a, m]] = False
                 collected[env[a], arm[a]] += 1
         energy[env[a], arm[a]] = reach_energy[a]
-    rewards = np.empty((n_envs, n_arms))
-    team = np.empty(n_envs)
-    terminated = np.empty(n_envs, np.bool_)
-    truncated = np.empty(n_envs, np.bool_)
-    penalised = np.empty(n_envs, np.bool_)
-    cancelled = np.empty(n_envs, np.bool_)
-    blocked = np.empty(n_envs, np.bool_)
     counts = np.empty(n_arms, np.int64)
-    (ep_return, ep_food, ep_energy, ep_crawl_steps, ep_steps, ep_encounters, ep_overcome) = stats
+    ep_return, ep_food, ep_energy = stats[0], stats[1], stats[2]  # in EPISODE_STATS order
+    ep_crawl_steps, ep_steps, ep_encounters, ep_overcome = stats[3], stats[4], stats[5], stats[6]
     for b in range(n_envs):
         any_crawl = False
         shift0 = 0.0
@@ -192,26 +196,22 @@ def step(actions, env, arm, index, captured, reach_energy, encounters, overcome,
         ep_encounters[env[a]] += encounters[a]
     for a in range(overcome.shape[0]):
         ep_overcome[env[a]] += overcome[a]
-    return (rewards, team, terminated, truncated, collected, energy, penalised, cancelled,
-            blocked)
 
 
 @njit(cache=True)
 def observe(food, alive, crawl_counts, prev_actions, start, crawl_step, directions,
             plane_tolerance, grid, origin, cell, polygon, obstacle_shape, obstacle_centre,
-            obstacle_half, observed_food, size):
-    """(obs, heights, forwards): every arm's float32 observation (B, I, size) in the layout of
-    :class:`~octobench.tasks.ObservationLayout`, with its elevation slots left 0, and the
-    (height, forward) (B, I, F) of the items in its food slots (0 where a slot is empty), whose
-    ``arctan2(height, forward) / pi`` fills them. V is given as its cell grid. One pass over
-    each row's food serves all its arms and the nearest item."""
+            obstacle_half, obs, heights, forwards):
+    """Every arm's float32 observation into ``obs`` (B, I, size, zeros), in the layout of
+    :class:`~octobench.tasks.ObservationLayout` with its elevation slots left 0, and the
+    (height, forward) into ``heights`` and ``forwards`` (B, I, F, zeros) of the items in its
+    food slots, whose ``arctan2(height, forward) / pi`` fills them. V is given as its cell grid.
+    One pass over each row's food serves all its arms and the nearest item."""
     n_envs, n_food = alive.shape
     n_arms = directions.shape[0]
     n_obstacles = obstacle_shape.shape[1]
+    observed_food = heights.shape[2]
     wall = 2 * observed_food
-    obs = np.zeros((n_envs, n_arms, size), np.float32)
-    heights = np.zeros((n_envs, n_arms, observed_food))
-    forwards = np.zeros((n_envs, n_arms, observed_food))
     sections = np.zeros((n_arms, n_obstacles, 5))
     near = np.empty((n_arms, observed_food))
     near_index = np.empty((n_arms, observed_food), np.int64)
@@ -269,7 +269,6 @@ def observe(food, alive, crawl_counts, prev_actions, start, crawl_step, directio
             d0, d1 = directions[i, 0], directions[i, 1]
             obs[b, i, wall + 1 + n_arms] = 0.0 + r0 * d0 + r1 * d1
             obs[b, i, wall + 2 + n_arms] = r1 * d0 - r0 * d1
-    return obs, heights, forwards
 
 
 @njit(cache=True)

@@ -55,3 +55,38 @@ def test_static_contact_record_is_shared_and_read_only():
     for array in first:
         assert not array.flags.writeable
     assert np.isnan(first.contact_s).all() and not first.encounters.any()
+
+
+def test_a_deep_copy_of_the_env_continues_like_it():
+    import copy
+
+    from octobench.envs import make
+
+    env = make("octobench/forage-4arm-v0", max_cycles=25)
+    env.reset(seed=2)
+    twin = copy.deepcopy(env)
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        if not env.agents:
+            env.reset()
+            twin.reset()
+        actions = {a: int(rng.integers(2)) for a in env.agents}
+        a, b = env.step(actions), twin.step(actions)
+        for part_a, part_b in zip(a[1:], b[1:], strict=True):
+            assert part_a == part_b
+        assert all(np.array_equal(a[0][k], b[0][k]) for k in a[0])
+        assert np.array_equal(env.batch.shapes, twin.batch.shapes)
+        assert env.batch.step_checked is not twin.batch.step_checked
+        assert a[4]["arm_0"]["episode_steps"] <= 25
+
+
+def test_a_deep_copy_of_the_batch_reports_its_own_shapes():
+    import copy
+
+    batch = make_batch("octobench/forage-4arm-v0", 2)
+    batch.reset(seeds=[0, 1])
+    batch.step(np.zeros((2, 4), np.int64))
+    twin = copy.deepcopy(batch)
+    out = twin.step(np.ones((2, 4), np.int64))
+    assert np.shares_memory(out.shapes, twin.shapes) and not out.shapes.flags.writeable
+    np.testing.assert_array_equal(out.shapes, twin.shapes)

@@ -203,3 +203,27 @@ def test_pairwise_sum_is_numpys(n):
         x = rng.normal(size=n) * 10.0 ** rng.integers(-8, 8, n)
         assert pointwise.pairwise_sum(x) == x.sum()
     assert np.signbit(pointwise.pairwise_sum(np.full(n, -0.0))) == np.signbit(np.full(n, -0.0).sum())
+
+
+@pytest.mark.parametrize("clone", ["deepcopy", "pickle"])
+def test_copies_of_a_task_continue_like_it(clone):
+    import copy
+    import pickle
+
+    task = ForagingTask(forage_4arm(max_steps=30), 3, W, V)
+    task.reset(seeds=[4, 5, 6])
+    twin = copy.deepcopy(task) if clone == "deepcopy" else pickle.loads(pickle.dumps(task))
+    rng = np.random.default_rng(0)
+    for step in range(70):
+        actions = (rng.random((3, 4)) < 0.4).astype(np.int64)
+        outs = []
+        for t in (task, twin):
+            cand = t.reach_candidates(actions == REACH)
+            outs.append(t.step(actions, cand, ReachResult(cand.valid.copy(), np.ones(len(cand.env)))))
+            done = np.flatnonzero(outs[-1].terminated | outs[-1].truncated)
+            t.reset(done)
+        for field, x, y in zip(outs[0]._fields, *outs, strict=True):
+            if x is not None:
+                assert_same(x, y, f"step {step} {field}")
+        assert_states_same(task, twin, f"step {step}")
+        assert task.steps.max() <= 30
