@@ -164,8 +164,22 @@ def table(run_id: str, root: Path = RESULTS) -> str:
 
 
 def plot(run_id: str, root: Path = RESULTS) -> str:
+    """The plots of a run; a sweep's learning curves are its own trainings'."""
     run_dir = _run_dir(run_id, root)
-    return "\n".join(str(p) for p in write_plots(EpisodeStore(run_dir).frame(), run_dir / "plots"))
+    manifest = read_manifest(run_dir)
+    curves = training_curves(manifest["trainings"], run_dir) if manifest.get("kind") == "sweep" \
+        else None
+    return "\n".join(str(p) for p in write_plots(EpisodeStore(run_dir).frame(), run_dir / "plots",
+                                                  curves))
+
+
+def training_curves(trainings: list[dict], run_dir: Path) -> pd.DataFrame:
+    """The learning curves of a sweep's trainings (its manifest's ``trainings``, directories
+    relative to ``run_dir``), each labelled with the policy name its records carry."""
+    paths = [run_dir / t["directory"] / "curves.csv" for t in trainings]
+    frames = [binned_curves(path, t["name"], t["env_id"], t["seed"])
+              for t, path in zip(trainings, paths, strict=True) if path.is_file()]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
 def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path = LEADERBOARDS) -> str:

@@ -29,7 +29,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import pandas as pd
 from tqdm import tqdm
 
 import octobench.envs
@@ -123,10 +122,14 @@ class Training:
     def unit(self, checkpoint: Path) -> Unit:
         return Unit(self.env_id, self.policy, self.seed, checkpoint, self.label)
 
+    @property
+    def folder(self) -> Path:
+        """Its directory inside the run directory."""
+        settings = re.sub(r"[^A-Za-z0-9.=,_-]+", "_", self.label) or "default"
+        return Path(CHECKPOINTS_DIR, self.policy, env_name(self.env_id), settings, f"seed_{self.seed}")
+
     def directory(self, run_dir: Path) -> Path:
-        folder = re.sub(r"[^A-Za-z0-9.=,_-]+", "_", self.label) or "default"
-        return (run_dir / CHECKPOINTS_DIR / self.policy / env_name(self.env_id) / folder
-                / f"seed_{self.seed}")
+        return run_dir / self.folder
 
 
 @dataclass(frozen=True)
@@ -226,16 +229,13 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
         "config": stored, "seeds": config.episode_seeds, "kind": "sweep", "git": started["git"],
         "created": started["created"], "wall_time_s": time.perf_counter() - start,
         **executor.describe(), "failed": failed, "shipped": shipped,
-        "trainings": [{"policy": t.policy, "env_id": t.env_id, "seed": t.seed,
-                       "settings": dict(t.settings), "directory": str(t.directory(run_dir)),
+        "trainings": [{"policy": t.policy, "name": t.name, "env_id": t.env_id, "seed": t.seed,
+                       "settings": dict(t.settings), "directory": str(t.folder),
                        **{k: info[k] for k in ("command", "wall_s", "env_steps", "iterations")
                           if k in info}}
                       for t, info in trained.items()]})
-    curves = [bench_commands.binned_curves(t.directory(run_dir) / "curves.csv", t.name,
-                                           t.env_id, t.seed)
-              for t in trained if (t.directory(run_dir) / "curves.csv").is_file()]
     text = bench_commands.report(run_id, run_dir, store.frame(), manifest, [],
-                                 pd.concat(curves, ignore_index=True) if curves else pd.DataFrame())
+                                 bench_commands.training_curves(manifest["trainings"], run_dir))
     lines = [text, "", "trainings (env steps, wall s, the command that rebuilds each):"]
     lines += [f"  {t.name} {t.env_id} seed {t.seed}: {info.get('env_steps')} steps, "
               f"{info.get('wall_s', float('nan')):.1f} s: {info['command']}"

@@ -53,6 +53,9 @@ def test_a_sweep_on_ray_trains_what_octobench_train_trains(cluster, tmp_path):
     direct = evaluate(Training("ppo-central", ONE, 1).unit(swept), [0, 1, 2])
     assert without_wall_time(stored) == without_wall_time(direct)
     assert (run / "plots" / "learning-curves.png").is_file()
+    (run / "plots" / "learning-curves.png").unlink()
+    cli.main(["plot", str(run)])                                # octobench plot: the same curves
+    assert (run / "plots" / "learning-curves.png").is_file()
 
 
 def test_settings_are_labelled_rows_and_resume_does_not_retrain(tmp_path, capsys):
