@@ -47,19 +47,25 @@ class Outcome:
 
 
 @contextlib.contextmanager
-def one_thread() -> Iterator[None]:
-    """torch and numba limited to one thread for the block (restored after)."""
+def threads(numba_threads: int = 1) -> Iterator[None]:
+    """torch on one thread and numba on ``numba_threads`` (at most the threads numba started
+    with) for the block; restored after."""
     import numba
     import torch
 
-    torch_threads, numba_threads = torch.get_num_threads(), numba.get_num_threads()
+    saved = torch.get_num_threads(), numba.get_num_threads()
     torch.set_num_threads(1)
-    numba.set_num_threads(1)
+    numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
     try:
         yield
     finally:
-        torch.set_num_threads(torch_threads)
-        numba.set_num_threads(numba_threads)
+        torch.set_num_threads(saved[0])
+        numba.set_num_threads(saved[1])
+
+
+def one_thread() -> contextlib.AbstractContextManager[None]:
+    """torch and numba limited to one thread for the block (restored after)."""
+    return threads(1)
 
 
 def call(fn: Callable[..., Any], args: tuple) -> Outcome:

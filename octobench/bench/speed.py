@@ -24,10 +24,10 @@ import torch
 
 import octobench.envs
 from octobench.bench.baselines import act_on_dict, baseline, registered
-from octobench.bench.executors import RayExecutor
+from octobench.bench.executors import RayExecutor, threads
 from octobench.bench.results import EpisodeStore
 from octobench.bench.runner import BenchConfig, run_bench
-from octobench.control.primitives import Reacher
+from octobench.control.primitives import Reacher, row_stable
 from octobench.envs import EnvInfo
 from octobench.envs.core import shipped_controller, shipped_workspace
 from octobench.sim import ArmConfig
@@ -130,6 +130,47 @@ def batched_scaling(sizes: tuple[int, ...] = SCALING_SIZES, agent_steps: int = 4
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
+def batched_dynamic(num_envs: int = 64, steps: int = 20, n_threads: int = 2, seed: int = 0,
+                    env_id: str = DYNAMIC_ENV_ID) -> float:
+    """Env steps per second of a dynamic 4-arm batch under random actions with auto-reset, numba
+    on ``n_threads`` threads (the arms of a motor step advance in one call across the batch),
+    torch on one; after one warm-up step."""
+    with threads(n_threads):
+        batch = octobench.envs.make_batch(env_id, num_envs)
+        batch.reset(seeds=[seed + k for k in range(num_envs)])
+        rng = np.random.default_rng(seed)
+        batch.step(rng.integers(0, 2, (num_envs, batch.n_arms)))  # warm-up
+        start = time.perf_counter()
+        for _ in range(steps):
+            out = batch.step(rng.integers(0, 2, (num_envs, batch.n_arms)))
+            done = np.flatnonzero(out.terminated | out.truncated)
+            if done.size:
+                batch.reset(indices=done)
+            batch.observations()
+        return num_envs * steps / (time.perf_counter() - start)
+
+
+def nnes_single_query(blocks: int = 9, calls: int = 2000, seed: int = 0) -> dict:
+    """Microseconds per single NN-ES query (median over ``blocks`` blocks of ``calls``): the
+    reach primitive's compiled query (``control/inference.py``) and, interleaved so both see the
+    same load, the padded torch call it reproduces bit for bit."""
+    query = Reacher(shipped_controller(ArmConfig())).query
+    rng = np.random.default_rng(seed)
+    targets = rng.uniform([0.2, -0.5], [1.0, 0.5], (1, 2))
+    alpha0 = rng.uniform(0.0, 0.3, (1, 3, query.controller.basis.n_points))
+    routes = {"nnes_single_query_us": lambda: query(targets, alpha0),
+              "nnes_single_query_us_torch": lambda: row_stable(query.controller.solve_torch,
+                                                               targets, alpha0)}
+    times: dict[str, list[float]] = {key: [] for key in routes}
+    for _ in range(blocks):
+        for key, route in routes.items():
+            start = time.perf_counter()
+            for _ in range(calls):
+                route()
+            times[key].append(1e6 * (time.perf_counter() - start) / calls)
+    return {key: float(np.median(value)) for key, value in times.items()}
+
+
 def dynamic_reaches(n_targets: int, seed: int = 0) -> dict:
     """One reach from a straight arm at rest to each of ``n_targets`` targets uniform in W,
     run in the simulator one at a time (docs/protocol.md 5.6)."""
@@ -182,6 +223,7 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
         scaling = batched_scaling((1, 16) if quick else SCALING_SIZES,
                                   10_000 if quick else 400_000)
         reaches = dynamic_reaches(3 if quick else 20)
+        nnes = nnes_single_query(3 if quick else 9, 200 if quick else 2000)
         episode = {} if quick else {
             **dynamic_episode(),
             **dynamic_episode(env_id=REFLEX_ENV_ID, name="obstacle_reflex"),
@@ -207,6 +249,9 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
                                   scaling["agent_steps_per_s"]["256"]
                                   if "4096" in scaling["agent_steps_per_s"] else None),
         **reaches,
+        **nnes,
+        "batched_dynamic_env_steps_per_s": batched_dynamic(8 if quick else 64, 2 if quick else 20),
+        "batched_dynamic_threads": "torch 1, numba 2",
         **episode,
         "threads": "torch 1, numba 1",
     }
