@@ -68,17 +68,23 @@ SHAPE_OTHER, SHAPE_EXTENDED, SHAPE_IDLE = 0, 1, 2
 
 
 @njit(cache=True)
-def fill_shapes(shapes, kinds, actions, extended, idle, env, arm, centreline):
+def fill_shapes(shapes, kinds, actions, extended, idle, differs, env, arm, centreline):
     """Write every arm's shape (B, I, 2, N+1): ``extended`` where it crawled (``actions``
     (B, I)), else ``idle``, then the ``centreline`` rows of the arms (``env``, ``arm``).
     ``kinds`` (B, I) records which of the two constant shapes a row holds, so a row that holds
-    it already is not written again (at B = 4096 the array is 26 MB)."""
+    it already is not written again, and one that holds the other gets only the coordinates
+    where the two differ (``differs`` (2,): x, y; at B = 4096 the array is 26 MB)."""
     for b in range(actions.shape[0]):
         for i in range(actions.shape[1]):
             kind = SHAPE_EXTENDED if actions[b, i] == CRAWL else SHAPE_IDLE
-            if kinds[b, i] != kind:
-                shapes[b, i] = extended if kind == SHAPE_EXTENDED else idle
-                kinds[b, i] = kind
+            old = kinds[b, i]
+            if old == kind:
+                continue
+            shape = extended if kind == SHAPE_EXTENDED else idle
+            for c in range(2):
+                if old == SHAPE_OTHER or differs[c]:
+                    shapes[b, i, c] = shape[c]
+            kinds[b, i] = kind
     for a in range(env.shape[0]):
         shapes[env[a], arm[a]] = centreline[a]
         kinds[env[a], arm[a]] = SHAPE_OTHER
@@ -123,6 +129,8 @@ class ForagingBatch:
         #: shape): computed once, since an arm's outcome depends on its own targets only.
         self._idle = self.reacher.static(np.zeros((1, 0, 2)), np.zeros((1, 0), bool),
                                          config.capture_radius)
+        #: (2,) bool: the x and the y coordinates of the two constant shapes differ.
+        self._shapes_differ = (self._crawled != self._idle.centreline[0]).any(axis=1)
         self._rest_shape()
 
     def _rest_shape(self, indices: object = None) -> None:
@@ -226,7 +234,7 @@ class ForagingBatch:
         """Every arm's shape after a step: crawled arms extended by full TM, the reaching arms
         (``env``, ``arm``) their ``centreline`` (A, 2, N+1), the others an empty reach's."""
         fill_shapes(self.shapes, self._shape_kinds, actions, self._crawled,
-                    self._idle.centreline[0], env, arm, centreline)
+                    self._idle.centreline[0], self._shapes_differ, env, arm, centreline)
 
     # ---- views -------------------------------------------------------------------------------
     def episode_stats(self) -> dict[str, np.ndarray]:
