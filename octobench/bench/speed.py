@@ -120,11 +120,17 @@ SCALING_SIZES = (1, 16, 256, 1024, 4096)
 
 
 def batched_scaling(sizes: tuple[int, ...] = SCALING_SIZES, agent_steps: int = 400_000) -> dict:
-    """Agent-steps per second of the 4-arm batch at each B (about ``agent_steps`` per size, at
-    least 10 steps), and the process's peak resident memory after the largest."""
+    """Agent-steps per second of the 4-arm batch at each B, and the process's peak resident
+    memory after the largest.
+
+    Every B runs a whole number of episode lengths (``max_steps``), at least ``agent_steps``
+    agent-steps: the early steps of an episode reach more and cost more than the late ones, so a
+    B timed over fewer steps than an episode would be timed on a costlier mix of steps."""
+    import math
     import resource
 
-    rates = {str(b): batched_static(SPEED_ENV_ID, b, max(10, agent_steps // (4 * b)))
+    length = octobench.envs.spec(SPEED_ENV_ID).config().max_steps
+    rates = {str(b): batched_static(SPEED_ENV_ID, b, length * math.ceil(agent_steps / (4 * b * length)))
              ["agent_steps_per_s"] for b in sizes}
     return {"agent_steps_per_s": rates,
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
