@@ -1,7 +1,8 @@
-"""``octobench speed env``: throughput of the foraging envs (issue targets: batched static
->= 20,000 agent-steps/s on one core, one dynamic reach <= 50 ms, a 4-arm dynamic episode in
-seconds). Everything runs on one core (torch and numba limited to one thread) in this process,
-side by side, so the ratios are meaningful on a loaded machine.
+"""``octobench speed env``: throughput of the foraging envs beside two peers timed in the same run
+(mpe2's ``simple_spread_v4`` through the same PettingZoo loop, VMAS's ``balance`` batched), so
+the ratios survive a loaded machine: the PettingZoo env, the batch and its scaling in B, one
+dynamic reach, one NN-ES query, a batched dynamic env and whole dynamic episodes (issue 16's
+targets: README "Speed"). One thread (torch and numba) except the batched dynamic env (numba 2).
 
 ``octobench speed bench``: the default benchmark (``octobench bench``) on the local executor and
 on a private Ray cluster, one after the other in this process, and whether their records agree
@@ -10,23 +11,20 @@ on a private Ray cluster, one after the other in this process, and whether their
 
 from __future__ import annotations
 
-import contextlib
 import heapq
 import json
 import tempfile
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
-import numba
 import numpy as np
 import torch
 
 import octobench.envs
 from octobench.bench.baselines import act_on_dict, baseline, registered
-from octobench.bench.executors import RayExecutor, threads
+from octobench.bench.executors import RayExecutor, one_thread, threads
 from octobench.bench.results import EpisodeStore
-from octobench.bench.runner import BenchConfig, run_bench
+from octobench.bench.runner import EPISODE_SEED_BASE, BenchConfig, evaluate, run_bench, units
 from octobench.control.primitives import Reacher, row_stable
 from octobench.envs import EnvInfo
 from octobench.envs.core import shipped_controller, shipped_workspace
@@ -36,18 +34,6 @@ SPEED_ENV_ID = "octobench/forage-4arm-v0"
 DYNAMIC_ENV_ID = "octobench/forage-4arm-dynamic-v0"
 OBSTACLE_ENV_ID = "octobench/forage-4arm-obstacles-v0"
 REFLEX_ENV_ID = "octobench/forage-4arm-obstacles-reflex-v0"
-
-
-@contextlib.contextmanager
-def one_core() -> Iterator[None]:
-    torch_threads, numba_threads = torch.get_num_threads(), numba.get_num_threads()
-    torch.set_num_threads(1)
-    numba.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(torch_threads)
-        numba.set_num_threads(numba_threads)
 
 
 def batched_static(env_id: str, num_envs: int, steps: int, seed: int = 0) -> dict:
@@ -220,7 +206,7 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
     if quick:
         num_envs, steps = 16, 10
     pz_steps = 20 if quick else 4000
-    with one_core():
+    with one_thread():
         batched = batched_static(SPEED_ENV_ID, num_envs, steps)
         batched_1arm = batched_static("octobench/forage-1arm-v0", num_envs, steps)
         pz = pettingzoo_static(SPEED_ENV_ID, pz_steps)
@@ -267,17 +253,24 @@ def speed_bench(episodes: int = 100, num_cpus: int = 2, cores: tuple[int, ...] =
     """The default benchmark (every registered baseline and shipped checkpoint on the static ids,
     ``episodes`` each) on the local executor, then on a private Ray cluster of ``num_cpus`` CPUs.
 
-    ``ray_s`` is the run on the started cluster (the workers' imports and first loads included),
-    ``ray_start_s`` starting the cluster; ``identical``: every record equal apart from wall time.
-    ``sweep_model_s``: the expected wall time of the full leaderboard sweep (train every shipped
-    checkpoint again, then evaluate every unit) on each of ``cores``: :func:`sweep_model`."""
+    Both sides are timed warm: this process and every Ray worker first run :func:`warm_up` (the
+    imports, the registry, the shipped artifacts, numba's cached kernels), whose cost is reported
+    apart: ``local_warm_up_s``, and ``ray_start_s`` (starting the cluster and warming its workers,
+    in parallel). ``speedup`` = ``local_s`` / ``ray_s``; ``speedup_cold`` counts the warm-ups too,
+    as one command run from a cold start pays them. ``identical``: every record equal apart from
+    wall time. ``sweep_model_s``: the expected wall time of the full leaderboard sweep (train every
+    shipped checkpoint again, then evaluate every unit) on each of ``cores``: :func:`sweep_model`."""
     config = BenchConfig(episodes=episodes)
     with tempfile.TemporaryDirectory() as tmp:
+        local_warm_up_s = warm_up()
         start = time.perf_counter()
         local, manifest, _ = run_bench(config, Path(tmp) / "local", progress=False)
         local_s = time.perf_counter() - start
         start = time.perf_counter()
         executor = RayExecutor(num_cpus=num_cpus)
+        for _, outcome in executor.map(warm_up, range(num_cpus), lambda _: ()):
+            if not outcome.ok:
+                raise RuntimeError(f"warming a Ray worker failed: {outcome.error}")
         ray_start_s = time.perf_counter() - start
         try:
             start = time.perf_counter()
@@ -289,11 +282,21 @@ def speed_bench(episodes: int = 100, num_cpus: int = 2, cores: tuple[int, ...] =
     unit_s = _unit_seconds(local)
     overhead_s = max(0.0, ray_s * num_cpus - sum(unit_s)) / len(unit_s)
     return {"units": len(manifest["units"]), "episodes": episodes, "local_s": local_s,
-            "ray_s": ray_s, "ray_start_s": ray_start_s, "ray_cpus": num_cpus,
-            "speedup": local_s / ray_s, "identical": identical,
+            "ray_s": ray_s, "ray_cpus": num_cpus, "speedup": local_s / ray_s,
+            "identical": identical, "local_warm_up_s": local_warm_up_s, "ray_start_s": ray_start_s,
+            "speedup_cold": (local_warm_up_s + local_s) / (ray_start_s + ray_s),
             "ray_overhead_per_unit_s": overhead_s,
             "sweep_model_s": {str(n): sweep_model(_training_seconds(), unit_s, n, overhead_s)
                               for n in cores}}
+
+
+def warm_up() -> float:
+    """Seconds to evaluate one episode of every unit of the default benchmark: what a fresh
+    process loads before its first unit runs at full speed (run in each Ray worker too)."""
+    start = time.perf_counter()
+    for unit in units(BenchConfig(episodes=1))[0]:
+        evaluate(unit, [EPISODE_SEED_BASE], 1)
+    return time.perf_counter() - start
 
 
 def sweep_model(train_s: list[float], unit_s: list[float], cores: int, overhead_s: float) -> float:
@@ -314,7 +317,7 @@ def _training_seconds() -> list[float]:
     """The measured wall time of every shipped checkpoint's training (its ``seed_<s>.json``)."""
     return [json.loads(path.read_text())["wall_s"]
             for spec in registered().values() if spec.trains
-            for path in sorted(Path(spec.checkpoints).glob("*/*/seed_*.json"))]
+            for path in sorted((Path(spec.checkpoints) / spec.name).glob("*/seed_*.json"))]
 
 
 def _unit_seconds(store: EpisodeStore) -> list[float]:
