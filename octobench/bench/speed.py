@@ -124,22 +124,11 @@ def batched_scaling(sizes: tuple[int, ...] = SCALING_SIZES, agent_steps: int = 4
 
 def batched_dynamic(num_envs: int = 64, steps: int = 20, n_threads: int = 2, seed: int = 0,
                     env_id: str = DYNAMIC_ENV_ID) -> float:
-    """Env steps per second of a dynamic 4-arm batch under random actions with auto-reset, numba
-    on ``n_threads`` threads (the arms of a motor step advance in one call across the batch),
-    torch on one; after one warm-up step."""
+    """Env steps per second of a dynamic 4-arm batch (:func:`batched_static`'s loop), numba on
+    ``n_threads`` threads (the arms of a motor step advance in one call across the batch), torch
+    on one."""
     with threads(n_threads):
-        batch = octobench.envs.make_batch(env_id, num_envs)
-        batch.reset(seeds=[seed + k for k in range(num_envs)])
-        rng = np.random.default_rng(seed)
-        batch.step(rng.integers(0, 2, (num_envs, batch.n_arms)))  # warm-up
-        start = time.perf_counter()
-        for _ in range(steps):
-            out = batch.step(rng.integers(0, 2, (num_envs, batch.n_arms)))
-            done = np.flatnonzero(out.terminated | out.truncated)
-            if done.size:
-                batch.reset(indices=done)
-            batch.observations()
-        return num_envs * steps / (time.perf_counter() - start)
+        return batched_static(env_id, num_envs, steps, seed)["env_steps_per_s"]
 
 
 def nnes_single_query(blocks: int = 9, calls: int = 2000, seed: int = 0) -> dict:
