@@ -122,11 +122,14 @@ def batched_scaling(sizes: tuple[int, ...] = SCALING_SIZES, agent_steps: int = 4
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def batched_dynamic(num_envs: int = 64, steps: int = 20, n_threads: int = 2, seed: int = 0,
-                    env_id: str = DYNAMIC_ENV_ID) -> float:
+def batched_dynamic(num_envs: int = 64, steps: int | None = None, n_threads: int = 2,
+                    seed: int = 0, env_id: str = DYNAMIC_ENV_ID) -> float:
     """Env steps per second of a dynamic 4-arm batch (:func:`batched_static`'s loop), numba on
     ``n_threads`` threads (the arms of a motor step advance in one call across the batch), torch
-    on one."""
+    on one. ``steps`` None: one episode length (``max_steps``), the mix of steps a trainer sees;
+    the first steps of an episode, with the most food in reach, cost about 1.7 times the
+    average (``speed_env`` reports the first 20 apart)."""
+    steps = steps or octobench.envs.spec(env_id).config().max_steps
     with threads(n_threads):
         return batched_static(env_id, num_envs, steps, seed)["env_steps_per_s"]
 
@@ -231,7 +234,8 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
                                   if "4096" in scaling["agent_steps_per_s"] else None),
         **reaches,
         **nnes,
-        "batched_dynamic_env_steps_per_s": batched_dynamic(8 if quick else 64, 2 if quick else 20),
+        "batched_dynamic_env_steps_per_s": batched_dynamic(8 if quick else 64, 2 if quick else None),
+        "batched_dynamic_env_steps_per_s_first_20": None if quick else batched_dynamic(64, 20),
         "batched_dynamic_threads": "torch 1, numba 2",
         **episode,
         "threads": "torch 1, numba 1",
