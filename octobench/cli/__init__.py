@@ -26,13 +26,16 @@
     octobench table|plot RUN            the tables / figures of a run
     octobench leaderboard update RUN    leaderboards/<env id>.csv and .md from a run
     octobench leaderboard compare RUN   a run's outside policies beside the committed leaderboards
+    octobench reflex replay [--radius LO HI] [--episodes N] [--json]
+                                        the paper's reflex experiment, open loop: PPO's reach-all
+                                        batches with one cylinder each, without and with the reflex
     octobench check [--update] [--only UNIT ...] [--set FIELD=VALUE ...]
                                         CI regression of metrics against leaderboards/reference.json
 
 Arm parameters are overridden with ``--set FIELD=VALUE`` (fields of ``ArmConfig``), e.g.
 ``octobench demo sim --set damping_rate=5 --set drag=true``.
 
-One module per command group (``sim``, ``control``, ``envs``, ``bench``), each turning its
+One module per command group (``sim``, ``control``, ``envs``, ``bench``, ``reflex``), each turning its
 arguments into typed calls of the layers below (no ``argparse.Namespace`` below the CLI).
 """
 
@@ -41,7 +44,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from octobench.cli import bench, control, envs, sim
+from octobench.cli import bench, control, envs, reflex, sim
 from octobench.cli.common import parse_overrides
 
 __all__ = ["build_parser", "main", "parse_overrides"]
@@ -50,7 +53,7 @@ __all__ = ["build_parser", "main", "parse_overrides"]
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="octobench", description=__doc__.split("\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
-    for group in (sim, control, envs, bench):
+    for group in (sim, control, envs, bench, reflex):
         group.add_parsers(commands)
     return parser
 

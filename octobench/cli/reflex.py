@@ -1,0 +1,37 @@
+"""``octobench reflex replay``: the paper's reflex experiment, open loop (octobench.bench.reflex_replay)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from octobench.cli.common import message, print_result
+
+
+def _replay(args: argparse.Namespace) -> None:
+    from octobench.bench.reflex_replay import reflex_replay
+
+    try:
+        result = reflex_replay(episodes=args.episodes, radius_range=tuple(args.radius),
+                               seed=args.seed, out=Path(args.out), policy=args.policy)
+    except (KeyError, ValueError, FileNotFoundError) as exc:
+        raise SystemExit(message(exc)) from None
+    print_result(result, args.json)
+
+
+def add_parsers(commands: argparse._SubParsersAction) -> None:
+    group = commands.add_parser("reflex", help="the sensory reflex's experiments (docs/model.md 6)")
+    subs = group.add_subparsers(dest="reflex_command", required=True)
+    sub = subs.add_parser("replay", help="recorded reach-all batches of PPO replayed in dynamic "
+                          "physics with one cylinder each, without and with the reflex")
+    sub.add_argument("--radius", nargs=2, type=float, default=[0.025, 0.05],
+                     metavar=("LO", "HI"),
+                     help="cylinder radius range (L0; default 0.025 0.05, the authors' range)")
+    sub.add_argument("--episodes", type=int, default=50,
+                     help="episodes recorded, seeds 0..N-1 (default 50)")
+    sub.add_argument("--seed", type=int, default=0, help="seed of the obstacle placement")
+    sub.add_argument("--policy", default="ppo-decentral",
+                     help="the baseline whose episodes are replayed (its training seed 0)")
+    sub.add_argument("--out", default="results/reflex-replay", help="folder of the figures")
+    sub.add_argument("--json", action="store_true", help="print one JSON object")
+    sub.set_defaults(handler=_replay)
