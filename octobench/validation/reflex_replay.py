@@ -187,7 +187,8 @@ def replay(reacher: Reacher, reaches: Reaches, physics: Physics, seed: int = 0,
 def _run(reacher: Reacher, reaches: Reaches, physics: Physics, rows: np.ndarray,
          obstacles: np.ndarray | None, reflex: bool, captured: np.ndarray, diverged: np.ndarray,
          touched: np.ndarray | None) -> None:
-    """Reacher.dynamic on ``rows``, halving the rows on a divergence until it is one reach's."""
+    """Reacher.dynamic on ``rows``. A divergence is one reach's: flagged by the reacher's
+    ``diverged`` where it has one, else found by halving the rows until it is one reach's."""
     try:
         out = reacher.dynamic(reaches.targets[rows], reaches.valid[rows], physics.capture_radius,
                               physics.budget_s, physics.settle_speed,
@@ -202,6 +203,9 @@ def _run(reacher: Reacher, reaches: Reaches, physics: Physics, rows: np.ndarray,
             _run(reacher, reaches, physics, part, obstacles, reflex, captured, diverged, touched)
         return
     captured[rows] = out.captured & reaches.valid[rows]
+    flagged = getattr(out, "diverged", None)  # a Reacher that fails a diverging arm alone
+    if flagged is not None:
+        diverged[rows] |= flagged
     if touched is not None and out.contact is not None:
         touched[rows] = out.contact.encounters > 0
 
