@@ -28,6 +28,8 @@ from typing import Any, Protocol
 EXECUTORS = ("local", "ray")
 #: Ray retries of a task whose worker process died (not of a task that raised).
 RAY_TASK_RETRIES = 3
+#: Seconds the driver waits for a task before looking at signals again (Ctrl-C).
+WAIT_S = 0.5
 
 
 class MissingExtraError(RuntimeError):
@@ -142,7 +144,10 @@ class RayExecutor:
         pending = {self._remote.remote(fn, args(item)): item for item in items}
         try:
             while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
+                # a bounded wait returns to Python now and then, where Ctrl-C can raise
+                ready, _ = ray.wait(list(pending), num_returns=1, timeout=WAIT_S)
+                if not ready:
+                    continue
                 item = pending.pop(ready[0])
                 try:
                     outcome = ray.get(ready[0])

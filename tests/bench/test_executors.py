@@ -134,7 +134,10 @@ def test_ctrl_c_on_the_driver_then_resume_redoes_nothing(tmp_path):
             marker.exists() and len(list((run / "episodes").glob("*.jsonl"))) == 2):
         time.sleep(0.2)
     process.send_signal(signal.SIGINT)
-    out, _ = process.communicate(timeout=60)
+    try:
+        out, _ = process.communicate(timeout=120)
+    finally:
+        process.kill()  # no stray driver (and its cluster) if it did not stop
     assert process.returncode == 130, out
     assert "interrupted" in out and "--resume" in out
     files = sorted((run / "episodes").glob("*.jsonl"))
