@@ -172,5 +172,8 @@ def make_executor(name: str = "local", address: str | None = None, num_cpus: int
                              f"runs in this process")
         return LocalExecutor()
     if name == "ray":
+        if address is not None and num_cpus is not None:
+            raise ValueError(f"--num-cpus {num_cpus} sizes the private cluster --executor ray starts; "
+                             f"with --address {address!r} the running cluster has its own CPUs")
         return RayExecutor(address, num_cpus)
     raise ValueError(f"executor = {name!r} is invalid: expected one of {list(EXECUTORS)}")

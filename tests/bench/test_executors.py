@@ -155,6 +155,8 @@ def test_executor_arguments_are_checked():
         make_executor("dask")
     with pytest.raises(ValueError, match="--address 'auto' is for --executor ray"):
         make_executor("local", "auto")
+    with pytest.raises(ValueError, match="--num-cpus 2 sizes the private cluster"):
+        make_executor("ray", "auto", 2)
 
 
 def test_without_ray_the_error_names_the_extra(monkeypatch, capsys):
