@@ -39,6 +39,7 @@ class EpisodeStats:
     gamma: float
     obstacle_encounters: int = 0
     encounters_overcome: int = 0
+    diverged_reaches: int = 0
 
 
 def _per_food(count: float, e: EpisodeStats) -> float:
@@ -62,6 +63,9 @@ class Metric:
         label: short name for figure titles.
         tolerance: (absolute, relative) tolerance of ``octobench check``; None: not checked.
         obstacle: only the obstacle envs have it (a record holds all of these or none).
+        dynamic: only the dynamic-physics envs have it (obstacle envs included), and only in
+            records made since it was added: optional, each on its own (older records, the
+            references of ``octobench check`` and the committed runs lack it).
     """
 
     name: str
@@ -72,6 +76,7 @@ class Metric:
     label: str = ""
     tolerance: tuple[float, float] | None = None
     obstacle: bool = False
+    dynamic: bool = False
 
 
 METRICS_DECLARED: tuple[Metric, ...] = (
@@ -103,12 +108,18 @@ METRICS_DECLARED: tuple[Metric, ...] = (
            lambda e: int(e.obstacle_encounters), tolerance=EXACT, obstacle=True),
     Metric("encounters_overcome", "of those, motor steps that still captured their target (count)",
            True, lambda e: int(e.encounters_overcome), tolerance=EXACT, obstacle=True),
+    Metric("diverged_reaches", "reaches (arm-steps) whose simulation diverged and failed (count)",
+           False, lambda e: int(e.diverged_reaches), dynamic=True),
 )
-METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED if not m.obstacle)
+METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED
+                                    if not (m.obstacle or m.dynamic))
 #: Metrics only the obstacle envs have (docs/model.md 6); a record holds both or neither.
 OBSTACLE_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED if m.obstacle)
 METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS)
 OBSTACLE_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in OBSTACLE_METRICS)
+#: Metrics of the dynamic-physics envs (:attr:`Metric.dynamic`): optional, each on its own.
+DYNAMIC_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED if m.dynamic)
+DYNAMIC_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in DYNAMIC_METRICS)
 METRIC_BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS_DECLARED}
 KEY_COLUMNS: tuple[str, ...] = ("env_id", "policy", "train_seed", "episode_seed")
 LONG_COLUMNS: tuple[str, ...] = (*KEY_COLUMNS, "metric", "value")
@@ -134,9 +145,11 @@ def episode_metrics(
     wall_time_s: float,
     obstacle_encounters: int | None = None,
     encounters_overcome: int | None = None,
+    **dynamic_counts: int,
 ) -> dict[str, float | int]:
-    """The metrics of one episode, keyed by `METRIC_NAMES` (each :attr:`Metric.formula`), and
-    by `OBSTACLE_METRIC_NAMES` too when the obstacle counts are given (obstacle envs).
+    """The metrics of one episode, keyed by `METRIC_NAMES` (each :attr:`Metric.formula`), by
+    `OBSTACLE_METRIC_NAMES` too when the obstacle counts are given (obstacle envs), and by the
+    `DYNAMIC_METRIC_NAMES` given in ``dynamic_counts`` (dynamic physics).
 
     Args:
         food_collected: items collected, 0 <= food_collected <= n_food.
@@ -148,6 +161,8 @@ def episode_metrics(
         gamma: energy value of one food item (the reward's gamma).
         wall_time_s: wall-clock seconds, >= 0.
         obstacle_encounters, encounters_overcome: the obstacle counts, both or neither.
+        dynamic_counts: counts of :data:`DYNAMIC_METRIC_NAMES`, by name (e.g.
+            ``diverged_reaches``); those given are returned.
     """
     if n_food <= 0:
         raise ValueError(f"n_food must be > 0, got {n_food}")
@@ -160,10 +175,16 @@ def episode_metrics(
     obstacles = (obstacle_encounters, encounters_overcome)
     if (obstacles[0] is None) != (obstacles[1] is None):
         raise ValueError("obstacle_encounters and encounters_overcome go together: give both or neither")
+    unknown = sorted(set(dynamic_counts) - set(DYNAMIC_METRIC_NAMES))
+    if unknown:
+        raise TypeError(f"episode_metrics got unknown counts {unknown}; dynamic counts are "
+                        f"{list(DYNAMIC_METRIC_NAMES)}")
     stats = EpisodeStats(int(food_collected), float(muscle_energy), int(steps), int(crawl_steps),
                          float(ret), float(wall_time_s), int(n_food), float(gamma),
-                         *(int(n) for n in obstacles if n is not None))
-    declared = METRICS_DECLARED if obstacles[0] is not None else METRICS
+                         *(int(n) for n in obstacles if n is not None),
+                         **{k: int(v) for k, v in dynamic_counts.items()})
+    declared = [m for m in METRICS_DECLARED if not (m.obstacle or m.dynamic)
+                or (m.obstacle and obstacles[0] is not None) or m.name in dynamic_counts]
     return {m.name: m.formula(stats) for m in declared}
 
 
@@ -172,10 +193,12 @@ def validate_record(record: Mapping[str, Any]) -> dict[str, Any]:
     missing = [k for k in RECORD_KEYS if k not in record]
     if missing:
         raise KeyError(f"episode record lacks {missing} (has {sorted(record)})")
-    unknown = sorted(set(record) - set(RECORD_KEYS) - set(OBSTACLE_METRIC_NAMES))
+    unknown = sorted(set(record) - set(RECORD_KEYS) - set(OBSTACLE_METRIC_NAMES)
+                     - set(DYNAMIC_METRIC_NAMES))
     if unknown:
-        raise KeyError(f"episode record has unknown keys {unknown}; allowed: {list(RECORD_KEYS)} "
-                       f"and, in obstacle envs, {list(OBSTACLE_METRIC_NAMES)}")
+        raise KeyError(f"episode record has unknown keys {unknown}; allowed: {list(RECORD_KEYS)}, "
+                       f"in obstacle envs {list(OBSTACLE_METRIC_NAMES)} and in dynamic ones "
+                       f"{list(DYNAMIC_METRIC_NAMES)}")
     optional = [k for k in OBSTACLE_METRIC_NAMES if k in record]
     if optional and len(optional) != len(OBSTACLE_METRIC_NAMES):
         raise KeyError(f"episode record has {optional} but not all of {list(OBSTACLE_METRIC_NAMES)}")
@@ -189,7 +212,7 @@ def validate_record(record: Mapping[str, Any]) -> dict[str, Any]:
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
             raise TypeError(f"episode record {key} must be an int, got {value!r}")
         out[key] = int(value)
-    for key in (*METRIC_NAMES, *optional):
+    for key in (*METRIC_NAMES, *optional, *(k for k in DYNAMIC_METRIC_NAMES if k in record)):
         try:
             out[key] = float(record[key])
         except (TypeError, ValueError) as err:
@@ -201,7 +224,8 @@ def _metric_order(column: pd.Series) -> pd.Series:
     """Sort key: metrics in `METRICS` order, any other column unchanged."""
     if column.name != "metric":
         return column
-    order = {name: i for i, name in enumerate((*METRIC_NAMES, *OBSTACLE_METRIC_NAMES))}
+    order = {name: i for i, name in enumerate((*METRIC_NAMES, *OBSTACLE_METRIC_NAMES,
+                                               *DYNAMIC_METRIC_NAMES))}
     return column.map(lambda m: order.get(m, len(order)))
 
 
@@ -219,7 +243,8 @@ def long_format(records: Iterable[Mapping[str, Any]]) -> pd.DataFrame:
             "train_seed": pd.Series(dtype="int64"), "episode_seed": pd.Series(dtype="int64"),
             "metric": pd.Series(dtype=str), "value": pd.Series(dtype="float64"),
         })
-    optional = [k for k in OBSTACLE_METRIC_NAMES if any(k in r for r in rows)]
+    optional = [k for k in (*OBSTACLE_METRIC_NAMES, *DYNAMIC_METRIC_NAMES)
+                if any(k in r for r in rows)]
     wide = pd.DataFrame(rows, columns=[*RECORD_KEYS, *optional])
     if wide.duplicated(list(KEY_COLUMNS)).any():
         dup = wide.loc[wide.duplicated(list(KEY_COLUMNS)), list(KEY_COLUMNS)].iloc[0].tolist()

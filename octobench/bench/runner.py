@@ -31,7 +31,7 @@ from tqdm import tqdm
 import octobench.envs
 from octobench.bench.baselines import Policy, registered
 from octobench.bench.executors import Executor, LocalExecutor
-from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, episode_metrics
+from octobench.bench.metrics import DYNAMIC_METRIC_NAMES, OBSTACLE_METRIC_NAMES, episode_metrics
 from octobench.bench.outside import OutsidePolicy, resolve
 from octobench.bench.results import EpisodeStore, read_manifest, write_manifest
 from octobench.envs import EnvInfo
@@ -249,13 +249,17 @@ def _run_batch(unit: Unit, info: EnvInfo, policy: Policy, seeds: list[int],
         done |= newly
     wall = (time.perf_counter() - start) / len(seeds)
     obstacle_metrics = OBSTACLE_METRIC_NAMES if cfg.n_obstacles else ()
+    # the dynamic ids' counts the episode stats hold (all of them in obstacle ids)
+    dynamic_metrics = [name for name in DYNAMIC_METRIC_NAMES if name in stats] \
+        if cfg.physics == "dynamic" else []
     records = [{"env_id": unit.env_id, "policy": unit.name, "train_seed": unit.train_seed,
                 "episode_seed": int(seed),
                 **episode_metrics(int(stats["food_collected"][k]), cfg.n_food,
                                   float(stats["muscle_energy"][k]), int(stats["steps"][k]),
                                   int(stats["crawl_steps"][k]), float(stats["return"][k]),
                                   cfg.gamma, wall,
-                                  **{name: int(stats[name][k]) for name in obstacle_metrics})}
+                                  **{name: int(stats[name][k])
+                                     for name in (*obstacle_metrics, *dynamic_metrics)})}
                for k, seed in enumerate(seeds)]
     return records, {"arm_returns": arm_returns, "tip_distance": tip_distance}
 

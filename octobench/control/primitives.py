@@ -66,6 +66,9 @@ class ReachOutcome(NamedTuple):
     """(A,) simulated seconds (0 in static physics)."""
     contact: ReachContact | None = None
     """Dynamic physics with obstacles: what the arms felt."""
+    diverged: np.ndarray | None = None
+    """(A,) bool: the arm's simulation diverged, which ended its reach (:meth:`Reacher.dynamic`);
+    all False in static physics."""
 
 
 class ReachContact(NamedTuple):
@@ -129,7 +132,8 @@ class Reacher:
             captured[a, m] = np.hypot(*(tip - targets[a, m]).T) <= capture_radius
         shape = static_map(self.params, alpha).centreline / length if len(alpha) else \
             np.zeros((0, 2, self.arm.n_elements + 1))
-        return ReachOutcome(captured, energy, alpha, shape, np.zeros(len(alpha)))
+        return ReachOutcome(captured, energy, alpha, shape, np.zeros(len(alpha)), None,
+                            np.zeros(len(alpha), dtype=bool))
 
     def _batch(self, n: int) -> ArmBatch:
         if n not in self._batches:
@@ -146,8 +150,18 @@ class Reacher:
         one :class:`ArmBatch`). ``settle_speed`` in L0/s, ``budget_s`` per motor step.
         ``obstacles`` (A, K, 5): the sections each arm's plane cuts, in its frame (L0; rows as
         in :mod:`octobench.sim.contact`), felt through the penalty contact, with the sensory
-        ``reflex`` if asked (docs/model.md 6). A :class:`~octobench.sim.SimulationDivergedError`
-        propagates (nothing is changed).
+        ``reflex`` if asked (docs/model.md 6).
+
+        **Decision (divergence is per arm).** When an arm's simulation diverges
+        (:class:`~octobench.sim.SimulationDivergedError`, which the simulator still raises), that
+        arm alone fails: the motor step in flight captures nothing (even if the tip passed its
+        target earlier in that step), its reach ends there (the targets not yet attempted are
+        not attempted), and its outcome keeps what the motor steps before it did: their
+        captures, the energy of every motor step commanded (the diverging one included: its
+        muscles were commanded), the diverging step's activation, the shape the last completed
+        motor step left (straight if none), the simulated time of the completed steps, and
+        their contact (the diverging step is not counted as an encounter). ``diverged`` flags
+        it. The other arms run on bit for bit as without the diverging arm.
 
         Every arm starts straight and moves on its own (see :meth:`_simulate`), so an arm's
         outcome is a function of its own targets, obstacles and settings: outcomes are memoised
@@ -176,15 +190,9 @@ class Reacher:
     def _simulate(self, targets: np.ndarray, valid: np.ndarray, capture_radius: float,
                   budget_s: float, settle_speed: float, obstacles: np.ndarray, reflex: bool,
                   reflex_increase: float, reflex_time: float) -> ReachOutcome:
-        """:meth:`dynamic` without the memo, by the :func:`_run_reaches` schedules: pipelined,
-        and in lockstep to name the divergence if the pipelined run meets one."""
-        args = (targets, valid, capture_radius, budget_s, settle_speed, obstacles, reflex,
-                reflex_increase, reflex_time)
-        try:
-            return self._run_reaches(*args, lockstep=False)
-        except SimulationDivergedError:
-            pass
-        return self._run_reaches(*args, lockstep=True)
+        """:meth:`dynamic` without the memo: the pipelined schedule of :meth:`_run_reaches`."""
+        return self._run_reaches(targets, valid, capture_radius, budget_s, settle_speed,
+                                 obstacles, reflex, reflex_increase, reflex_time, lockstep=False)
 
     def _run_reaches(self, targets: np.ndarray, valid: np.ndarray, capture_radius: float,
                      budget_s: float, settle_speed: float, obstacles: np.ndarray, reflex: bool,
@@ -205,13 +213,14 @@ class Reacher:
         alpha, energy, captured, remaining = self._start(valid)
         n_arms, length = len(alpha), self.arm.length
         sim_time = np.zeros(n_arms)
+        diverged = np.zeros(n_arms, dtype=bool)
         shape = np.zeros((n_arms, 2, self.arm.n_elements + 1))
         shape[:, 0] = np.linspace(0.0, 1.0, self.arm.n_elements + 1)
         felt = bool((obstacles[..., 0] != NO_SECTION).any())
         contact = ReachContact.empty(n_arms) if felt else None
         moving = np.flatnonzero(valid.any(axis=1))  # arms with nothing to reach stay straight
         if moving.size == 0:
-            return ReachOutcome(captured, energy, alpha, shape, sim_time, contact)
+            return ReachOutcome(captured, energy, alpha, shape, sim_time, contact, diverged)
         batch = self._batch(moving.size)
         if felt:
             batch.set_obstacles(_sections_in_m(obstacles[moving], length))
@@ -219,6 +228,7 @@ class Reacher:
         row = np.full(n_arms, -1)
         every = np.arange(moving.size)
         row[moving] = every
+        live = np.ones(moving.size, dtype=bool)      # batch rows that have not diverged
         max_samples = max(1, math.ceil(budget_s / DYNAMIC_SAMPLE_S - 1e-9))
         slice_samples = max_samples if lockstep else DYNAMIC_SLICE_SAMPLES
         progress = SettleProgress.zeros(moving.size)
@@ -234,11 +244,16 @@ class Reacher:
                 batch.set_activations(new, indices=row[a])
                 batch.reset_contact_stats(row[a])
                 item[a], hit[a], flying[a] = m, False, True
-                progress.restart(every if lockstep else row[a])  # lockstep: the done arms too
+                progress.restart(every[live] if lockstep else row[a])  # lockstep: the done too
             a = np.flatnonzero(flying)
-            tips = batch.advance_settling(progress, every if lockstep else row[a], max_samples,
-                                          slice_samples, DYNAMIC_SAMPLE_S, settle_speed * length,
-                                          self.arm.activation_ramp_time)
+            tips, failed = _advance_healthy(
+                batch, progress, every[live] if lockstep else row[a], max_samples, slice_samples,
+                settle_speed * length, self.arm.activation_ramp_time)
+            if failed.size:  # those arms' reaches end (docstring of ``dynamic``)
+                lost = moving[failed]
+                live[failed], diverged[lost] = False, True
+                flying[lost], remaining[lost] = False, False
+                a = np.flatnonzero(flying)
             miss = np.hypot(*np.moveaxis(tips[:, row[a]] / length - targets[a, item[a]], -1, 0))
             hit[a] |= (miss <= capture_radius).any(axis=0)
             ended = a[progress.done[row[a]]]
@@ -248,18 +263,37 @@ class Reacher:
                 _add_contact(contact, ended, hit[ended], batch.contact_stats, row[ended],
                              self.arm.n_elements)
             flying[ended] = False
-            finished = ended[~remaining[ended].any(axis=1)]
-            shape[finished] = batch.centrelines[row[finished]] / length
-        return ReachOutcome(captured, energy, alpha, shape, sim_time, contact)
+            if ended.size:  # the last completed motor step's shape: the final one in the end
+                shape[ended] = batch.centrelines[row[ended]] / length
+        return ReachOutcome(captured, energy, alpha, shape, sim_time, contact, diverged)
+
+
+def _advance_healthy(batch: ArmBatch, progress: SettleProgress, rows: np.ndarray,
+                     max_samples: int, slice_samples: int, settle_speed: float,
+                     min_duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """``batch.advance_settling`` of ``rows`` (speed in m/s), repeated without each row that
+    diverges (a failed call restores every row it advanced): the tips (S, B, 2) of the last
+    call, meaningful in the rows that did not diverge, and those that did."""
+    failed = []
+    while rows.size:
+        try:
+            tips = batch.advance_settling(progress, rows, max_samples, slice_samples,
+                                          DYNAMIC_SAMPLE_S, settle_speed, min_duration)
+            return tips, np.array(failed, dtype=np.int64)
+        except SimulationDivergedError as error:
+            failed.append(error.arm)
+            rows = rows[rows != error.arm]
+    return np.zeros((0, batch.n_arms, 2)), np.array(failed, dtype=np.int64)
 
 
 def _memo_row(outcome: ReachOutcome, j: int, valid: np.ndarray) -> tuple:
     """Arm ``j`` of ``outcome``: (captured of its valid items, energy, activation, shape, sim
-    time, contact values or None), copied so the memo holds no views of whole batches."""
+    time, contact values or None, diverged), copied so the memo holds no views of whole
+    batches."""
     c = outcome.contact
     return (outcome.captured[j][valid], outcome.energy[j], outcome.activation[j].copy(),
             outcome.centreline[j].copy(), outcome.sim_time[j],
-            None if c is None else tuple(field[j] for field in c))
+            None if c is None else tuple(field[j] for field in c), bool(outcome.diverged[j]))
 
 
 def _from_memo(rows: list[tuple], valid: np.ndarray, n_elements: int) -> ReachOutcome:
@@ -277,7 +311,8 @@ def _from_memo(rows: list[tuple], valid: np.ndarray, n_elements: int) -> ReachOu
             if row[5] is not None:
                 for field, value in zip(contact, row[5], strict=True):
                     field[i] = value
-    return ReachOutcome(captured, energy, activation, shape, sim_time, contact)
+    diverged = np.array([row[6] for row in rows], dtype=bool)
+    return ReachOutcome(captured, energy, activation, shape, sim_time, contact, diverged)
 
 
 def _sections_in_m(sections: np.ndarray, length: float) -> np.ndarray:

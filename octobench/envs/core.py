@@ -5,7 +5,9 @@ with the arm-level controller (:class:`~octobench.control.primitives.Reacher`: N
 or the simulator). The PettingZoo env is a view of a batch of one; trainers use B > 1.
 
 Actions are (B, I) integers, 0 = reach all, 1 = crawl. Nothing is changed when an action is
-invalid or the simulator diverges: the reach is computed before any task state is touched.
+invalid: the reach is computed before any task state is touched. An arm whose simulation
+diverges fails its own reach (:meth:`~octobench.control.primitives.Reacher.dynamic`); the step
+goes on and ``StepOutput.diverged`` records it.
 """
 
 from __future__ import annotations
@@ -61,6 +63,8 @@ class BatchOutcome(NamedTuple):
     centreline: np.ndarray
     """(A', 2, N+1) those arms' final shapes (L0, arm frame)."""
     contact: ReachContact | None
+    diverged: np.ndarray | None = None
+    """(A,) bool, dynamic physics: the arm's simulation diverged (its reach failed)."""
 
 
 #: ``ForagingBatch._shape_kinds``: what an arm's row of ``shapes`` holds.
@@ -117,6 +121,8 @@ class ForagingBatch:
         #: :class:`~octobench.control.primitives.ReachContact`; zeros and NaN without contact).
         self.contact = ReachContact.empty((num_envs, config.n_arms))
         self._no_contact: ReachContact | None = None
+        #: (B, I) bool: the arm's reach diverged in the simulator in the last step.
+        self.diverged = np.zeros((num_envs, config.n_arms), dtype=bool)
         #: (B, I) int8 which constant shape each row of ``shapes`` holds (``fill_shapes``).
         self._shape_kinds = np.zeros((num_envs, config.n_arms), np.int8)
         self._shapes_view = self.shapes.view()
@@ -174,10 +180,13 @@ class ForagingBatch:
         contact = outcome.contact
         result = ReachResult(outcome.captured, outcome.energy,
                              None if contact is None else contact.encounters,
-                             None if contact is None else contact.overcome)
+                             None if contact is None else contact.overcome, outcome.diverged)
         out = self.task.step(actions, candidates, result)
         self._store_shapes(outcome.env, outcome.arm, outcome.centreline, actions)
         self._store_contact(candidates.env, candidates.arm, contact)
+        if outcome.diverged is not None:
+            self.diverged = np.zeros((self.num_envs, self.n_arms), dtype=bool)
+            self.diverged[candidates.env, candidates.arm] = outcome.diverged
         return self._output(out)
 
     def _output(self, out: StepOutput) -> StepOutput:
@@ -185,7 +194,7 @@ class ForagingBatch:
         if self._shapes_view.base is not self.shapes:  # a copy of the batch: view its own
             self._shapes_view = self.shapes.view()
             self._shapes_view.flags.writeable = False
-        return StepOutput(*out[:-2], self.contact, self._shapes_view)
+        return StepOutput(*out[:-3], self.contact, self._shapes_view, self.diverged)
 
     def _reach(self, candidates: ReachCandidates) -> BatchOutcome:
         cfg = self.config
@@ -195,7 +204,7 @@ class ForagingBatch:
                                            cfg.settle_speed, candidates.obstacles, cfg.reflex,
                                            cfg.reflex_increase, cfg.reflex_muscle_time)
             return BatchOutcome(outcome.captured, outcome.energy, candidates.env, candidates.arm,
-                                outcome.centreline, outcome.contact)
+                                outcome.centreline, outcome.contact, outcome.diverged)
         return self._static_reach(candidates)
 
     def _static_reach(self, candidates: ReachCandidates) -> BatchOutcome:

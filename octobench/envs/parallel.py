@@ -24,6 +24,8 @@ CONTROLS = ("hierarchical", "end-to-end")
 SUMMARY_TYPES: dict[str, type] = {"return": float, "food_collected": int, "muscle_energy": float,
                                   "crawl_steps": int, "steps": int}
 OBSTACLE_SUMMARY_TYPES: dict[str, type] = {"obstacle_encounters": int, "encounters_overcome": int}
+#: The running totals of dynamic-physics envs only (obstacle envs are dynamic).
+DYNAMIC_SUMMARY_TYPES: dict[str, type] = {"diverged_reaches": int}
 #: ``infos[agent]["contact_s"]`` when the arm touched nothing this step (a real contact point is
 #: in [0, 1] L0). Not NaN: NaN != NaN, so PettingZoo's ``parallel_seed_test`` and every ``==``
 #: determinism check would call two identical runs different.
@@ -86,11 +88,14 @@ class OctopusParallelEnv(ParallelEnv):
     table). Per step: ``collected``, ``energy`` (this arm's), ``team_reward``, ``phi``,
     ``cancelled``; obstacle envs add ``contact``, ``contact_s`` (L0 from the base, or
     :data:`NO_CONTACT_S` = -1.0 when the arm touched nothing), ``contact_force``, ``reflex``,
-    ``encounters``, ``overcome``. Running totals of the episode so far (0 at reset, the episode's
-    statistics on its last step): ``episode_return`` (team), ``episode_arm_return`` (this arm's
-    own rewards summed), ``episode_food_collected``, ``episode_muscle_energy``,
-    ``episode_crawl_steps``, ``episode_steps``, and in obstacle envs
-    ``episode_obstacle_encounters`` and ``episode_encounters_overcome``.
+    ``encounters``, ``overcome``; dynamic-physics envs (the obstacle envs too) add ``diverged``
+    (the arm's simulation diverged this step, which failed its reach; see
+    :meth:`~octobench.control.primitives.Reacher.dynamic`). Running totals of the episode so
+    far (0 at reset, the episode's statistics on its last step): ``episode_return`` (team),
+    ``episode_arm_return`` (this arm's own rewards summed), ``episode_food_collected``,
+    ``episode_muscle_energy``, ``episode_crawl_steps``, ``episode_steps``, in obstacle envs
+    ``episode_obstacle_encounters`` and ``episode_encounters_overcome``, and in dynamic-physics
+    envs ``episode_diverged_reaches``.
 
     On the step that ends the episode only, ``infos[agent]["episode"] = {"r": float, "l": int}``,
     Gymnasium's RecordEpisodeStatistics convention: the agent's own return (=
@@ -148,6 +153,8 @@ class OctopusParallelEnv(ParallelEnv):
             raise ValueError(f"render_mode = {render_mode!r} is invalid: expected None or one "
                              f"of {RENDER_MODES}")
         self.config = config if config is not None else forage_1arm()
+        #: Dynamic physics under the hierarchical control: the infos carry ``diverged``.
+        self._dynamic = self.config.physics == "dynamic" and control == "hierarchical"
         batch_class = EndToEndBatch if control == "end-to-end" else ForagingBatch
         self.batch = batch_class(self.config, 1)
         self.control = control
@@ -159,7 +166,8 @@ class OctopusParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.state_space = self.batch.state_space
         self._agent_spaces: dict[str, tuple[spaces.Space, spaces.Space]] = {}
-        summary = dict(SUMMARY_TYPES, **(OBSTACLE_SUMMARY_TYPES if self.config.n_obstacles else {}))
+        summary = dict(SUMMARY_TYPES, **(OBSTACLE_SUMMARY_TYPES if self.config.n_obstacles else {}),
+                       **(DYNAMIC_SUMMARY_TYPES if self._dynamic else {}))
         #: (info key, ``ForagingTask.episode`` stat, Python type) of the running totals.
         self._totals = tuple((f"episode_{k}", k, kind) for k, kind in summary.items())
         self._renderer = None
@@ -224,9 +232,11 @@ class OctopusParallelEnv(ParallelEnv):
             collected, energy = np.zeros((1, n), np.int64), np.zeros((1, n))
             team, phi, cancelled = np.zeros(1), np.zeros(1, bool), np.zeros(1, bool)
             contact, ep = ReachContact.empty((1, n)), self.batch.episode_stats()
+            diverged = np.zeros((1, n), bool)
         else:
             collected, energy, team = out.collected, out.energy, out.team_reward
             phi, cancelled, contact, ep = out.phi, out.cancelled, out.contact, out.episode
+            diverged = out.diverged
         step = {"team_reward": float(team[0]), "phi": bool(phi[0]), "cancelled": bool(cancelled[0])}
         totals = {key: kind(ep[stat][0]) for key, stat, kind in self._totals}
         per_arm = [collected[0].tolist(), energy[0].tolist(), ep["arm_return"][0].tolist()]
@@ -237,9 +247,13 @@ class OctopusParallelEnv(ParallelEnv):
                         contact.reflex[0].astype(bool).tolist(),
                         contact.encounters[0].astype(np.int64).tolist(),
                         contact.overcome[0].astype(np.int64).tolist()]
+        if self._dynamic:
+            per_arm.append(diverged[0].astype(bool).tolist())
         template: dict[str, int | float | bool] = {"collected": 0, "energy": 0.0, **step}
         if self.config.n_obstacles:
             template.update(dict.fromkeys(CONTACT_KEYS))
+        if self._dynamic:
+            template["diverged"] = False
         template.update(totals)
         template["episode_arm_return"] = 0.0
         infos = {}
@@ -247,7 +261,9 @@ class OctopusParallelEnv(ParallelEnv):
             info = template.copy()  # the key order of the template, the values of this arm
             info["collected"], info["energy"], info["episode_arm_return"] = values[:3]
             if self.config.n_obstacles:
-                info.update(zip(CONTACT_KEYS, values[3:], strict=True))
+                info.update(zip(CONTACT_KEYS, values[3:3 + len(CONTACT_KEYS)], strict=True))
+            if self._dynamic:
+                info["diverged"] = values[-1]
             infos[agent] = info
         return infos
 

@@ -211,6 +211,7 @@ class ForagingTask:
         crawls (docs/protocol.md 5.3), then the reward (docs/protocol.md 5.4) and the episode end."""
         if self.grids is None:
             out = reference.step(self, actions, candidates, result)
+            self._add_reach_counts(candidates.env, result)
             return out._replace(episode=self.episode_stats())
         cfg = self.config
         start, crawl_step, directions, polygon = self._constants()
@@ -226,7 +227,16 @@ class ForagingTask:
             self.prev_actions, self._stats, self.arm_returns, start, crawl_step, directions,
             polygon, *self.obstacles, float(cfg.crawl_energy), float(cfg.gamma), float(cfg.phi),
             cfg.max_steps, *out[:9])
+        self._add_reach_counts(candidates.env, result)
         return out._replace(episode=self.episode_stats())
+
+    def _add_reach_counts(self, env: np.ndarray, result: ReachResult) -> None:
+        """Add the reach counts the kernel does not see (``diverged``) to the episode stats of
+        the reaching arms' rows ``env`` (A,)."""
+        episode = self.episode
+        for name, value in (("diverged_reaches", result.diverged),):
+            if value is not None and len(value):
+                np.add.at(episode[name], env, np.asarray(value, dtype=np.float64))
 
     def episode_stats(self) -> dict[str, np.ndarray]:
         """Copies of each row's episode statistics so far (:attr:`StepOutput.episode`)."""

@@ -38,6 +38,8 @@ class ReachResult(NamedTuple):
     """(A,) int, optional: motor steps of the reach in which the arm touched an obstacle."""
     overcome: np.ndarray | None = None
     """(A,) int, optional: of those, the ones whose target was captured anyway."""
+    diverged: np.ndarray | None = None
+    """(A,) bool, optional (dynamic physics): the arm's simulation diverged, ending its reach."""
 
 
 class StepOutput(NamedTuple):
@@ -69,8 +71,11 @@ class StepOutput(NamedTuple):
     shapes: np.ndarray | None = None
     """Filled by the env's batch: (B, I, 2, N+1) read-only view of the arms' centrelines after
     the step (L0, arm frame); valid until the next step."""
+    diverged: np.ndarray | None = None
+    """Filled by the env's batch: (B, I) bool, the arm's reach diverged in the simulator this
+    step (dynamic physics; all False otherwise)."""
 
 
 #: Per-episode accumulators kept in ``ForagingTask.episode``.
 EPISODE_STATS = ("return", "food_collected", "muscle_energy", "crawl_steps", "steps",
-                 "obstacle_encounters", "encounters_overcome")
+                 "obstacle_encounters", "encounters_overcome", "diverged_reaches")

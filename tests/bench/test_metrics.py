@@ -109,3 +109,20 @@ def test_every_view_derives_its_metrics_from_the_declarations():
     assert {m.name for m in metrics.METRICS_DECLARED if m.tolerance is not None} <= set(check.TOLERANCES)
     with pytest.raises(ValueError, match="view 'poster'"):
         metrics.shown_in("poster")
+
+
+def test_the_dynamic_counts_are_optional_metrics():
+    """``diverged_reaches`` is in the records of dynamic ids made since it was added, on its
+    own: records without it (the check's references, the committed runs) still validate."""
+    from octobench.bench.metrics import DYNAMIC_METRIC_NAMES, episode_metrics, validate_record
+
+    assert "diverged_reaches" in DYNAMIC_METRIC_NAMES
+    values = episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1, 2, 1, diverged_reaches=2)
+    assert values["diverged_reaches"] == 2 and values["obstacle_encounters"] == 2
+    assert "diverged_reaches" not in episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1)
+    keys = {"env_id": "e", "policy": "p", "train_seed": -1, "episode_seed": 0}
+    assert validate_record({**keys, **values})["diverged_reaches"] == 2.0
+    values.pop("diverged_reaches")
+    assert "diverged_reaches" not in validate_record({**keys, **values})
+    with pytest.raises(TypeError, match="unknown counts"):
+        episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1, stuck=1)

@@ -222,15 +222,44 @@ def test_the_pipelined_schedule_equals_lockstep_bit_for_bit(reacher, seed, refle
         np.testing.assert_array_equal(x, y)
 
 
-def test_a_divergence_is_reported_as_the_lockstep_schedule_meets_it(reacher):
-    """Obstacles overlapping the resting arms make them diverge."""
+def _assert_outcomes_equal(x, y, rows=slice(None)):
+    for name in x._fields:
+        if name == "contact":
+            for a, b in zip(x.contact, y.contact, strict=True):
+                np.testing.assert_array_equal(a[rows], b, err_msg=name)
+        else:
+            np.testing.assert_array_equal(getattr(x, name)[rows], getattr(y, name), err_msg=name)
+
+
+def test_a_diverging_arm_fails_its_own_reach_and_the_others_go_on(reacher):
+    """An obstacle overlapping arm 3 at rest makes it diverge in its first motor step: it alone
+    captures nothing, keeps its first command's energy and activation and its straight shape,
+    and the other arms' outcomes are bit for bit those of a batch without it, in either
+    schedule and through the memo."""
     targets, valid, obstacles = _reach_problems(2)
-    obstacles[:, 0] = [1.0, 0.5, 0.1, 0.1, 0.0]
-    errors = []
-    for run in (lambda: reacher._run_reaches(targets, valid, RADIUS, 8.0, 0.01, obstacles, False,
-                                             0.5, 0.5, lockstep=True),
-                lambda: reacher.dynamic(targets, valid, RADIUS, 8.0, 0.01, obstacles)):
-        with pytest.raises(SimulationDivergedError) as info:
-            run()
-        errors.append(str(info.value))
-    assert errors[0] == errors[1]
+    obstacles[3, 0] = [1.0, 0.5, 0.1, 0.1, 0.0]
+    runs = [reacher._run_reaches(targets, valid, RADIUS, 8.0, 0.01, obstacles, False, 0.5, 0.5,
+                                 lockstep=lockstep) for lockstep in (False, True)]
+    _assert_outcomes_equal(runs[0], runs[1])
+    out = runs[0]
+    assert out.diverged.tolist() == [i == 3 for i in range(10)]
+    assert not out.captured[3].any() and out.sim_time[3] == 0.0 and out.energy[3] > 0
+    assert out.contact.encounters[3] == 0
+    np.testing.assert_array_equal(out.centreline[3, 1], 0.0)  # straight: no step completed
+    keep = np.arange(10) != 3
+    without = reacher._run_reaches(targets[keep], valid[keep], RADIUS, 8.0, 0.01, obstacles[keep],
+                                   False, 0.5, 0.5, lockstep=False)
+    assert not without.diverged.any()
+    _assert_outcomes_equal(out, without, keep)
+    fresh = Reacher(reacher.controller)
+    for _ in range(2):  # simulated, then from the memo
+        _assert_outcomes_equal(fresh.dynamic(targets, valid, RADIUS, 8.0, 0.01, obstacles), out)
+
+
+def test_the_simulator_still_raises_a_divergence(reacher):
+    """The error path outside the reacher is unchanged: the batch raises, restored."""
+    batch = reacher._batch(1)
+    batch.set_obstacles(np.array([[[1.0, 0.5, 0.1, 0.1, 0.0]]]) * [1, *[reacher.arm.length] * 4])
+    batch.set_activations(np.full((1, 3, reacher.arm.n_voronoi), 0.5))
+    with pytest.raises(SimulationDivergedError):
+        batch.advance_until_settled(8.0, 0.005, 0.01 * reacher.arm.length)

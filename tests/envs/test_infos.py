@@ -14,6 +14,7 @@ from baselines.greedy import GreedyPolicy
 from octobench.bench.baselines import act_on_dict
 from octobench.envs import EnvInfo, make
 from octobench.envs.parallel import (
+    DYNAMIC_SUMMARY_TYPES,
     NO_CONTACT_S,
     OBSTACLE_SUMMARY_TYPES,
     SUMMARY_TYPES,
@@ -31,6 +32,9 @@ CONTACT = {"contact": bool, "contact_s": float, "contact_force": float, "reflex"
 TOTALS = {"episode_return": float, "episode_arm_return": float, "episode_food_collected": int,
           "episode_muscle_energy": float, "episode_crawl_steps": int, "episode_steps": int}
 OBSTACLE_TOTALS = {"episode_obstacle_encounters": int, "episode_encounters_overcome": int}
+#: Dynamic physics (the obstacle envs too).
+DYNAMIC = {"diverged": bool}
+DYNAMIC_TOTALS = {"episode_diverged_reaches": int}
 
 
 def signature(info: dict) -> dict[str, type]:
@@ -39,7 +43,9 @@ def signature(info: dict) -> dict[str, type]:
 
 def expected_signature(env) -> dict[str, type]:
     if env.config.n_obstacles:
-        return {**PER_STEP, **CONTACT, **TOTALS, **OBSTACLE_TOTALS}
+        return {**PER_STEP, **CONTACT, **DYNAMIC, **TOTALS, **OBSTACLE_TOTALS, **DYNAMIC_TOTALS}
+    if env.config.physics == "dynamic":
+        return {**PER_STEP, **DYNAMIC, **TOTALS, **DYNAMIC_TOTALS}
     return {**PER_STEP, **TOTALS}
 
 
@@ -54,7 +60,8 @@ def assert_totals_match_the_batch(env, infos: dict) -> None:
 
 
 @pytest.mark.parametrize(("env_id", "max_cycles", "episodes"),
-                         [(STATIC, 180, 2), (E2E, 12, 1), (OBSTACLE, 2, 1)])
+                         [(STATIC, 180, 2), (E2E, 12, 1), (OBSTACLE, 2, 1),
+                          ("octobench/forage-1arm-dynamic-v0", 2, 1)])
 def test_reset_and_step_infos_have_the_same_keys_and_types(env_id, max_cycles, episodes):
     """Every agent, at reset and at every step of whole episodes (the last step adds only
     ``episode``); the running totals equal the batch's statistics all along, 0 at reset."""
@@ -82,8 +89,9 @@ def test_reset_and_step_infos_have_the_same_keys_and_types(env_id, max_cycles, e
 
 
 def test_summary_types_cover_the_episode_stats():
-    assert set(SUMMARY_TYPES) | set(OBSTACLE_SUMMARY_TYPES) == set(EPISODE_STATS)
-    assert not set(SUMMARY_TYPES) & set(OBSTACLE_SUMMARY_TYPES)
+    groups = (SUMMARY_TYPES, OBSTACLE_SUMMARY_TYPES, DYNAMIC_SUMMARY_TYPES)
+    assert set().union(*groups) == set(EPISODE_STATS)
+    assert sum(map(len, groups)) == len(EPISODE_STATS)
 
 
 @pytest.mark.parametrize(("env_id", "overrides", "greedy"), [

@@ -74,3 +74,26 @@ def test_a_whole_obstacle_episode_is_deterministic(runs):
     assert len(first) == len(second)
     for a, b in zip(first, second, strict=True):
         assert_dicts_equal(a, b)
+
+
+def test_a_diverging_arm_fails_its_reach_and_the_episode_goes_on():
+    """A sphere put across arm i's resting line (the only arm with food in W at seed 0) makes its
+    simulation diverge: the step returns, arm i alone is ``diverged`` and collected nothing, the
+    running total and the episode stats count it, and the next step runs."""
+    env = make(PLAIN, max_cycles=3)
+    env.reset(seed=0)
+    task = env.batch.task
+    candidates = task.reach_candidates(np.ones((1, 4), bool))
+    i = int(candidates.arm[np.argmax(candidates.valid.sum(axis=1))])
+    x, z = task.head[0] + 0.5 * env.config.directions[i]
+    task.obstacles.shape[0, 0] = 0  # a sphere of radius 0.1 L0 centred 0.1 L0 above the arm
+    task.obstacles.centre[0, 0] = [x, 0.1, z]
+    task.obstacles.half_size[0, 0] = 0.1
+    _, _, _, _, infos = env.step(dict.fromkeys(env.agents, 0))
+    assert [infos[a]["diverged"] for a in env.possible_agents] == [k == i for k in range(4)]
+    assert infos[f"arm_{i}"]["collected"] == 0
+    assert all(info["episode_diverged_reaches"] == 1 for info in infos.values())
+    assert env.batch.episode_stats()["diverged_reaches"][0] == 1
+    _, _, _, _, infos = env.step(dict.fromkeys(env.agents, 1))  # the episode goes on
+    assert not any(info["diverged"] for info in infos.values())
+    assert infos["arm_0"]["episode_diverged_reaches"] == 1

@@ -266,18 +266,20 @@ def test_an_occluded_item_is_not_observed_but_is_still_a_candidate():
 
 
 def test_encounters_accumulate_per_episode():
-    assert EPISODE_STATS[-2:] == ("obstacle_encounters", "encounters_overcome")
+    assert EPISODE_STATS[5:7] == ("obstacle_encounters", "encounters_overcome")
     task = obstacle_task([(SPHERE, (S, 0.2, 0.0), 0.1)], [(2 * S, 0.3, 0.0)])
     candidates = task.reach_candidates(np.ones((1, 4), dtype=bool))
     none = np.zeros(candidates.valid.shape, dtype=bool)
     result = ReachResult(none, np.zeros(4), encounters=np.array([2, 0, 1, 0]),
-                         overcome=np.array([1, 0, 0, 0]))
+                         overcome=np.array([1, 0, 0, 0]), diverged=np.array([0, 1, 0, 1], bool))
     task.step(np.zeros((1, 4), dtype=np.int64), candidates, result)
     step(task, [REACH] * 4)                                         # no counts given: adds 0
     assert task.episode["obstacle_encounters"].tolist() == [3.0]
     assert task.episode["encounters_overcome"].tolist() == [1.0]
+    assert task.episode["diverged_reaches"].tolist() == [2.0]
     task.reset()
     assert task.episode["obstacle_encounters"].tolist() == [0.0]
+    assert task.episode["diverged_reaches"].tolist() == [0.0]
 
 
 # ---- config --------------------------------------------------------------------------------
