@@ -1,14 +1,14 @@
 """The executors of ``octobench bench`` (issue 15): Ray gives the records the local run gives, a
 run resumes across executors, a unit that raises is reported while the others complete, a worker
-killed mid-unit is retried, and Ctrl-C loses nothing. On a real local Ray cluster (``ray.init``
-with two CPUs); the multi-node case (``ray start``) is in test_ray_cluster.py."""
+killed mid-unit is retried. On a real local Ray cluster (``ray.init`` with two CPUs); Ctrl-C on
+the driver is in test_ray_interrupt.py and the multi-node case (``ray start``) in
+test_ray_cluster.py, each without another cluster alive beside it."""
 
 from __future__ import annotations
 
 import json
 import os
 import signal
-import subprocess
 import sys
 import threading
 import time
@@ -117,37 +117,6 @@ def test_a_killed_worker_is_retried_and_the_records_are_unchanged(cluster, tmp_p
     assert manifest["failed"] == []
     local, _, _ = run_bench(config, tmp_path / "local", progress=False)  # marker exists: no block
     assert len(store.records()) == 5 and records(store) == records(local)
-
-
-def test_ctrl_c_on_the_driver_then_resume_redoes_nothing(tmp_path):
-    """The CLI on a private Ray cluster, interrupted while a unit blocks; ``--resume`` (here on
-    the local executor) computes only what is missing."""
-    marker, run = tmp_path / "pid", tmp_path / "run"
-    command = [str(Path(sys.executable).parent / "octobench"), "bench", "--envs", ENVS[0], "--policies",
-               "greedy", "random", f"{FAULTS}:blocks_once", "--episodes", "5", "--run-id", str(run)]
-    env = {**os.environ, "PYTHONPATH": str(REPO), "OCTOBENCH_TEST_MARKER": str(marker)}
-    process = subprocess.Popen([*command, "--executor", "ray", "--num-cpus", "2"], env=env,
-                               cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (
-            marker.exists() and len(list((run / "episodes").glob("*.jsonl"))) == 2):
-        time.sleep(0.2)
-    process.send_signal(signal.SIGINT)
-    try:
-        out, _ = process.communicate(timeout=120)
-    finally:
-        process.kill()  # no stray driver (and its cluster) if it did not stop
-    assert process.returncode == 130, out
-    assert "interrupted" in out and "--resume" in out
-    files = sorted((run / "episodes").glob("*.jsonl"))
-    before = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in files}
-    assert len(before) == 2
-    resumed = subprocess.run([*command, "--resume"], env=env, cwd=tmp_path, capture_output=True,
-                             text=True, timeout=120)
-    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
-    assert {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in files} == before
-    assert len(EpisodeStore(run).records()) == 15
 
 
 def test_executor_arguments_are_checked():
