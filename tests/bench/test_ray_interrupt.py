@@ -30,9 +30,12 @@ def test_ctrl_c_on_the_driver_then_resume_redoes_nothing(tmp_path):
     command = [str(Path(sys.executable).parent / "octobench"), "bench", "--envs", ENV_ID, "--policies",
                "greedy", "random", f"{FAULTS}:blocks_once", "--episodes", "5", "--run-id", str(run)]
     env = {**os.environ, "PYTHONPATH": str(REPO), "OCTOBENCH_TEST_MARKER": str(marker)}
+    # SIGINT as a terminal delivers it: a shell's background job (CI) ignores SIGINT, and the
+    # ignoring would pass on to the CLI, which then never sees Ctrl-C
     process = subprocess.Popen([*command, "--executor", "ray", "--num-cpus", "2"], env=env,
                                cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True)
+                               text=True, preexec_fn=lambda: signal.signal(signal.SIGINT,
+                                                                           signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (
             marker.exists() and len(list((run / "episodes").glob("*.jsonl"))) == 2):
