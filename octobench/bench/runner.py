@@ -312,14 +312,7 @@ def run_bench(config: BenchConfig, run_dir: Path, resume: bool = False, progress
     that raised (their error included); ``--resume`` retries them."""
     run_dir = Path(run_dir)
     manifest_config = {**dataclasses.asdict(config), "episode_seeds": config.episode_seeds}
-    if (run_dir / "manifest.json").exists():
-        if not resume:
-            raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it "
-                                  f"or choose another --run-id")
-        previous = read_manifest(run_dir)["config"]
-        if _comparable(previous) != _comparable(manifest_config):
-            raise ValueError(f"{run_dir} holds a run with another config; resume needs the same "
-                             f"arguments (stored: {previous})")
+    check_resumable(run_dir, manifest_config, resume)
     executor = executor or LocalExecutor()
     store = EpisodeStore(run_dir)
     todo, skipped = units(config)
@@ -339,8 +332,22 @@ def run_bench(config: BenchConfig, run_dir: Path, resume: bool = False, progress
     return store, manifest, skipped
 
 
-def _comparable(config: dict) -> dict:
-    """JSON round-trips turn tuples into lists; compare configs in that form."""
+def check_resumable(run_dir: Path, config: dict, resume: bool) -> None:
+    """A new run needs a directory without a run; ``resume`` needs one holding a run of the same
+    ``config`` (compared as JSON reads it back: tuples become lists)."""
+    if not (run_dir / "manifest.json").exists():
+        return
+    if not resume:
+        raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it "
+                              f"or choose another --run-id")
+    previous = read_manifest(run_dir)["config"]
+    if as_json(previous) != as_json(config):
+        raise ValueError(f"{run_dir} holds a run with another config; resume needs the same "
+                         f"arguments (stored: {previous})")
+
+
+def as_json(config: dict) -> dict:
+    """``config`` as it reads back from a manifest (tuples become lists, paths strings)."""
     import json
 
     return json.loads(json.dumps(config, default=str))

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import heapq
 import json
+import math
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -112,9 +114,6 @@ def batched_scaling(sizes: tuple[int, ...] = SCALING_SIZES, agent_steps: int = 4
     Every B runs a whole number of episode lengths (``max_steps``), at least ``agent_steps``
     agent-steps: the early steps of an episode reach more and cost more than the late ones, so a
     B timed over fewer steps than an episode would be timed on a costlier mix of steps."""
-    import math
-    import resource
-
     length = octobench.envs.spec(SPEED_ENV_ID).config().max_steps
     rates = {str(b): batched_static(SPEED_ENV_ID, b, length * math.ceil(agent_steps / (4 * b * length)))
              ["agent_steps_per_s"] for b in sizes}
@@ -271,7 +270,7 @@ def speed_bench(episodes: int = 100, num_cpus: int = 2, cores: tuple[int, ...] =
             ray_s = time.perf_counter() - start
         finally:
             executor.close()
-        identical = _comparable(local) == _comparable(remote)
+        identical = _without_wall_time(local) == _without_wall_time(remote)
     unit_s = _unit_seconds(local)
     overhead_s = max(0.0, ray_s * num_cpus - sum(unit_s)) / len(unit_s)
     return {"units": len(manifest["units"]), "episodes": episodes, "local_s": local_s,
@@ -322,5 +321,6 @@ def _unit_seconds(store: EpisodeStore) -> list[float]:
     return list(totals.values())
 
 
-def _comparable(store: EpisodeStore) -> str:
+def _without_wall_time(store: EpisodeStore) -> str:
+    """A run's records as JSON, wall time dropped (NaN equals NaN there)."""
     return json.dumps([{k: v for k, v in r.items() if k != "wall_time_s"} for r in store.records()])

@@ -35,8 +35,8 @@ import octobench.envs
 from octobench.bench import bench_commands
 from octobench.bench.baselines import baseline, env_name
 from octobench.bench.executors import Executor, LocalExecutor
-from octobench.bench.results import EpisodeStore, read_manifest, write_manifest
-from octobench.bench.runner import EPISODE_SEED_BASE, Unit, run_units
+from octobench.bench.results import EpisodeStore, write_manifest
+from octobench.bench.runner import EPISODE_SEED_BASE, Unit, as_json, check_resumable, run_units
 from octobench.envs import EnvInfo
 
 CHECKPOINTS_DIR = "checkpoints"
@@ -193,14 +193,8 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
     # absolute: the trainings write into it from Ray workers (on a cluster of several machines,
     # put results/ on storage every node mounts; README "Run on a cluster")
     run_dir = (root / run_id).resolve()
-    stored = _jsonable({**dataclasses.asdict(config), "episode_seeds": config.episode_seeds})
-    if (run_dir / "manifest.json").exists():
-        if not resume:
-            raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it "
-                                  f"or choose another --run-id")
-        if read_manifest(run_dir)["config"] != stored:
-            raise ValueError(f"{run_dir} holds a sweep with another config; resume needs the same "
-                             f"arguments (stored: {read_manifest(run_dir)['config']})")
+    stored = as_json({**dataclasses.asdict(config), "episode_seeds": config.episode_seeds})
+    check_resumable(run_dir, stored, resume)
     executor = executor or LocalExecutor()
     started = write_manifest(run_dir, {"config": stored, "seeds": config.episode_seeds,
                                        "kind": "sweep"})
@@ -244,8 +238,3 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
     if failed:
         raise bench_commands.RunFailedError("\n".join(lines))
     return "\n".join(lines)
-
-
-def _jsonable(config: dict) -> dict:
-    """The config as it reads back from the manifest (tuples become lists)."""
-    return json.loads(json.dumps(config))
