@@ -26,6 +26,13 @@ if TYPE_CHECKING:
 #: Scenario name -> the :mod:`octobench.tasks` function that builds its config (docs/protocol.md 5.2).
 SCENARIOS = {"1arm": "forage_1arm", "2arm": "forage_2arm", "4arm": "forage_4arm",
              "4arm-obstacles": "forage_4arm_obstacles"}
+#: The v1 obstacle ids' changes to the v0 scenario (docs/model.md 6, "The v1 obstacle ids"):
+#: spheres across the arms' reaches for food, footprints that do not block crawls, and the
+#: reflex as the paper draws it (the contact-side muscle at its maximum, issue 13 item 4).
+OBSTACLES_V1: dict[str, object] = {
+    "obstacle_layout": "in_the_way", "footprints_block_crawls": False,
+    "obstacle_shapes": ("sphere",), "obstacle_size": (0.05, 0.1), "obstacle_clearance": 0.05,
+    "n_obstacles": 16, "reflex_increase": 1.0, "reflex_muscle_time": 0.7}
 #: Keyword arguments of ``make`` that are not ForagingConfig fields (``episode_dict``: see the
 #: env docstring's "Info"; False for torchrl and BenchMARL).
 ENV_ARGUMENTS = ("render_mode", "max_cycles", "episode_dict")
@@ -131,6 +138,13 @@ def _register_defaults() -> None:
     register(EnvSpec("octobench/forage-4arm-obstacles-reflex-v0", "4arm-obstacles",
                      config_overrides={"reflex": True}, policies_from="octobench/forage-4arm-v0",
                      description="4 arms among obstacles, dynamic physics, sensory reflex (docs/model.md 6)"))
+    for suffix, reflex in (("", False), ("-reflex", True)):
+        register(EnvSpec(f"octobench/forage-4arm-obstacles{suffix}-v1", "4arm-obstacles",
+                         config_overrides={**OBSTACLES_V1, "reflex": reflex},
+                         policies_from="octobench/forage-4arm-v0",
+                         description="4 arms, obstacles in the arms' way that do not block crawls, "
+                                     f"dynamic physics, {'sensory reflex' if reflex else 'no reflex'}"
+                                     " (docs/model.md 6)"))
     register(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end",
                      description="1 arm, end-to-end: muscle-activation coefficients + crawl "
                                  "(docs/protocol.md 7)"))

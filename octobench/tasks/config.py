@@ -18,6 +18,7 @@ from octobench.sim import TM, ArmConfig, static_map
 PHYSICS_MODES = ("static", "dynamic")
 FOOD_LAYOUTS = ("band", "arena")
 OBSTACLE_SHAPES = ("sphere", "box")
+OBSTACLE_LAYOUTS = ("uniform", "in_the_way")
 
 
 @functools.lru_cache(maxsize=16)
@@ -80,7 +81,15 @@ class ForagingConfig:
     boxes are axis-aligned in the world), L0."""
     obstacle_clearance: float = 0.1
     """Least gap (L0) between an obstacle and every food item (3D), between its footprint and the
-    start, and between its bottom and the top of the resting arm (obstacles float above it)."""
+    start (where footprints block crawls), and between its bottom and the top of the resting arm
+    (obstacles float above it)."""
+    obstacle_layout: str = "uniform"
+    """Where obstacles go (docs/model.md 6): ``"uniform"`` over the arena (the v0 ids), or
+    ``"in_the_way"``, each one across the distal sweep of a reach for a food item, the authors'
+    placement in closed loop (the v1 ids)."""
+    footprints_block_crawls: bool = True
+    """A crawl whose head would end in an obstacle's footprint is cancelled (the v0 ids); False
+    lets the body crawl under the floating solids (the v1 ids, docs/model.md 6)."""
     reflex: bool = False
     """The sensory reflex of docs/model.md 6 (needs ``physics = "dynamic"``)."""
     reflex_increase: float = 0.5
@@ -115,6 +124,10 @@ class ForagingConfig:
             fail("n_obstacles", "an integer >= 0")
         if self.food_layout not in FOOD_LAYOUTS:
             fail("food_layout", f"one of {FOOD_LAYOUTS}")
+        if self.obstacle_layout not in OBSTACLE_LAYOUTS:
+            fail("obstacle_layout", f"one of {OBSTACLE_LAYOUTS}")
+        if not isinstance(self.footprints_block_crawls, bool):
+            fail("footprints_block_crawls", "True or False")
         if self.physics not in PHYSICS_MODES:
             fail("physics", f"one of {PHYSICS_MODES}")
         def number(v: object) -> bool:

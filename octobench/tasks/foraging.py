@@ -12,9 +12,10 @@ layer above:
 Decisions where docs/protocol.md 5 is silent (also in the README):
 - "Ahead of the base" means a forward coordinate > 0: food at the head's own grid point lies in no
   arm's plane until the head moves off it.
-- Crawls move the head by the sum of the crawling arms' d_i; when that would leave the arena or
-  end in an obstacle's footprint (docs/model.md 6) the whole move is cancelled (the head stays) and the
-  crawl cost is still paid. Phi is applied once per step (it is 0 or Phi).
+- Crawls move the head by the sum of the crawling arms' d_i; when that would leave the arena or,
+  where ``footprints_block_crawls``, end in an obstacle's footprint (docs/model.md 6) the whole
+  move is cancelled (the head stays) and the crawl cost is still paid. Phi is applied once per
+  step (it is 0 or Phi).
 - Obstacles (docs/model.md 6, :mod:`octobench.tasks.obstacles`) hide the items behind them from the
   observation only: ``reachable`` and ``reach_candidates`` still use W alone, so *reach all*
   attempts every item in W, hidden or not (the low-level controller knows where the food is;
@@ -226,7 +227,7 @@ class ForagingTask:
             _counts(result.overcome), self.alive, self.crawl_counts, self.steps,
             self.prev_actions, self._stats, self.arm_returns, start, crawl_step, directions,
             polygon, *self.obstacles, float(cfg.crawl_energy), float(cfg.gamma), float(cfg.phi),
-            cfg.max_steps, *out[:9])
+            cfg.footprints_block_crawls, cfg.max_steps, *out[:9])
         self._add_reach_counts(candidates.env, result)
         return out._replace(episode=self.episode_stats())
 
@@ -258,7 +259,8 @@ class ForagingTask:
         elevation, forwards = np.zeros((b, i, f)), np.zeros((b, i, f))
         kernels.observe(self.food, self.alive, self.crawl_counts, self.prev_actions, start,
                         crawl_step, directions, cfg.plane_tolerance, v.grid, v.origin, v.cell,
-                        polygon, *self.obstacles, obs, elevation, forwards)
+                        polygon, *self.obstacles, cfg.footprints_block_crawls, obs, elevation,
+                        forwards)
         np.arctan2(elevation, forwards, out=elevation)  # NumPy's, as the reference (see kernels)
         elevation /= np.pi
         obs[:, :, 1:self.layout.wall:2] = elevation

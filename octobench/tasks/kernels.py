@@ -130,8 +130,8 @@ def reach_candidates(food, alive, crawl_counts, reaching, start, crawl_step, dir
 def step(actions, env, arm, index, captured, reach_energy, encounters, overcome, alive,
          crawl_counts, steps, prev_actions, stats, arm_returns, start, crawl_step, directions,
          polygon, obstacle_shape, obstacle_centre, obstacle_half, crawl_energy, gamma, phi,
-         max_steps, rewards, team, terminated, truncated, collected, energy, penalised,
-         cancelled, blocked):
+         footprints_block, max_steps, rewards, team, terminated, truncated, collected, energy,
+         penalised, cancelled, blocked):
     """One behavioural step of every row (docs/protocol.md 5.3, 5.4) given the reach outcome
     (``captured`` (A, M), already masked by ``valid``; ``reach_energy`` (A,); ``encounters`` and
     ``overcome`` (A,) float, or empty when not reported). Updates ``alive``, ``crawl_counts``,
@@ -163,7 +163,7 @@ def step(actions, env, arm, index, captured, reach_energy, encounters, overcome,
         cancelled_out = any_crawl and abs(shift0) < 1e-12 and abs(shift1) < 1e-12
         head_x, head_z = head_of(counts, start, crawl_step, directions)
         tried = any_crawl and not cancelled_out
-        hit = tried and n_obstacles > 0 and in_footprint(
+        hit = tried and footprints_block and n_obstacles > 0 and in_footprint(
             obstacle_shape[b], obstacle_centre[b], obstacle_half[b], head_x, head_z)
         stopped = (tried and not inside_polygon(polygon, head_x, head_z)) or hit
         if tried and not stopped:
@@ -201,7 +201,7 @@ def step(actions, env, arm, index, captured, reach_energy, encounters, overcome,
 @njit(cache=True)
 def observe(food, alive, crawl_counts, prev_actions, start, crawl_step, directions,
             plane_tolerance, grid, origin, cell, polygon, obstacle_shape, obstacle_centre,
-            obstacle_half, obs, heights, forwards):
+            obstacle_half, footprints_block, obs, heights, forwards):
     """Every arm's float32 observation into ``obs`` (B, I, size, zeros), in the layout of
     :class:`~octobench.tasks.ObservationLayout` with its elevation slots left 0, and the
     (height, forward) into ``heights`` and ``forwards`` (B, I, F, zeros) of the items in its
@@ -255,7 +255,8 @@ def observe(food, alive, crawl_counts, prev_actions, start, crawl_step, directio
                 heights[b, i, j] = food[b, near_index[i, j], 1]
             ahead_x = head_x + crawl_step * directions[i, 0]
             ahead_z = head_z + crawl_step * directions[i, 1]
-            stopped = not inside_polygon(polygon, ahead_x, ahead_z) or (n_obstacles > 0 and (
+            stopped = not inside_polygon(polygon, ahead_x, ahead_z) or (
+                footprints_block and n_obstacles > 0 and (
                 in_footprint(obstacle_shape[b], obstacle_centre[b], obstacle_half[b], ahead_x,
                              ahead_z)))
             obs[b, i, wall] = 1.0 if stopped else 0.0

@@ -25,6 +25,9 @@ from octobench.tasks.scenarios import MAX_DRAWS, Region
 
 SPHERE, BOX = OBSTACLE_SHAPES.index("sphere"), OBSTACLE_SHAPES.index("box")
 FLAT = 1e-12  # a direction component below this is parallel to the slab
+#: Layout ``"in_the_way"`` (and the reflex replay): an obstacle lies up to this far (L0) beyond
+#: the distance of the item it guards, the authors' U(0, 0.15).
+BEYOND = 0.15
 
 
 class Obstacles(NamedTuple):
@@ -64,15 +67,81 @@ def _slab(origin: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray
 
 def sample_obstacles(config: ForagingConfig, food: np.ndarray, workspace: Region,
                      rng: np.random.Generator) -> Obstacles:
-    """The ``n_obstacles`` obstacles of one episode (docs/model.md 6) given its food (T, 3), deterministic
-    from ``rng`` (drawn after the food). Each is redrawn (at most ``MAX_DRAWS`` times) until its
+    """The ``n_obstacles`` obstacles of one episode (docs/model.md 6) given its food (T, 3),
+    deterministic from ``rng`` (drawn after the food), in the config's ``obstacle_layout``."""
+    k = config.n_obstacles
+    if k == 0:
+        return Obstacles(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)))
+    if config.obstacle_layout == "in_the_way":
+        return _in_the_way(config, food, workspace, rng)
+    return _uniform(config, food, workspace, rng)
+
+
+def _kept_clear(config: ForagingConfig, obstacles: Obstacles, food: np.ndarray) -> np.ndarray:
+    """(K,) bool: each obstacle keeps ``obstacle_clearance`` from every item (3D) and, where
+    footprints block crawls, its footprint from the start."""
+    clearance = config.obstacle_clearance
+    start = np.asarray(config.start, dtype=np.float64)[None, :]
+    ok = _gap(obstacles, food, (0, 1, 2)).min(axis=1) >= clearance
+    if config.footprints_block_crawls:
+        ok &= _gap(obstacles, start, (0, 2))[:, 0] >= clearance
+    return ok
+
+
+def _in_the_way(config: ForagingConfig, food: np.ndarray, workspace: Region,
+                rng: np.random.Generator) -> Obstacles:
+    """Layout ``"in_the_way"``: the authors' per-reach placement (docs/model.md 6) made persistent.
+    Each obstacle guards an item drawn uniformly: it imagines the reach for that item from a grid
+    point on one arm's line (the arm and the head's distance in crawl steps drawn uniformly; the
+    item must lie in W and the head in the arena) and puts the solid, of radius or half-extent r
+    uniform in ``obstacle_size``, at the item's distance from that base plus
+    U(0, :data:`BEYOND`) L0, at an elevation uniform between 0 and the item's, in that arm's
+    plane: across the distal sweep. It is redrawn, item included, (at most ``MAX_DRAWS`` times)
+    until it floats ``obstacle_clearance`` above the resting arm and keeps that clearance from
+    every item: items lower than that are never guarded."""
+    k = config.n_obstacles
+    s_min, s_max = config.obstacle_size
+    polygon = np.asarray(config.arena, dtype=np.float64)
+    bottom = config.arm.base_radius / config.arm.length + config.obstacle_clearance
+    codes = np.array([OBSTACLE_SHAPES.index(s) for s in config.obstacle_shapes])
+    directions, step = config.directions, config.crawl_step
+    steps = step * np.arange(1, int(np.floor(workspace.extent[1] / step)) + 1)  # forwards (L0)
+    shape, centre, half = np.zeros(k, dtype=np.int64), np.zeros((k, 3)), np.zeros((k, 3))
+    bad = np.ones(k, dtype=bool)
+    for _ in range(MAX_DRAWS):
+        n = int(bad.sum())
+        item = food[rng.integers(len(food), size=n)]
+        d = directions[rng.integers(len(directions), size=n)]                   # (n, 2)
+        forward = steps[rng.integers(len(steps), size=n)]
+        base = item[:, (0, 2)] - forward[:, None] * d
+        distance = np.hypot(forward, item[:, 1]) + rng.uniform(0.0, BEYOND, n)
+        angle = rng.uniform(size=n) * np.arctan2(item[:, 1], forward)
+        r = rng.uniform(s_min, s_max, n)
+        shape[bad] = codes[rng.integers(len(codes), size=n)]
+        half[bad] = r[:, None]
+        along = distance * np.cos(angle)
+        centre[bad] = np.stack([base[:, 0] + along * d[:, 0], distance * np.sin(angle),
+                                base[:, 1] + along * d[:, 1]], axis=1)
+        approach = np.zeros(k, dtype=bool)  # the imagined reach: item in W, head in the arena
+        approach[bad] = (workspace.contains(np.stack([forward, item[:, 1]], axis=1))
+                         & inside_polygon(base, polygon))
+        bad = (~approach & bad) | (centre[:, 1] - half[:, 1] < bottom) | ~_kept_clear(
+            config, Obstacles(shape, centre, half), food)
+        if not bad.any():
+            return Obstacles(shape, centre, half)
+    raise ValueError(f"ForagingConfig.n_obstacles = {k} is invalid: no 'in_the_way' placement "
+                     f"floats obstacle_clearance = {config.obstacle_clearance} L0 above the arm "
+                     f"and keeps it from the food with obstacle_size = {config.obstacle_size!r}")
+
+
+def _uniform(config: ForagingConfig, food: np.ndarray, workspace: Region,
+             rng: np.random.Generator) -> Obstacles:
+    """Layout ``"uniform"``: each obstacle is redrawn (at most ``MAX_DRAWS`` times) until its
     centre lies in the arena and it keeps ``obstacle_clearance`` from every item (3D) and its
     footprint from the start; its centre height is uniform in [arm top + clearance + half height,
     top of W]."""
     k = config.n_obstacles
     shape, centre, half = np.zeros(k, dtype=np.int64), np.zeros((k, 3)), np.zeros((k, 3))
-    if k == 0:
-        return Obstacles(shape, centre, half)
     clearance, (s_min, s_max) = config.obstacle_clearance, config.obstacle_size
     polygon = np.asarray(config.arena, dtype=np.float64)
     lo, hi = polygon.min(axis=0), polygon.max(axis=0)
@@ -83,7 +152,6 @@ def sample_obstacles(config: ForagingConfig, food: np.ndarray, workspace: Region
                          f"obstacle fits between the resting arm + obstacle_clearance "
                          f"({bottom:.3f} L0) and the top of W ({top:.3f} L0)")
     codes = np.array([OBSTACLE_SHAPES.index(s) for s in config.obstacle_shapes])
-    start = np.asarray(config.start, dtype=np.float64)[None, :]
     bad = np.ones(k, dtype=bool)
     for _ in range(MAX_DRAWS):
         n = int(bad.sum())
@@ -95,8 +163,7 @@ def sample_obstacles(config: ForagingConfig, food: np.ndarray, workspace: Region
                                 rng.uniform(lo[1], hi[1], n)], axis=1)
         obstacles = Obstacles(shape, centre, half)
         bad = (~inside_polygon(centre[:, (0, 2)], polygon) | (bottom + half[:, 1] > top)
-               | (_gap(obstacles, food, (0, 1, 2)).min(axis=1) < clearance)
-               | (_gap(obstacles, start, (0, 2))[:, 0] < clearance))
+               | ~_kept_clear(config, obstacles, food))
         if not bad.any():
             return obstacles
     raise ValueError(f"ForagingConfig.n_obstacles = {k} is invalid: no placement keeps "

@@ -54,8 +54,9 @@ def sections(task: ForagingTask) -> np.ndarray:
 
 
 def blocked(task: ForagingTask, heads: np.ndarray) -> np.ndarray:
-    """(B, ...) bool: heads (B, ..., 2) that lie in an obstacle's footprint."""
-    if not task.config.n_obstacles:
+    """(B, ...) bool: heads (B, ..., 2) that lie in an obstacle's footprint, where footprints
+    block crawls (``ForagingConfig.footprints_block_crawls``)."""
+    if not (task.config.n_obstacles and task.config.footprints_block_crawls):
         return np.zeros(heads.shape[:-1], dtype=bool)
     return in_footprint(task.obstacles, heads)
 

@@ -35,11 +35,10 @@ from matplotlib.patches import Circle
 from octobench.control.cost import activation_increase
 from octobench.control.primitives import Reacher
 from octobench.sim import CIRCLE, RECTANGLE, ArmBatch, SimulationDivergedError, static_map
+from octobench.tasks.obstacles import BEYOND
 
 #: Default radius range of the cylinders (L0), the authors' 0.025-0.05.
 RADIUS_RANGE = (0.025, 0.05)
-#: The cylinder's centre lies up to this far (L0) beyond the last target's distance.
-BEYOND = 0.15
 #: Conditions of the replay, in the order of :attr:`Replay.captured`.
 CONDITIONS = ("no obstacle", "obstacle", "obstacle + reflex")
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from octobench.control import default_workspace
+from octobench.envs.registry import OBSTACLES_V1
 from octobench.tasks import (
     REACH,
     ForagingTask,
@@ -31,6 +32,7 @@ CONFIGS = {
     "3arm-offset": forage_4arm(arm_directions_deg=(0.0, 90.0, 180.0), start=(0.2806, 0.0),
                                observed_food=3),
     "4arm-obstacles": forage_4arm_obstacles(n_food=12, max_steps=60),
+    "4arm-obstacles-v1": forage_4arm_obstacles(**OBSTACLES_V1, n_food=12, max_steps=60),
 }
 
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from octobench.control import default_workspace
+from octobench.envs.registry import OBSTACLES_V1
 from octobench.tasks import (
     CIRCLE,
     CRAWL,
@@ -92,6 +93,42 @@ def test_placement_keeps_the_clearances_over_many_seeds(config):
         assert np.all(c[:, 1] <= W.extent[3])
         assert inside_polygon(c[:, (0, 2)], np.asarray(config.arena)).all()
     assert set(np.concatenate(shapes).tolist()) == {SPHERE, BOX}
+
+
+def test_in_the_way_placement_guards_items_across_their_reach():
+    """Layout "in_the_way" (the v1 ids): each sphere lies on a grid line through an item, at or
+    beyond it seen from the base of that line, floats above the arm and keeps the clearances."""
+    config = forage_4arm_obstacles(**OBSTACLES_V1)
+    (s_min, s_max), clearance = config.obstacle_size, config.obstacle_clearance
+    arm_top = config.arm.base_radius / config.arm.length
+    guarded = 0
+    for seed in range(30):
+        food, obs = draw(config, seed)
+        c, r = obs.centre, obs.half_size[:, 0]
+        assert np.all(obs.shape == SPHERE) and np.all((r >= s_min) & (r <= s_max))
+        assert np.all(c[:, 1] - r >= arm_top + clearance - 1e-12), "too low"
+        gap = np.linalg.norm(food[None, :, :] - c[:, None, :], axis=-1) - r[:, None]
+        assert gap.min() >= clearance
+        # on the x line (same z) or the z line (same x) of some item, within BEYOND of it
+        # horizontally plus what the lower elevation adds (at most the item's height)
+        for k in range(len(c)):
+            same_line = (np.abs(food[:, 2] - c[k, 2]) < 1e-9) | (np.abs(food[:, 0] - c[k, 0]) < 1e-9)
+            horizontal = np.hypot(food[:, 0] - c[k, 0], food[:, 2] - c[k, 2])
+            near = same_line & (horizontal <= obstacle_module.BEYOND + food[:, 1] + 1e-9)
+            assert near.any(), (seed, k)
+            guarded += 1
+    assert guarded == 30 * config.n_obstacles
+    _, again = draw(config, 29)
+    np.testing.assert_array_equal(again.centre, obs.centre)
+
+
+def test_v0_layout_is_unchanged_by_the_v1_fields():
+    """The uniform layout draws the same obstacles whatever footprints_block_crawls says when
+    the start is clear anyway (v0 history: same seeds, same obstacles)."""
+    _, a = draw(forage_4arm_obstacles(), 5)
+    _, b = draw(forage_4arm_obstacles(obstacle_layout="uniform"), 5)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
 
 
 @pytest.mark.parametrize(("shapes", "code"), [(("sphere",), SPHERE), (("box",), BOX)])
@@ -242,6 +279,22 @@ def test_crawl_into_a_footprint_is_cancelled():
     assert out.cancelled.tolist() == [True] and out.blocked.tolist() == [False]
 
 
+@pytest.mark.parametrize("compiled", [True, False])
+def test_footprints_that_do_not_block_let_the_crawl_through(compiled):
+    rows = [(BOX, (S + 0.05, 0.5, 0.0), (0.1, 0.2, 0.1))]             # covers (S, 0)
+    config = forage_4arm(physics="dynamic", n_obstacles=1, n_food=1, footprints_block_crawls=False)
+    task = ForagingTask(config, 1, W_BOX, V_BOX, compiled=compiled)
+    task.food[:] = [(2 * S, 0.3, 2 * S)]
+    task.alive[:] = True
+    for array, value in zip(task.obstacles, batch(*rows), strict=True):
+        array[:] = value
+    assert task.wall_flags().tolist() == [[False, False, False, False]]
+    assert task.observations()[0, :, task.layout.wall].tolist() == [0.0] * 4
+    out = step(task, [CRAWL, REACH, REACH, REACH])
+    assert out.blocked.tolist() == [False] and out.cancelled.tolist() == [False]
+    np.testing.assert_allclose(task.head, [[S, 0.0]])                 # under the floating box
+
+
 def test_an_occluded_item_is_not_observed_but_is_still_a_candidate():
     # arm 0 (+x): item 0 at (2S, 0.3) lies behind the sphere at (S, 0.2); item 1 at (S, 0.8) is clear
     food = [(2 * S, 0.3, 0.0), (S, 0.8, 0.0)]
@@ -307,6 +360,8 @@ def test_obstacle_scenario_and_defaults():
     ({"reflex": 1}, "reflex", "1", "True or False"),
     ({"reflex_increase": 1.5}, "reflex_increase", "1.5", "[0, 1]"),
     ({"reflex_increase": -0.1}, "reflex_increase", "-0.1", "[0, 1]"),
+    ({"obstacle_layout": "grid"}, "obstacle_layout", "'grid'", "in_the_way"),
+    ({"footprints_block_crawls": 0}, "footprints_block_crawls", "0", "True or False"),
 ])
 def test_obstacle_config_validation(overrides, field, value, hint):
     with pytest.raises(ValueError) as info:
