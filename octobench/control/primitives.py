@@ -31,6 +31,7 @@ import numpy as np
 from octobench.control.cost import activation_energy_weights, activation_increase
 from octobench.control.inference import MIN_QUERY_ROWS, PaddedQuery, row_stable
 from octobench.control.nnes import NNESController
+from octobench.control.sections import shape_overlaps_any
 from octobench.sim import (
     NO_SECTION,
     ArmBatch,
@@ -72,7 +73,8 @@ class ReachOutcome(NamedTuple):
 
 
 class ReachContact(NamedTuple):
-    """Per reaching arm (A,), over its whole *reach all* (dynamic physics with obstacles)."""
+    """Per reaching arm (A,), over its whole *reach all* (dynamic physics with obstacles); the
+    last two fields per target (A, M) (docs/model.md 6, stuck reaches)."""
 
     encounters: np.ndarray
     """Motor steps (one per target) in which the arm touched an obstacle."""
@@ -84,12 +86,24 @@ class ReachContact(NamedTuple):
     """Largest total contact force (N), 0 without contact."""
     contact_s: np.ndarray
     """Most proximal point that touched, arc length from the base in L0; NaN without contact."""
+    touched: np.ndarray
+    """(A, M) bool: the motor step for that target touched an obstacle (an encounter)."""
+    final_blocked: np.ndarray
+    """(A, M) bool: the static shape of the activation commanded for that target overlaps one of
+    the arm's sections, node radii included (:func:`~octobench.control.sections.shape_overlaps`);
+    False for targets not attempted (padding, or after a divergence)."""
+
+    #: The fields per arm (A,), in order; the others are per target (A, M).
+    PER_ARM = ("encounters", "overcome", "reflex", "force", "contact_s")
 
     @classmethod
-    def empty(cls, shape: int | tuple[int, ...]) -> ReachContact:
-        """Nothing felt, for arrays of ``shape``."""
+    def empty(cls, shape: int | tuple[int, ...], n_targets: int = 0) -> ReachContact:
+        """Nothing felt: per-arm arrays of ``shape``, per-target ones of ``shape + (n_targets,)``."""
+        shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
+        targets = (*shape, n_targets)
         return cls(np.zeros(shape, np.int64), np.zeros(shape, np.int64), np.zeros(shape, bool),
-                   np.zeros(shape), np.full(shape, np.nan))
+                   np.zeros(shape), np.full(shape, np.nan), np.zeros(targets, bool),
+                   np.zeros(targets, bool))
 
 
 class Reacher:
@@ -217,7 +231,7 @@ class Reacher:
         shape = np.zeros((n_arms, 2, self.arm.n_elements + 1))
         shape[:, 0] = np.linspace(0.0, 1.0, self.arm.n_elements + 1)
         felt = bool((obstacles[..., 0] != NO_SECTION).any())
-        contact = ReachContact.empty(n_arms) if felt else None
+        contact = ReachContact.empty(n_arms, valid.shape[1]) if felt else None
         moving = np.flatnonzero(valid.any(axis=1))  # arms with nothing to reach stay straight
         if moving.size == 0:
             return ReachOutcome(captured, energy, alpha, shape, sim_time, contact, diverged)
@@ -232,6 +246,7 @@ class Reacher:
         max_samples = max(1, math.ceil(budget_s / DYNAMIC_SAMPLE_S - 1e-9))
         slice_samples = max_samples if lockstep else DYNAMIC_SLICE_SAMPLES
         progress = SettleProgress.zeros(moving.size)
+        commanded: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (arms, items, alpha)
         item = np.zeros(n_arms, dtype=np.int64)      # the target of the motor step in flight
         hit = np.zeros(n_arms, dtype=bool)
         flying = np.zeros(n_arms, dtype=bool)
@@ -244,6 +259,8 @@ class Reacher:
                 batch.set_activations(new, indices=row[a])
                 batch.reset_contact_stats(row[a])
                 item[a], hit[a], flying[a] = m, False, True
+                if felt:
+                    commanded.append((a, m, new))
                 progress.restart(every[live] if lockstep else row[a])  # lockstep: the done too
             a = np.flatnonzero(flying)
             tips, failed = _advance_healthy(
@@ -260,12 +277,24 @@ class Reacher:
             captured[ended, item[ended]] |= hit[ended]
             sim_time[ended] += progress.elapsed[row[ended]]
             if felt:
-                _add_contact(contact, ended, hit[ended], batch.contact_stats, row[ended],
-                             self.arm.n_elements)
+                _add_contact(contact, ended, item[ended], hit[ended], batch.contact_stats,
+                             row[ended], self.arm.n_elements)
             flying[ended] = False
             if ended.size:  # the last completed motor step's shape: the final one in the end
                 shape[ended] = batch.centrelines[row[ended]] / length
+        if felt and commanded:
+            self._mark_final_blocked(contact, commanded, obstacles)
         return ReachOutcome(captured, energy, alpha, shape, sim_time, contact, diverged)
+
+    def _mark_final_blocked(self, contact: ReachContact, commanded: list, obstacles: np.ndarray
+                            ) -> None:
+        """``contact.final_blocked`` of every target commanded: its static shape against the
+        arm's sections (one static map of them all; docs/model.md 6, stuck reaches)."""
+        arms, items, alpha = (np.concatenate(parts) for parts in zip(*commanded, strict=True))
+        length = self.arm.length
+        shapes = static_map(self.params, alpha).centreline / length
+        contact.final_blocked[arms, items] = shape_overlaps_any(
+            shapes, self.params.node_radius / length, obstacles[arms])
 
 
 def _advance_healthy(batch: ArmBatch, progress: SettleProgress, rows: np.ndarray,
@@ -288,12 +317,15 @@ def _advance_healthy(batch: ArmBatch, progress: SettleProgress, rows: np.ndarray
 
 def _memo_row(outcome: ReachOutcome, j: int, valid: np.ndarray) -> tuple:
     """Arm ``j`` of ``outcome``: (captured of its valid items, energy, activation, shape, sim
-    time, contact values or None, diverged), copied so the memo holds no views of whole
-    batches."""
+    time, contact values or None (the per-target ones of its valid items), diverged), copied so
+    the memo holds no views of whole batches."""
     c = outcome.contact
+    n = len(ReachContact.PER_ARM)
     return (outcome.captured[j][valid], outcome.energy[j], outcome.activation[j].copy(),
             outcome.centreline[j].copy(), outcome.sim_time[j],
-            None if c is None else tuple(field[j] for field in c), bool(outcome.diverged[j]))
+            None if c is None else tuple(field[j] if k < n else field[j][valid]
+                                         for k, field in enumerate(c)),
+            bool(outcome.diverged[j]))
 
 
 def _from_memo(rows: list[tuple], valid: np.ndarray, n_elements: int) -> ReachOutcome:
@@ -306,11 +338,15 @@ def _from_memo(rows: list[tuple], valid: np.ndarray, n_elements: int) -> ReachOu
     shape = np.array([row[3] for row in rows]).reshape(n_arms, 2, n_elements + 1)
     contact = None
     if any(row[5] is not None for row in rows):
-        contact = ReachContact.empty(n_arms)
+        contact = ReachContact.empty(n_arms, valid.shape[1])
+        n = len(ReachContact.PER_ARM)
         for i, row in enumerate(rows):
             if row[5] is not None:
-                for field, value in zip(contact, row[5], strict=True):
-                    field[i] = value
+                for k, (field, value) in enumerate(zip(contact, row[5], strict=True)):
+                    if k < n:
+                        field[i] = value
+                    else:
+                        field[i][valid[i]] = value
     diverged = np.array([row[6] for row in rows], dtype=bool)
     return ReachOutcome(captured, energy, activation, shape, sim_time, contact, diverged)
 
@@ -322,10 +358,12 @@ def _sections_in_m(sections: np.ndarray, length: float) -> np.ndarray:
     return out
 
 
-def _add_contact(contact: ReachContact, arms: np.ndarray, hit: np.ndarray, stats: dict,
-                 rows: np.ndarray, n_elements: int) -> None:
-    """Fold one motor step's contact statistics (batch rows ``rows``) into ``contact``."""
+def _add_contact(contact: ReachContact, arms: np.ndarray, items: np.ndarray, hit: np.ndarray,
+                 stats: dict, rows: np.ndarray, n_elements: int) -> None:
+    """Fold one motor step's contact statistics (batch rows ``rows``; the arms ``arms`` going
+    for ``items``) into ``contact``."""
     touched = stats["contact_steps"][rows] > 0
+    contact.touched[arms, items] = touched
     contact.encounters[arms] += touched
     contact.overcome[arms] += touched & hit
     contact.reflex[arms] |= stats["reflex_steps"][rows] > 0

@@ -34,7 +34,8 @@ from matplotlib.patches import Circle
 
 from octobench.control.cost import activation_increase
 from octobench.control.primitives import Reacher
-from octobench.sim import CIRCLE, RECTANGLE, ArmBatch, SimulationDivergedError, static_map
+from octobench.control.sections import shape_overlaps
+from octobench.sim import CIRCLE, ArmBatch, SimulationDivergedError, static_map
 from octobench.tasks.obstacles import BEYOND
 
 #: Default radius range of the cylinders (L0), the authors' 0.025-0.05.
@@ -135,25 +136,6 @@ def place_obstacles(targets: np.ndarray, last: np.ndarray, rng: np.random.Genera
     out[:, 0, 2] = distance * np.sin(angle)
     out[:, 0, 3] = lo + (hi - lo) * u[:, 2]
     return out
-
-
-def section_distance(sections: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(..., P) signed distance (negative inside) from points (..., P, 2) to one section
-    (..., 5) each (circle or rectangle rows; +inf for no section), in the units of both."""
-    s = sections[..., None, :]
-    px, py = points[..., 0], points[..., 1]
-    circle = np.hypot(px - s[..., 1], py - s[..., 2]) - s[..., 3]
-    qx = np.abs(px - 0.5 * (s[..., 1] + s[..., 2])) - 0.5 * (s[..., 2] - s[..., 1])
-    qy = np.abs(py - 0.5 * (s[..., 3] + s[..., 4])) - 0.5 * (s[..., 4] - s[..., 3])
-    rect = np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0)) + np.minimum(np.maximum(qx, qy), 0.0)
-    return np.where(s[..., 0] == CIRCLE, circle, np.where(s[..., 0] == RECTANGLE, rect, np.inf))
-
-
-def shape_overlaps(shapes: np.ndarray, node_radius: np.ndarray, sections: np.ndarray) -> np.ndarray:
-    """(...,) bool: some node of a shape (..., 2, N+1) comes within its radius (N+1,) of the
-    section (..., 5) (all in L0): the cheap final-shape check."""
-    d = section_distance(sections, np.swapaxes(shapes, -1, -2))
-    return (d < node_radius).any(axis=-1)
 
 
 def replay(reacher: Reacher, reaches: Reaches, physics: Physics, seed: int = 0,

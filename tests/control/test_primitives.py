@@ -217,7 +217,9 @@ def test_the_pipelined_schedule_equals_lockstep_bit_for_bit(reacher, seed, refle
                                  lockstep=lockstep) for lockstep in (False, True)]
     assert runs[0].contact.encounters.sum() > 0
     for name in runs[0]._fields[:-1]:
-        np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name), err_msg=name)
+        if name != "contact":  # field by field below (per-arm and per-target arrays)
+            np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name),
+                                          err_msg=name)
     for x, y in zip(runs[0].contact, runs[1].contact, strict=True):
         np.testing.assert_array_equal(x, y)
 
@@ -263,3 +265,32 @@ def test_the_simulator_still_raises_a_divergence(reacher):
     batch.set_activations(np.full((1, 3, reacher.arm.n_voronoi), 0.5))
     with pytest.raises(SimulationDivergedError):
         batch.advance_until_settled(8.0, 0.005, 0.01 * reacher.arm.length)
+
+
+# ---- per-target contact: touched and final-shape blocked (docs/model.md 6) ------------------
+def test_final_shape_blocked_target_is_not_freed_by_the_reflex_and_a_path_only_one_is(reacher):
+    """Two arms go for the reflex demo's target (0.5, 0.5): arm 0 behind the demo's circle (on
+    the path only: the reflex frees it), arm 1 with a circle over the static shape of the
+    activation commanded for it (final-shape blocked: stuck even with the reflex). Both touch;
+    only arm 1's target is flagged; the memo returns the same flags."""
+    targets = np.array([[[0.5, 0.5], [0.0, 0.0]]] * 2)
+    valid = np.array([[True, False]] * 2)
+    alpha = solve(reacher.controller, targets[0, :1], np.zeros((1, 3, 99)))
+    shape = static_map(reacher.params, alpha).centreline[0] / reacher.arm.length
+    on_shape = shape[:, 3 * (shape.shape[1] - 1) // 4]  # high enough to miss the resting arm
+    obstacles = np.zeros((2, 2, 5))  # the second row of each arm: no section
+    obstacles[0, 0] = [1.0, 0.8, 0.28, 0.1, 0.0]
+    obstacles[1, 0] = [1.0, on_shape[0] + 0.03, on_shape[1], 0.05, 0.0]
+    fresh = Reacher(reacher.controller)
+    runs = {reflex: fresh.dynamic(targets, valid, RADIUS, 8.0, 0.01, obstacles, reflex, 0.5, 0.5)
+            for reflex in (False, True)}
+    for reflex, out in runs.items():
+        assert out.contact.touched.tolist() == [[True, False], [True, False]], reflex
+        assert out.contact.final_blocked.tolist() == [[False, False], [True, False]], reflex
+        assert not out.captured[1, 0] and not out.diverged.any()
+    assert not runs[False].captured[0, 0] and runs[True].captured[0, 0]
+    again = fresh.dynamic(targets, valid, RADIUS, 8.0, 0.01, obstacles, True, 0.5, 0.5)
+    _assert_outcomes_equal(again, runs[True])
+    padded = fresh.dynamic(targets[:, :1], valid[:, :1], RADIUS, 8.0, 0.01, obstacles, True,
+                           0.5, 0.5)  # the same arms from the memo, padded to one target
+    np.testing.assert_array_equal(padded.contact.final_blocked, [[False], [True]])
