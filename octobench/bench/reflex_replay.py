@@ -30,8 +30,8 @@ POLICY = "ppo-decentral"
 #: The env its episodes are recorded on (obstacle-free, the id it was trained on).
 RECORD_ENV = "octobench/forage-4arm-v0"
 #: The id whose dynamic-physics settings (capture radius, budget, settle speed, reflex) the
-#: replay uses.
-PHYSICS_ENV = "octobench/forage-4arm-obstacles-reflex-v0"
+#: replay uses by default: v1's reflex, the contact-side muscle at its maximum (docs/model.md 6).
+PHYSICS_ENV = "octobench/forage-4arm-obstacles-reflex-v1"
 DEFAULT_OUT = Path("results/reflex-replay")
 
 
@@ -80,16 +80,18 @@ def _ci(indicators: np.ndarray) -> dict[str, float | int]:
 
 def reflex_replay(episodes: int = 20, radius_range: tuple[float, float] = rr.RADIUS_RANGE,
                   seed: int = 0, out: Path | None = DEFAULT_OUT, policy: str = POLICY,
-                  max_reaches: int | None = None) -> dict[str, object]:
+                  max_reaches: int | None = None, physics_env: str = PHYSICS_ENV
+                  ) -> dict[str, object]:
     """Record, replay and summarise; write the figures into ``out`` (None: none).
-    ``max_reaches`` keeps the first reaches only (tests)."""
+    ``max_reaches`` keeps the first reaches only (tests); ``physics_env`` is the id whose
+    dynamic-physics and reflex settings are used."""
     start = time.perf_counter()
     reaches = record_reaches(episodes, policy)
     if max_reaches is not None:
         reaches = rr.Reaches(*(a[:max_reaches] for a in reaches))
     recorded = time.perf_counter() - start
-    batch = octobench.envs.make_batch(PHYSICS_ENV, 1)
-    reacher, settings = batch.reacher, physics()
+    batch = octobench.envs.make_batch(physics_env, 1)
+    reacher, settings = batch.reacher, physics(physics_env)
     result = rr.replay(reacher, reaches, settings, seed, radius_range)
     valid, cap = reaches.valid, result.captured
     lost, stuck = result.lost, result.stuck
@@ -97,7 +99,9 @@ def reflex_replay(episodes: int = 20, radius_range: tuple[float, float] = rr.RAD
     final = stuck & result.final_blocked
     summary: dict[str, object] = {
         "policy": f"{policy} (training seed 0, {RECORD_ENV}, episode seeds 0-{episodes - 1})",
-        "physics": PHYSICS_ENV,
+        "physics": physics_env,
+        "reflex_increase": settings.reflex_increase,
+        "reflex_muscle_time_s": settings.reflex_time,
         "episodes": episodes,
         "radius_range": [float(radius_range[0]), float(radius_range[1])],
         "obstacle_seed": seed,

@@ -13,7 +13,8 @@ def _replay(args: argparse.Namespace) -> None:
 
     try:
         result = reflex_replay(episodes=args.episodes, radius_range=tuple(args.radius),
-                               seed=args.seed, out=Path(args.out), policy=args.policy)
+                               seed=args.seed, out=Path(args.out), policy=args.policy,
+                               physics_env=args.physics)
     except (KeyError, ValueError, FileNotFoundError) as exc:
         raise SystemExit(message(exc)) from None
     print_result(result, args.json)
@@ -32,6 +33,10 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--seed", type=int, default=0, help="seed of the obstacle placement")
     sub.add_argument("--policy", default="ppo-decentral",
                      help="the baseline whose episodes are replayed (its training seed 0)")
+    sub.add_argument("--physics", default="octobench/forage-4arm-obstacles-reflex-v1",
+                     help="the id whose dynamic physics and reflex settings are used (default: "
+                          "v1's, the contact-side muscle at its maximum; the v0 id has the "
+                          "first reflex, increase 0.5 at 0.5 s)")
     sub.add_argument("--out", default="results/reflex-replay", help="folder of the figures")
     sub.add_argument("--json", action="store_true", help="print one JSON object")
     sub.set_defaults(handler=_replay)
