@@ -80,11 +80,12 @@ def _ci(indicators: np.ndarray) -> dict[str, float | int]:
 
 def reflex_replay(episodes: int = 20, radius_range: tuple[float, float] = rr.RADIUS_RANGE,
                   seed: int = 0, out: Path | None = DEFAULT_OUT, policy: str = POLICY,
-                  max_reaches: int | None = None, physics_env: str = PHYSICS_ENV
-                  ) -> dict[str, object]:
+                  max_reaches: int | None = None, physics_env: str = PHYSICS_ENV,
+                  clear_rest: bool = True) -> dict[str, object]:
     """Record, replay and summarise; write the figures into ``out`` (None: none).
     ``max_reaches`` keeps the first reaches only (tests); ``physics_env`` is the id whose
-    dynamic-physics and reflex settings are used."""
+    dynamic-physics and reflex settings are used; ``clear_rest`` False keeps the cylinders
+    drawn across the resting arm (the authors' draw as is)."""
     start = time.perf_counter()
     reaches = record_reaches(episodes, policy)
     if max_reaches is not None:
@@ -92,7 +93,9 @@ def reflex_replay(episodes: int = 20, radius_range: tuple[float, float] = rr.RAD
     recorded = time.perf_counter() - start
     batch = octobench.envs.make_batch(physics_env, 1)
     reacher, settings = batch.reacher, physics(physics_env)
-    result = rr.replay(reacher, reaches, settings, seed, radius_range)
+    result = rr.replay(reacher, reaches, settings, seed, radius_range, clear_rest=clear_rest)
+    recorded_reaches = len(reaches.valid)
+    reaches = rr.Reaches(*(a[result.kept] for a in reaches))
     valid, cap = reaches.valid, result.captured
     lost, stuck = result.lost, result.stuck
     path_only = stuck & ~result.final_blocked
@@ -105,7 +108,9 @@ def reflex_replay(episodes: int = 20, radius_range: tuple[float, float] = rr.RAD
         "episodes": episodes,
         "radius_range": [float(radius_range[0]), float(radius_range[1])],
         "obstacle_seed": seed,
+        "clear_of_resting_arm": clear_rest,
         "reaches": int(len(valid)),
+        "reaches_left_out_too_low": recorded_reaches - int(len(valid)),
         "targets": int(valid.sum()),
         "capture_no_obstacle": _ci(cap[0][valid]),
         "capture_no_reflex": _ci(cap[1][valid]),

@@ -14,7 +14,7 @@ def _replay(args: argparse.Namespace) -> None:
     try:
         result = reflex_replay(episodes=args.episodes, radius_range=tuple(args.radius),
                                seed=args.seed, out=Path(args.out), policy=args.policy,
-                               physics_env=args.physics)
+                               physics_env=args.physics, clear_rest=not args.on_rest)
     except (KeyError, ValueError, FileNotFoundError) as exc:
         raise SystemExit(message(exc)) from None
     print_result(result, args.json)
@@ -37,6 +37,10 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
                      help="the id whose dynamic physics and reflex settings are used (default: "
                           "v1's, the contact-side muscle at its maximum; the v0 id has the "
                           "first reflex, increase 0.5 at 0.5 s)")
+    sub.add_argument("--on-rest", action="store_true",
+                     help="keep cylinders drawn across the straight resting arm (the authors' "
+                          "draw as is; the arm starts inside them and diverges); by default "
+                          "they are redrawn")
     sub.add_argument("--out", default="results/reflex-replay", help="folder of the figures")
     sub.add_argument("--json", action="store_true", help="print one JSON object")
     sub.set_defaults(handler=_replay)

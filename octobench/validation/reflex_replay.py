@@ -18,6 +18,12 @@ crawls, no hidden food, no retries.
   one whose reach touched the obstacle; it is **final-shape blocked** when the static shape of
   the activation commanded for it overlaps the obstacle's section (:func:`shape_overlaps`, the
   node radii included), else **path-only**.
+- **Decision: no cylinder across the resting arm** (``clear_rest``, the default). The protocol's
+  angle can be near 0, which puts the cylinder where the straight arm lies: the arm starts
+  inside a rigid body. Of 1,815 reaches (50 episodes, seed 0) 229 did, and those were the 195
+  reaches that diverged with the obstacle (every divergence; docs/model.md 6). Such a cylinder
+  is redrawn (up to :data:`REST_REDRAWS` times), as the env's obstacles float above the resting
+  arm; a reach whose last target is too low for any clear cylinder is left out (counted).
 
 This module holds the geometry and the physics; the recording of the reaches from a trained
 policy, the statistics and the command are in :mod:`octobench.bench.reflex_replay`.
@@ -40,6 +46,8 @@ from octobench.tasks.obstacles import BEYOND
 
 #: Default radius range of the cylinders (L0), the authors' 0.025-0.05.
 RADIUS_RANGE = (0.025, 0.05)
+#: Most redraws of a cylinder that lies across the resting arm (:func:`place_obstacles`).
+REST_REDRAWS = 100
 #: Conditions of the replay, in the order of :attr:`Replay.captured`.
 CONDITIONS = ("no obstacle", "obstacle", "obstacle + reflex")
 
@@ -83,7 +91,11 @@ class Replay(NamedTuple):
     final_blocked: np.ndarray
     """(R, M) bool: the static shape for the target overlaps the obstacle."""
     on_rest: np.ndarray
-    """(R,) bool: the obstacle overlaps the straight resting arm (the protocol allows it)."""
+    """(R,) bool: the obstacle overlaps the straight resting arm (the protocol allows it; all
+    False with :func:`replay`'s ``clear_rest``)."""
+    kept: np.ndarray
+    """(R0,) bool over the reaches given: those replayed (the R above). With ``clear_rest`` a
+    reach whose target is too low for any cylinder clear of the resting arm is left out."""
 
     @property
     def lost(self) -> np.ndarray:
@@ -120,31 +132,57 @@ def greedy_sequence(reacher: Reacher, targets: np.ndarray, valid: np.ndarray
 
 
 def place_obstacles(targets: np.ndarray, last: np.ndarray, rng: np.random.Generator,
-                    radius_range: tuple[float, float] = RADIUS_RANGE) -> np.ndarray:
+                    radius_range: tuple[float, float] = RADIUS_RANGE,
+                    rest_radius: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(R, 1, 5) one circle section per reach (the module docstring's protocol) for the item
-    ``last`` (R,) of ``targets`` (R, M, 2); three uniforms per reach from ``rng``, in order."""
+    ``last`` (R,) of ``targets`` (R, M, 2), three uniforms per reach from ``rng``, in order, and
+    (R,) bool: the circle is clear of the resting arm. With ``rest_radius`` (N+1,) (the node
+    radii, L0), a circle that overlaps the straight resting arm is redrawn, three uniforms again
+    for each such reach in order, up to :data:`REST_REDRAWS` times (a target too low for any
+    circle to pass above the arm stays across it, flagged); without, every circle is kept."""
     lo, hi = radius_range
     if not 0.0 < lo <= hi:
         raise ValueError(f"radius_range = {radius_range!r} is invalid: expected 0 < LO <= HI (L0)")
     target = targets[np.arange(len(last)), last]
-    u = rng.uniform(size=(len(last), 3))
-    distance = np.hypot(target[:, 0], target[:, 1]) + BEYOND * u[:, 0]
-    angle = np.arctan2(target[:, 1], target[:, 0]) * u[:, 1]
     out = np.zeros((len(last), 1, 5))
     out[:, 0, 0] = CIRCLE
-    out[:, 0, 1] = distance * np.cos(angle)
-    out[:, 0, 2] = distance * np.sin(angle)
-    out[:, 0, 3] = lo + (hi - lo) * u[:, 2]
-    return out
+    redo = np.ones(len(last), dtype=bool)
+    for _ in range(1 + (REST_REDRAWS if rest_radius is not None else 0)):
+        u = rng.uniform(size=(int(redo.sum()), 3))
+        distance = np.hypot(target[redo, 0], target[redo, 1]) + BEYOND * u[:, 0]
+        angle = np.arctan2(target[redo, 1], target[redo, 0]) * u[:, 1]
+        out[redo, 0, 1] = distance * np.cos(angle)
+        out[redo, 0, 2] = distance * np.sin(angle)
+        out[redo, 0, 3] = lo + (hi - lo) * u[:, 2]
+        redo = (np.zeros(len(last), dtype=bool) if rest_radius is None
+                else on_resting_arm(out[:, 0], rest_radius))
+        if not redo.any():
+            break
+    return out, ~redo
+
+
+def on_resting_arm(sections: np.ndarray, node_radius: np.ndarray) -> np.ndarray:
+    """(R,) bool: the section (R, 5) overlaps the straight resting arm (node radii (N+1,), L0)."""
+    rest = np.zeros((len(sections), 2, len(node_radius)))
+    rest[:, 0] = np.linspace(0.0, 1.0, len(node_radius))
+    return shape_overlaps(rest, node_radius, sections)
 
 
 def replay(reacher: Reacher, reaches: Reaches, physics: Physics, seed: int = 0,
-           radius_range: tuple[float, float] = RADIUS_RANGE, chunk: int = 64) -> Replay:
-    """Place the obstacles (``seed``) and run every reach in the three :data:`CONDITIONS`, by
-    :meth:`Reacher.dynamic` on ``chunk`` reaches at a time."""
+           radius_range: tuple[float, float] = RADIUS_RANGE, chunk: int = 64,
+           clear_rest: bool = True) -> Replay:
+    """Place the obstacles (``seed``; with ``clear_rest``, none across the resting arm) and run
+    every reach in the three :data:`CONDITIONS`, by :meth:`Reacher.dynamic` on ``chunk``
+    reaches at a time."""
     step, commanded = greedy_sequence(reacher, reaches.targets, reaches.valid)
     last = step.argmax(axis=1)
-    sections = place_obstacles(reaches.targets, last, np.random.default_rng(seed), radius_range)
+    length = reacher.arm.length
+    radius = reacher.params.node_radius / length
+    sections, clear = place_obstacles(reaches.targets, last, np.random.default_rng(seed),
+                                      radius_range, radius if clear_rest else None)
+    if clear_rest:  # a reach whose target is too low for a clear cylinder is left out
+        reaches = Reaches(*(a[clear] for a in reaches))
+        commanded, last, sections = commanded[clear], last[clear], sections[clear]
     n, m = reaches.valid.shape
     captured = np.zeros((3, n, m), dtype=bool)
     touched = np.zeros((2, n), dtype=bool)
@@ -154,15 +192,11 @@ def replay(reacher: Reacher, reaches: Reaches, physics: Physics, seed: int = 0,
             rows = np.arange(start, min(n, start + chunk))
             _run(reacher, reaches, physics, rows, obstacles, reflex, captured[c], diverged[c],
                  touched[c - 1] if c else None)
-    length = reacher.arm.length
     shapes = static_map(reacher.params, commanded.reshape(n * m, 3, -1)).centreline / length
-    radius = reacher.params.node_radius / length
     final = shape_overlaps(shapes.reshape(n, m, 2, -1), radius,
                            np.broadcast_to(sections, (n, m, 5))) & reaches.valid
-    rest = np.zeros((n, 2, reacher.arm.n_elements + 1))
-    rest[:, 0] = np.linspace(0.0, 1.0, reacher.arm.n_elements + 1)
-    on_rest = shape_overlaps(rest, radius, sections[:, 0])
-    return Replay(sections, last, commanded, captured, touched, diverged, final, on_rest)
+    on_rest = on_resting_arm(sections[:, 0], radius)
+    return Replay(sections, last, commanded, captured, touched, diverged, final, on_rest, clear)
 
 
 def _run(reacher: Reacher, reaches: Reaches, physics: Physics, rows: np.ndarray,

@@ -25,7 +25,7 @@ def test_placement_follows_the_protocol():
     rng = np.random.default_rng(3)
     targets = np.stack([rng.uniform(0.2, 0.9, (500, 2)), rng.uniform(0.0, 0.8, (500, 2))], -1)
     last = rng.integers(0, 2, 500)
-    sections = rr.place_obstacles(targets, last, np.random.default_rng(0), (0.03, 0.04))
+    sections, kept = rr.place_obstacles(targets, last, np.random.default_rng(0), (0.03, 0.04))
     assert sections.shape == (500, 1, 5)
     row = sections[:, 0]
     target = targets[np.arange(500), last]
@@ -35,10 +35,29 @@ def test_placement_follows_the_protocol():
     assert gap.min() >= 0 and gap.max() <= rr.BEYOND and gap.max() > 0.9 * rr.BEYOND
     assert (angle >= -1e-12).all() and (angle <= elevation + 1e-12).all()
     assert row[:, 3].min() >= 0.03 and row[:, 3].max() <= 0.04
-    again = rr.place_obstacles(targets, last, np.random.default_rng(0), (0.03, 0.04))
+    again, _ = rr.place_obstacles(targets, last, np.random.default_rng(0), (0.03, 0.04))
     np.testing.assert_array_equal(sections, again)
     with pytest.raises(ValueError, match="radius_range"):
         rr.place_obstacles(targets, last, rng, (0.05, 0.01))
+
+
+def test_cylinders_across_the_resting_arm_are_redrawn(reacher):
+    """Low targets make the protocol's angle near 0: without ``rest_radius`` many circles overlap
+    the straight resting arm; with it they are redrawn clear, the others keep their first draw,
+    and only targets too low for any clear circle stay across it, flagged."""
+    rng = np.random.default_rng(4)
+    targets = np.stack([rng.uniform(0.3, 0.9, (300, 1)), rng.uniform(0.0, 0.4, (300, 1))], -1)
+    last = np.zeros(300, dtype=np.int64)
+    radius = reacher.params.node_radius / reacher.arm.length
+    free, all_kept = rr.place_obstacles(targets, last, np.random.default_rng(0), (0.025, 0.05))
+    clear, kept = rr.place_obstacles(targets, last, np.random.default_rng(0), (0.025, 0.05), radius)
+    across = rr.on_resting_arm(free[:, 0], radius)
+    assert all_kept.all() and 30 < across.sum() < 300
+    assert (kept == ~rr.on_resting_arm(clear[:, 0], radius)).all()
+    assert 0 < (~kept).sum() < across.sum()
+    assert targets[~kept, 0, 1].max() < targets[kept, 0, 1].max()     # only low targets fail
+    np.testing.assert_array_equal(clear[~across], free[~across])
+    assert not np.array_equal(clear[across & kept], free[across & kept])
 
 
 def test_greedy_sequence_is_reach_alls_order(reacher):
