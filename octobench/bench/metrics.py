@@ -40,6 +40,8 @@ class EpisodeStats:
     obstacle_encounters: int = 0
     encounters_overcome: int = 0
     diverged_reaches: int = 0
+    stuck_reaches: int = 0
+    stuck_final_shape: int = 0
 
 
 def _per_food(count: float, e: EpisodeStats) -> float:
@@ -62,10 +64,12 @@ class Metric:
             median [IQR] columns, its IQM over training seeds, the box plot.
         label: short name for figure titles.
         tolerance: (absolute, relative) tolerance of ``octobench check``; None: not checked.
-        obstacle: only the obstacle envs have it (a record holds all of these or none).
-        dynamic: only the dynamic-physics envs have it (obstacle envs included), and only in
-            records made since it was added: optional, each on its own (older records, the
-            references of ``octobench check`` and the committed runs lack it).
+        obstacle: only the obstacle envs have it. Without ``dynamic``, a record holds all of
+            these or none (:data:`OBSTACLE_METRICS`).
+        dynamic: only the dynamic-physics envs have it (obstacle envs included; with
+            ``obstacle``, the obstacle envs only), and only in records made since it was added:
+            optional, each on its own (older records, the references of ``octobench check`` and
+            the committed runs lack it; :data:`DYNAMIC_METRICS`).
     """
 
     name: str
@@ -110,14 +114,22 @@ METRICS_DECLARED: tuple[Metric, ...] = (
            True, lambda e: int(e.encounters_overcome), tolerance=EXACT, obstacle=True),
     Metric("diverged_reaches", "reaches (arm-steps) whose simulation diverged and failed (count)",
            False, lambda e: int(e.diverged_reaches), dynamic=True),
+    Metric("stuck_reaches", "distinct stuck reaches: targets whose motor step touched an obstacle "
+           "and missed, once per (arm, head position, item) in the episode (count)", False,
+           lambda e: int(e.stuck_reaches), obstacle=True, dynamic=True),
+    Metric("stuck_final_shape", "of those, the ones whose commanded activation's static shape "
+           "overlaps an obstacle (final-shape blocked; the rest are path-only) (count)", False,
+           lambda e: int(e.stuck_final_shape), obstacle=True, dynamic=True),
 )
 METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED
                                     if not (m.obstacle or m.dynamic))
-#: Metrics only the obstacle envs have (docs/model.md 6); a record holds both or neither.
-OBSTACLE_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED if m.obstacle)
+#: Metrics every record of an obstacle env holds (docs/model.md 6); a record holds all or none.
+OBSTACLE_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED
+                                             if m.obstacle and not m.dynamic)
 METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS)
 OBSTACLE_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in OBSTACLE_METRICS)
-#: Metrics of the dynamic-physics envs (:attr:`Metric.dynamic`): optional, each on its own.
+#: Metrics of the dynamic-physics envs (:attr:`Metric.dynamic`; the stuck reaches of the obstacle
+#: envs among them): optional, each on its own.
 DYNAMIC_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED if m.dynamic)
 DYNAMIC_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in DYNAMIC_METRICS)
 METRIC_BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS_DECLARED}
@@ -162,7 +174,7 @@ def episode_metrics(
         wall_time_s: wall-clock seconds, >= 0.
         obstacle_encounters, encounters_overcome: the obstacle counts, both or neither.
         dynamic_counts: counts of :data:`DYNAMIC_METRIC_NAMES`, by name (e.g.
-            ``diverged_reaches``); those given are returned.
+            ``diverged_reaches``, in obstacle envs ``stuck_reaches``); those given are returned.
     """
     if n_food <= 0:
         raise ValueError(f"n_food must be > 0, got {n_food}")
@@ -184,7 +196,8 @@ def episode_metrics(
                          *(int(n) for n in obstacles if n is not None),
                          **{k: int(v) for k, v in dynamic_counts.items()})
     declared = [m for m in METRICS_DECLARED if not (m.obstacle or m.dynamic)
-                or (m.obstacle and obstacles[0] is not None) or m.name in dynamic_counts]
+                or (m in OBSTACLE_METRICS and obstacles[0] is not None)
+                or m.name in dynamic_counts]
     return {m.name: m.formula(stats) for m in declared}
 
 

@@ -16,6 +16,8 @@ from octobench.bench.metrics import LONG_COLUMNS, OBSTACLE_METRIC_NAMES, shown_i
 from octobench.bench.stats import iqm, mean, stratified_bootstrap_ci
 
 TABLE_METRICS: tuple[str, ...] = shown_in("table")
+#: The distinct stuck reaches of :func:`obstacle_totals` (optional metrics of obstacle envs).
+STUCK_METRICS: tuple[str, ...] = ("stuck_reaches", "stuck_final_shape")
 EPISODE_SUMMARY_COLUMNS: tuple[str, ...] = (
     "env_id", "policy", "metric", "episodes", "n", "median", "q25", "q75", "min", "max",
 )
@@ -148,12 +150,26 @@ def format_table(summary: pd.DataFrame, env_id: str, metrics: Sequence[str] = TA
 
 def obstacle_totals(df: pd.DataFrame, env_id: str) -> pd.DataFrame:
     """Per policy of ``env_id``: arm-obstacle encounters and those overcome, summed over every
-    episode and training seed, and the share overcome (%)."""
+    episode and training seed, and the share overcome (%). When the records have them (those
+    made since the metrics were added), the distinct stuck reaches too (docs/model.md 6):
+    ``stuck_reaches``, ``stuck_final_shape`` and ``stuck_path_only`` (the difference), NaN for a
+    policy some of whose episodes lack them (a partial sum would read as a total)."""
     _check_long(df)
-    sub = df[(df["env_id"] == env_id) & df["metric"].isin(OBSTACLE_METRIC_NAMES)]
+    names = [*OBSTACLE_METRIC_NAMES, *STUCK_METRICS]
+    sub = df[(df["env_id"] == env_id) & df["metric"].isin(names)]
     totals = sub.pivot_table(index="policy", columns="metric", values="value", aggfunc="sum",
                              sort=False).reset_index()
     totals.columns.name = None
     totals["overcome_pct"] = (100.0 * totals["encounters_overcome"]
                               / totals["obstacle_encounters"].where(totals["obstacle_encounters"] > 0))
-    return totals[["policy", "obstacle_encounters", "encounters_overcome", "overcome_pct"]].round(1)
+    columns = ["policy", "obstacle_encounters", "encounters_overcome", "overcome_pct"]
+    if all(name in totals.columns for name in STUCK_METRICS):
+        counts = sub.pivot_table(index="policy", columns="metric", values="value",
+                                 aggfunc="count", sort=False)
+        whole = (counts[list(STUCK_METRICS)].eq(counts["obstacle_encounters"], axis=0)
+                 .all(axis=1).reindex(totals["policy"]).to_numpy())
+        for name in STUCK_METRICS:
+            totals[name] = totals[name].where(whole)
+        totals["stuck_path_only"] = totals["stuck_reaches"] - totals["stuck_final_shape"]
+        columns += [*STUCK_METRICS, "stuck_path_only"]
+    return totals[columns].round(1)

@@ -8,6 +8,18 @@ Actions are (B, I) integers, 0 = reach all, 1 = crawl. Nothing is changed when a
 invalid: the reach is computed before any task state is touched. An arm whose simulation
 diverges fails its own reach (:meth:`~octobench.control.primitives.Reacher.dynamic`); the step
 goes on and ``StepOutput.diverged`` records it.
+
+**Stuck reaches** (obstacle envs; docs/model.md 6). A *stuck reach* is a target of a reach whose
+motor step touched an obstacle and did not capture it. Its identity is (episode row, arm, head
+position, food item): the same item tried again by the same arm from the same head is a retry
+(the memo of ``Reacher.dynamic`` makes it the same reach) and is counted once per episode.
+**Decision: the head position is the head itself** (``ForagingTask.head`` rounded to
+:data:`HEAD_DECIMALS` decimals of L0), not the row's ``crawl_counts``: a head that crawls away
+and back is where it was while the counts grew (greedy at seed 1 of the obstacle id does this,
+stuck on one item from one head at every other step, 46 times). Each is *final-shape blocked* when
+``ReachContact.final_blocked`` flags its target, else *path-only*. ``StepOutput.stuck`` and
+``stuck_final_shape`` (B, I) count the new ones of a step; the episode stats ``stuck_reaches`` and
+``stuck_final_shape`` (only in obstacle envs) their totals.
 """
 
 from __future__ import annotations
@@ -34,6 +46,12 @@ from octobench.tasks import (
     ReachResult,
     StepOutput,
 )
+
+#: The episode stats of the stuck reaches (module docstring), obstacle envs only.
+STUCK_STATS = ("stuck_reaches", "stuck_final_shape")
+#: The head position of a stuck reach's identity, rounded to this many decimals of L0 (the
+#: grid's sums of unit directions times the crawl step may differ in the last bits).
+HEAD_DECIMALS = 9
 
 
 @functools.lru_cache(maxsize=4)
@@ -117,10 +135,20 @@ class ForagingBatch:
         #: (B, I, 2, N+1) each arm's shape after the last step, in its frame (L0), for rendering
         #: (written by the batch only: it skips rows that already hold the shape they need).
         self.shapes = np.zeros((num_envs, config.n_arms, 2, config.arm.n_elements + 1))
-        #: What each arm felt of the obstacles in the last step, (B, I) each (see
-        #: :class:`~octobench.control.primitives.ReachContact`; zeros and NaN without contact).
-        self.contact = ReachContact.empty((num_envs, config.n_arms))
+        #: What each arm felt of the obstacles in the last step, (B, I) each, the per-target
+        #: fields (B, I, T) by food item (see :class:`~octobench.control.primitives.ReachContact`;
+        #: zeros and NaN without contact).
+        self.contact = ReachContact.empty((num_envs, config.n_arms), config.n_food)
         self._no_contact: ReachContact | None = None
+        #: (B, I) int64 the distinct stuck reaches each arm met first in the last step, and of
+        #: those the final-shape blocked ones (module docstring; zeros without obstacles).
+        self.stuck = np.zeros((num_envs, config.n_arms), np.int64)
+        self.stuck_final_shape = np.zeros((num_envs, config.n_arms), np.int64)
+        #: Per row, the (arm, head (x, z), food item) of its episode's stuck reaches.
+        self._stuck_keys: list[set[tuple]] = [set() for _ in range(num_envs)]
+        if config.n_obstacles:
+            for name in STUCK_STATS:
+                self.task.add_episode_stat(name)
         #: (B, I) bool: the arm's reach diverged in the simulator in the last step.
         self.diverged = np.zeros((num_envs, config.n_arms), dtype=bool)
         #: (B, I) int8 which constant shape each row of ``shapes`` holds (``fill_shapes``).
@@ -148,6 +176,9 @@ class ForagingBatch:
     def reset(self, indices: object = None, seeds: list[int | None] | None = None) -> None:
         self.task.reset(indices, seeds)
         self._rest_shape(indices)
+        rows = np.arange(self.num_envs) if indices is None else np.arange(self.num_envs)[indices]
+        for row in np.atleast_1d(rows).tolist():
+            self._stuck_keys[row].clear()
 
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
         """(B, I) integer array of 0/1, or ValueError naming the row and arm at fault."""
@@ -181,9 +212,11 @@ class ForagingBatch:
         result = ReachResult(outcome.captured, outcome.energy,
                              None if contact is None else contact.encounters,
                              None if contact is None else contact.overcome, outcome.diverged)
+        if self.config.n_obstacles:  # before the task moves the heads
+            self._count_stuck(candidates, outcome)
         out = self.task.step(actions, candidates, result)
         self._store_shapes(outcome.env, outcome.arm, outcome.centreline, actions)
-        self._store_contact(candidates.env, candidates.arm, contact)
+        self._store_contact(candidates, contact)
         if outcome.diverged is not None:
             self.diverged = np.zeros((self.num_envs, self.n_arms), dtype=bool)
             self.diverged[candidates.env, candidates.arm] = outcome.diverged
@@ -194,7 +227,32 @@ class ForagingBatch:
         if self._shapes_view.base is not self.shapes:  # a copy of the batch: view its own
             self._shapes_view = self.shapes.view()
             self._shapes_view.flags.writeable = False
-        return StepOutput(*out[:-3], self.contact, self._shapes_view, self.diverged)
+        return out._replace(contact=self.contact, shapes=self._shapes_view,
+                            diverged=self.diverged, stuck=self.stuck,
+                            stuck_final_shape=self.stuck_final_shape)
+
+    def _count_stuck(self, candidates: ReachCandidates, outcome: BatchOutcome) -> None:
+        """The step's new distinct stuck reaches (module docstring) into ``stuck``,
+        ``stuck_final_shape`` and the rows' episode stats; call before the heads move."""
+        self.stuck = np.zeros((self.num_envs, self.n_arms), np.int64)
+        self.stuck_final_shape = np.zeros((self.num_envs, self.n_arms), np.int64)
+        contact = outcome.contact
+        if contact is None:  # no arm's plane cut an obstacle
+            return
+        a, m = np.nonzero(contact.touched & ~outcome.captured & candidates.valid)
+        if not a.size:
+            return
+        heads = np.round(self.task.head, HEAD_DECIMALS) + 0.0  # + 0.0: -0.0 becomes 0.0
+        for k, j in zip(a.tolist(), m.tolist(), strict=True):
+            row, arm = int(candidates.env[k]), int(candidates.arm[k])
+            key = (arm, tuple(heads[row].tolist()), int(candidates.food[k, j]))
+            if key not in self._stuck_keys[row]:
+                self._stuck_keys[row].add(key)
+                self.stuck[row, arm] += 1
+                self.stuck_final_shape[row, arm] += bool(contact.final_blocked[k, j])
+        stats = self.task.extra_stats
+        for name, counts in zip(STUCK_STATS, (self.stuck, self.stuck_final_shape), strict=True):
+            stats[name] += counts.sum(axis=1)
 
     def _reach(self, candidates: ReachCandidates) -> BatchOutcome:
         cfg = self.config
@@ -226,17 +284,26 @@ class ForagingBatch:
         energy[busy] = outcome.energy
         return BatchOutcome(captured, energy, env, arm, outcome.centreline, None)
 
-    def _store_contact(self, env: np.ndarray, arm: np.ndarray, contact: ReachContact | None) -> None:
-        if contact is None:  # static physics: one read-only record of no contact, shared
+    def _store_contact(self, candidates: ReachCandidates, contact: ReachContact | None) -> None:
+        """``contact`` of the reaching arms as (B, I), its per-target fields by food item
+        (B, I, T)."""
+        shape = (self.num_envs, self.n_arms)
+        if contact is None:  # no contact: one read-only record of no contact, shared
             if self._no_contact is None:
-                self._no_contact = ReachContact.empty((self.num_envs, self.n_arms))
+                self._no_contact = ReachContact.empty(shape, self.config.n_food)
                 for array in self._no_contact:
                     array.flags.writeable = False
             self.contact = self._no_contact
             return
-        self.contact = ReachContact.empty((self.num_envs, self.n_arms))
-        for mine, reached in zip(self.contact, contact, strict=True):
-            mine[env, arm] = reached
+        env, arm = candidates.env, candidates.arm
+        self.contact = ReachContact.empty(shape, self.config.n_food)
+        per_arm = len(ReachContact.PER_ARM)
+        a, m = np.nonzero(candidates.valid)
+        for k, (mine, reached) in enumerate(zip(self.contact, contact, strict=True)):
+            if k < per_arm:
+                mine[env, arm] = reached
+            else:
+                mine[env[a], arm[a], candidates.food[a, m]] = reached[a, m]
 
     def _store_shapes(self, env: np.ndarray, arm: np.ndarray, centreline: np.ndarray,
                       actions: np.ndarray) -> None:

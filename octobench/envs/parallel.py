@@ -20,10 +20,12 @@ from octobench.tasks import ForagingConfig, StepOutput, forage_1arm
 RENDER_MODES = ("rgb_array", "human")
 CONTROLS = ("hierarchical", "end-to-end")
 #: ``ForagingTask.episode`` stat -> Python type of its running total ``episode_<stat>`` in the
-#: infos (every env; the obstacle stats only in obstacle envs). Together they are EPISODE_STATS.
+#: infos (every env; the obstacle stats only in obstacle envs). Together they are EPISODE_STATS
+#: and the batch's ``STUCK_STATS`` (:mod:`octobench.envs.core`).
 SUMMARY_TYPES: dict[str, type] = {"return": float, "food_collected": int, "muscle_energy": float,
                                   "crawl_steps": int, "steps": int}
-OBSTACLE_SUMMARY_TYPES: dict[str, type] = {"obstacle_encounters": int, "encounters_overcome": int}
+OBSTACLE_SUMMARY_TYPES: dict[str, type] = {"obstacle_encounters": int, "encounters_overcome": int,
+                                            "stuck_reaches": int, "stuck_final_shape": int}
 #: The running totals of dynamic-physics envs only (obstacle envs are dynamic).
 DYNAMIC_SUMMARY_TYPES: dict[str, type] = {"diverged_reaches": int}
 #: ``infos[agent]["contact_s"]`` when the arm touched nothing this step (a real contact point is
@@ -31,7 +33,8 @@ DYNAMIC_SUMMARY_TYPES: dict[str, type] = {"diverged_reaches": int}
 #: determinism check would call two identical runs different.
 NO_CONTACT_S = -1.0
 #: The per-arm contact keys of obstacle envs' infos, in their order.
-CONTACT_KEYS = ("contact", "contact_s", "contact_force", "reflex", "encounters", "overcome")
+CONTACT_KEYS = ("contact", "contact_s", "contact_force", "reflex", "encounters", "overcome",
+                "stuck", "stuck_final_shape")
 #: Action types :meth:`OctopusParallelEnv.step` checks without the space (0 or 1 is then valid).
 _PLAIN_INTS = (int, np.int64, np.int32)
 
@@ -88,14 +91,18 @@ class OctopusParallelEnv(ParallelEnv):
     table). Per step: ``collected``, ``energy`` (this arm's), ``team_reward``, ``phi``,
     ``cancelled``; obstacle envs add ``contact``, ``contact_s`` (L0 from the base, or
     :data:`NO_CONTACT_S` = -1.0 when the arm touched nothing), ``contact_force``, ``reflex``,
-    ``encounters``, ``overcome``; dynamic-physics envs (the obstacle envs too) add ``diverged``
-    (the arm's simulation diverged this step, which failed its reach; see
-    :meth:`~octobench.control.primitives.Reacher.dynamic`). Running totals of the episode so
-    far (0 at reset, the episode's statistics on its last step): ``episode_return`` (team),
-    ``episode_arm_return`` (this arm's own rewards summed), ``episode_food_collected``,
-    ``episode_muscle_energy``, ``episode_crawl_steps``, ``episode_steps``, in obstacle envs
-    ``episode_obstacle_encounters`` and ``episode_encounters_overcome``, and in dynamic-physics
-    envs ``episode_diverged_reaches``.
+    ``encounters``, ``overcome``, ``stuck`` (distinct stuck reaches met for the first time in the
+    episode this step: a target whose motor step touched an obstacle and missed, once per arm,
+    head position and item; see :mod:`octobench.envs.core`) and ``stuck_final_shape`` (of those,
+    the ones whose commanded activation's static shape overlaps an obstacle); dynamic-physics
+    envs (the obstacle envs too) add ``diverged`` (the arm's simulation diverged this step, which
+    failed its reach; see :meth:`~octobench.control.primitives.Reacher.dynamic`). Running
+    totals of the episode so far (0 at reset, the episode's statistics on its last step):
+    ``episode_return`` (team), ``episode_arm_return`` (this arm's own rewards summed),
+    ``episode_food_collected``, ``episode_muscle_energy``, ``episode_crawl_steps``,
+    ``episode_steps``, in obstacle envs ``episode_obstacle_encounters``,
+    ``episode_encounters_overcome``, ``episode_stuck_reaches`` and ``episode_stuck_final_shape``,
+    and in dynamic-physics envs ``episode_diverged_reaches``.
 
     On the step that ends the episode only, ``infos[agent]["episode"] = {"r": float, "l": int}``,
     Gymnasium's RecordEpisodeStatistics convention: the agent's own return (=
@@ -233,10 +240,11 @@ class OctopusParallelEnv(ParallelEnv):
             team, phi, cancelled = np.zeros(1), np.zeros(1, bool), np.zeros(1, bool)
             contact, ep = ReachContact.empty((1, n)), self.batch.episode_stats()
             diverged = np.zeros((1, n), bool)
+            stuck = stuck_final = np.zeros((1, n), np.int64)
         else:
             collected, energy, team = out.collected, out.energy, out.team_reward
             phi, cancelled, contact, ep = out.phi, out.cancelled, out.contact, out.episode
-            diverged = out.diverged
+            diverged, stuck, stuck_final = out.diverged, out.stuck, out.stuck_final_shape
         step = {"team_reward": float(team[0]), "phi": bool(phi[0]), "cancelled": bool(cancelled[0])}
         totals = {key: kind(ep[stat][0]) for key, stat, kind in self._totals}
         per_arm = [collected[0].tolist(), energy[0].tolist(), ep["arm_return"][0].tolist()]
@@ -246,7 +254,8 @@ class OctopusParallelEnv(ParallelEnv):
                         contact.force[0].astype(np.float64).tolist(),
                         contact.reflex[0].astype(bool).tolist(),
                         contact.encounters[0].astype(np.int64).tolist(),
-                        contact.overcome[0].astype(np.int64).tolist()]
+                        contact.overcome[0].astype(np.int64).tolist(),
+                        stuck[0].astype(np.int64).tolist(), stuck_final[0].astype(np.int64).tolist()]
         if self._dynamic:
             per_arm.append(diverged[0].astype(bool).tolist())
         template: dict[str, int | float | bool] = {"collected": 0, "energy": 0.0, **step}

@@ -23,9 +23,10 @@ per row), the team statistics of the :class:`~octobench.envs.parallel.OctopusPar
 ``episode_*`` infos: ``Episode/team_return``, ``Episode/food_collected``,
 ``Episode/food_collected_pct``, ``Episode/net_energy`` (gamma x food - muscle energy, without
 Phi), ``Episode/muscle_energy``, ``Episode/crawl_steps``, ``Episode/steps``, and in obstacle envs
-``Episode/obstacle_encounters`` and ``Episode/encounters_overcome``; ``{}`` on other steps (rsl-rl
-skips it). There is no per-arm return: rsl-rl's own ``Training/mean_reward`` is already each
-row's return (the arm's own in ``per_arm`` rows, the team's in ``joint`` rows), as
+``Episode/obstacle_encounters``, ``Episode/encounters_overcome``, ``Episode/stuck_reaches`` and
+``Episode/stuck_final_shape`` (distinct stuck reaches, :mod:`octobench.envs.core`); ``{}`` on
+other steps (rsl-rl skips it). There is no per-arm return: rsl-rl's own ``Training/mean_reward``
+is already each row's return (the arm's own in ``per_arm`` rows, the team's in ``joint`` rows), as
 ``info["episode"]["r"]`` is for SB3. No nested ``extras["episode"]`` either: rsl-rl would read
 it *instead of* ``extras["log"]``.
 
@@ -144,4 +145,6 @@ class RslRlVecEnv(VecEnv):
         if cfg.n_obstacles:
             values["Episode/obstacle_encounters"] = ep["obstacle_encounters"]
             values["Episode/encounters_overcome"] = ep["encounters_overcome"]
+            values["Episode/stuck_reaches"] = ep["stuck_reaches"]
+            values["Episode/stuck_final_shape"] = ep["stuck_final_shape"]
         return {k: torch.as_tensor(v, dtype=torch.float32) for k, v in values.items()}

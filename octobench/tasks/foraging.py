@@ -112,6 +112,9 @@ class ForagingTask:
         self.obstacles = Obstacles(np.zeros((b, k), dtype=np.int64), np.zeros((b, k, 3)),
                                    np.zeros((b, k, 3)))  # (B, K) of each row's episode
         self._stats = np.zeros((len(EPISODE_STATS), b))  # the rows of ``episode``
+        #: Per-episode counts the layer above keeps beside :data:`EPISODE_STATS` (name -> (B,)
+        #: float64; :meth:`add_episode_stat`).
+        self.extra_stats: dict[str, np.ndarray] = {}
         self.arm_returns = np.zeros((b, i))
         """(B, I) undiscounted sum of each arm's own rewards this episode (docs/protocol.md 5.4 split); the
         sum over arms is ``episode["return"]``."""
@@ -159,6 +162,8 @@ class ForagingTask:
         self.steps[idx] = 0
         self.prev_actions[idx] = 0
         self._stats[:, idx] = 0.0
+        for values in self.extra_stats.values():
+            values[idx] = 0.0
         self.arm_returns[idx] = 0.0
 
     # ---- NumPy views (not part of a step: the renderer and the tests) -------------------------
@@ -239,10 +244,19 @@ class ForagingTask:
             if value is not None and len(value):
                 np.add.at(episode[name], env, np.asarray(value, dtype=np.float64))
 
+    def add_episode_stat(self, name: str) -> None:
+        """Keep one more per-episode count ``name`` for the layer above (the env batch's
+        distinct stuck reaches, docs/model.md 6): (B,) zeros in :attr:`extra_stats`, zeroed
+        with its row at reset, in :meth:`episode_stats` after :data:`EPISODE_STATS`."""
+        if name in EPISODE_STATS or name in self.extra_stats or name == "arm_return":
+            raise ValueError(f"episode stat {name!r} exists already")
+        self.extra_stats[name] = np.zeros(self.num_envs)
+
     def episode_stats(self) -> dict[str, np.ndarray]:
         """Copies of each row's episode statistics so far (:attr:`StepOutput.episode`)."""
         stats = self._stats.copy()
         return {**dict(zip(EPISODE_STATS, stats, strict=True)),
+                **{name: values.copy() for name, values in self.extra_stats.items()},
                 "arm_return": self.arm_returns.copy()}
 
     # ---- observation -----------------------------------------------------------------------

@@ -67,13 +67,19 @@ class StepOutput(NamedTuple):
     readable after the row is reset."""
     contact: Any = None
     """Filled by the env's batch: :class:`~octobench.control.primitives.ReachContact` (B, I),
-    what each arm felt this step (zeros, and NaN ``contact_s``, without contact)."""
+    what each arm felt this step (zeros, and NaN ``contact_s``, without contact); its per-target
+    fields (``touched``, ``final_blocked``) are (B, I, T), by food item."""
     shapes: np.ndarray | None = None
     """Filled by the env's batch: (B, I, 2, N+1) read-only view of the arms' centrelines after
     the step (L0, arm frame); valid until the next step."""
     diverged: np.ndarray | None = None
     """Filled by the env's batch: (B, I) bool, the arm's reach diverged in the simulator this
     step (dynamic physics; all False otherwise)."""
+    stuck: np.ndarray | None = None
+    """Filled by the env's batch: (B, I) int64, the distinct stuck reaches the arm met for the
+    first time in the episode this step (docs/model.md 6; zeros without obstacles)."""
+    stuck_final_shape: np.ndarray | None = None
+    """Filled by the env's batch: (B, I) int64, of those, the final-shape blocked ones."""
 
 
 #: Per-episode accumulators kept in ``ForagingTask.episode``.

@@ -126,3 +126,34 @@ def test_the_dynamic_counts_are_optional_metrics():
     assert "diverged_reaches" not in validate_record({**keys, **values})
     with pytest.raises(TypeError, match="unknown counts"):
         episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1, stuck=1)
+
+
+def test_the_stuck_reaches_are_optional_obstacle_metrics():
+    """``stuck_reaches`` and ``stuck_final_shape`` (docs/model.md 6) are in the records of
+    obstacle ids made since they were added: not among the metrics every obstacle record holds
+    (the committed leaderboard-v3 records lack them), each optional, listed after the others."""
+    from octobench.bench.metrics import (
+        DYNAMIC_METRIC_NAMES,
+        METRIC_BY_NAME,
+        OBSTACLE_METRIC_NAMES,
+        episode_metrics,
+        long_format,
+        validate_record,
+    )
+
+    assert OBSTACLE_METRIC_NAMES == ("obstacle_encounters", "encounters_overcome")
+    assert {"stuck_reaches", "stuck_final_shape"} <= set(DYNAMIC_METRIC_NAMES)
+    assert METRIC_BY_NAME["stuck_reaches"].obstacle and METRIC_BY_NAME["stuck_final_shape"].obstacle
+    values = episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1, 7, 1, diverged_reaches=0,
+                             stuck_reaches=4, stuck_final_shape=1)
+    assert (values["stuck_reaches"], values["stuck_final_shape"]) == (4, 1)
+    assert "stuck_reaches" not in episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1, 7, 1)
+    assert list(values)[-3:] == ["diverged_reaches", "stuck_reaches", "stuck_final_shape"]
+    keys = {"env_id": "e", "policy": "p", "train_seed": -1}
+    new = validate_record({**keys, "episode_seed": 0, **values})
+    assert new["stuck_reaches"] == 4.0
+    old = {k: v for k, v in values.items() if not k.startswith("stuck")}
+    assert "stuck_reaches" not in validate_record({**keys, "episode_seed": 1, **old})
+    long = long_format([{**keys, "episode_seed": 0, **values}, {**keys, "episode_seed": 1, **old}])
+    stuck = long[long["metric"] == "stuck_reaches"]
+    assert stuck["episode_seed"].tolist() == [0] and stuck["value"].tolist() == [4.0]

@@ -259,3 +259,19 @@ def test_resume_with_another_config_raises_value_error(tmp_path):
 def test_resume_into_an_empty_directory_is_a_fresh_run(tmp_path):
     store, _, _ = run_bench(CONFIG, tmp_path / "new", resume=True, progress=False)
     assert len(store.records()) == 12
+
+
+def test_obstacle_records_hold_the_stuck_reaches_and_other_records_do_not():
+    """The distinct stuck reaches (docs/model.md 6) reach the records of obstacle ids only (the
+    dynamic one-arm id has ``diverged_reaches`` and no stuck reaches); two steps of greedy."""
+    seeds = [1, 2]
+    obstacle, _ = runner.evaluate_detailed(Unit("octobench/forage-4arm-obstacles-v0", "greedy",
+                                                -1, None), seeds, 2, {"max_steps": 2})
+    dynamic, _ = runner.evaluate_detailed(Unit("octobench/forage-1arm-dynamic-v0", "greedy", -1,
+                                               None), seeds, 2, {"max_steps": 2})
+    for r in obstacle:
+        assert {"stuck_reaches", "stuck_final_shape", "diverged_reaches"} <= set(r)
+        assert 0 <= r["stuck_final_shape"] <= r["stuck_reaches"] <= (
+            r["obstacle_encounters"] - r["encounters_overcome"])
+    for r in dynamic:
+        assert "diverged_reaches" in r and not {"stuck_reaches", "stuck_final_shape"} & set(r)

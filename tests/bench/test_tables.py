@@ -87,3 +87,26 @@ def test_markdown_table_fallback_alignment(monkeypatch):
     monkeypatch.setattr(tables, "HAS_TABULATE", False)
     text = markdown_table(pd.DataFrame({"name": ["a", "bbb"], "x": ["1.5", "-"]}))
     assert text.splitlines() == ["| name |   x |", "|:-----|----:|", "| a    | 1.5 |", "| bbb  |   - |"]
+
+
+def _obstacle_records(policy: str, seeds, stuck: bool) -> list[dict]:
+    from octobench.bench.metrics import episode_metrics
+
+    extra = {"stuck_reaches": 3, "stuck_final_shape": 1} if stuck else {}
+    return [{"env_id": "obs", "policy": policy, "train_seed": -1, "episode_seed": s,
+             **episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1, 10, 4, **extra)} for s in seeds]
+
+
+def test_obstacle_totals_gain_the_stuck_reaches_only_when_the_records_have_them():
+    old = long_format(_obstacle_records("greedy", range(2), False))
+    assert tables.obstacle_totals(old, "obs").columns.tolist() == [
+        "policy", "obstacle_encounters", "encounters_overcome", "overcome_pct"]
+    new = long_format(_obstacle_records("greedy", range(2), True)
+                      + _obstacle_records("mixed", range(2), True)
+                      + _obstacle_records("mixed", range(2, 3), False))
+    totals = tables.obstacle_totals(new, "obs").set_index("policy")
+    assert totals.loc["greedy", ["obstacle_encounters", "overcome_pct"]].tolist() == [20.0, 40.0]
+    assert totals.loc["greedy", ["stuck_reaches", "stuck_final_shape", "stuck_path_only"]].tolist() \
+        == [6.0, 2.0, 4.0]
+    assert totals.loc["mixed", "obstacle_encounters"] == 30.0
+    assert totals.loc["mixed", ["stuck_reaches", "stuck_final_shape", "stuck_path_only"]].isna().all()

@@ -13,6 +13,7 @@ from pettingzoo.test import parallel_seed_test
 from baselines.greedy import GreedyPolicy
 from octobench.bench.baselines import act_on_dict
 from octobench.envs import EnvInfo, make
+from octobench.envs.core import STUCK_STATS
 from octobench.envs.parallel import (
     DYNAMIC_SUMMARY_TYPES,
     NO_CONTACT_S,
@@ -28,10 +29,11 @@ OBSTACLE = "octobench/forage-4arm-obstacles-v0"
 #: The README table, by group.
 PER_STEP = {"collected": int, "energy": float, "team_reward": float, "phi": bool, "cancelled": bool}
 CONTACT = {"contact": bool, "contact_s": float, "contact_force": float, "reflex": bool,
-           "encounters": int, "overcome": int}
+           "encounters": int, "overcome": int, "stuck": int, "stuck_final_shape": int}
 TOTALS = {"episode_return": float, "episode_arm_return": float, "episode_food_collected": int,
           "episode_muscle_energy": float, "episode_crawl_steps": int, "episode_steps": int}
-OBSTACLE_TOTALS = {"episode_obstacle_encounters": int, "episode_encounters_overcome": int}
+OBSTACLE_TOTALS = {"episode_obstacle_encounters": int, "episode_encounters_overcome": int,
+                   "episode_stuck_reaches": int, "episode_stuck_final_shape": int}
 #: Dynamic physics (the obstacle envs too).
 DYNAMIC = {"diverged": bool}
 DYNAMIC_TOTALS = {"episode_diverged_reaches": int}
@@ -50,10 +52,10 @@ def expected_signature(env) -> dict[str, type]:
 
 
 def assert_totals_match_the_batch(env, infos: dict) -> None:
-    episode, arm_returns = env.batch.task.episode, env.batch.task.arm_returns
+    episode, arm_returns = env.batch.episode_stats(), env.batch.task.arm_returns
     for i, agent in enumerate(env.possible_agents):
         info = infos[agent]
-        for name in EPISODE_STATS:
+        for name in (*EPISODE_STATS, *STUCK_STATS):
             if f"episode_{name}" in info:
                 assert info[f"episode_{name}"] == episode[name][0], (agent, name)
         assert info["episode_arm_return"] == arm_returns[0, i]
@@ -90,8 +92,8 @@ def test_reset_and_step_infos_have_the_same_keys_and_types(env_id, max_cycles, e
 
 def test_summary_types_cover_the_episode_stats():
     groups = (SUMMARY_TYPES, OBSTACLE_SUMMARY_TYPES, DYNAMIC_SUMMARY_TYPES)
-    assert set().union(*groups) == set(EPISODE_STATS)
-    assert sum(map(len, groups)) == len(EPISODE_STATS)
+    assert set().union(*groups) == {*EPISODE_STATS, *STUCK_STATS}
+    assert sum(map(len, groups)) == len(EPISODE_STATS) + len(STUCK_STATS)
 
 
 @pytest.mark.parametrize(("env_id", "overrides", "greedy"), [

@@ -4,9 +4,12 @@ episode. (The PettingZoo API tests cover these ids through the registry.)"""
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
+import octobench.envs
 from baselines.greedy import GreedyPolicy
 from octobench.bench.baselines import act_on_dict
 from octobench.envs import EnvInfo, make
@@ -17,7 +20,8 @@ PLAIN, REFLEX = "octobench/forage-4arm-obstacles-v0", "octobench/forage-4arm-obs
 #: Greedy on this seed touches an obstacle from step 90 on: stuck without the reflex (27 food,
 #: 46 arm-steps in contact), past it with the reflex (all 40 food).
 SEED = 1
-CONTACT_KEYS = {"contact", "contact_s", "contact_force", "reflex", "encounters", "overcome"}
+CONTACT_KEYS = {"contact", "contact_s", "contact_force", "reflex", "encounters", "overcome",
+                "stuck", "stuck_final_shape"}
 
 
 def _episode(env_id: str, seed: int = SEED) -> tuple[list, dict]:
@@ -56,6 +60,21 @@ def test_the_reflex_gets_greedy_past_the_obstacle_that_stops_it(runs):
     assert plain["food"] < 40 == reflex["food"]
     assert plain["last_info"]["episode_obstacle_encounters"] >= plain["contact"]
     assert reflex["last_info"]["episode_encounters_overcome"] >= 1
+
+
+def test_greedy_stuck_on_one_item_is_one_stuck_reach(runs):
+    """Greedy at seed 1 without the reflex tries the same item from the same head 46 times (its
+    opposite crawls cancel): 46 encounters, one distinct stuck reach, reported once."""
+    plain = runs["plain"]
+    last = plain[1]["last_info"]
+    assert last["episode_obstacle_encounters"] == 46 and last["episode_encounters_overcome"] == 0
+    assert last["episode_stuck_reaches"] == 1 == last["episode_stuck_final_shape"]
+    infos = [item for item in plain[0] if isinstance(item, dict) and "arm_0" in item
+             and isinstance(item["arm_0"], dict)]
+    assert sum(i["stuck"] for step in infos for i in step.values()) == 1
+    reflex = runs["reflex"][1]["last_info"]
+    assert reflex["episode_stuck_reaches"] <= (reflex["episode_obstacle_encounters"]
+                                               - reflex["episode_encounters_overcome"])
 
 
 def test_contact_infos(runs):
@@ -97,3 +116,61 @@ def test_a_diverging_arm_fails_its_reach_and_the_episode_goes_on():
     _, _, _, _, infos = env.step(dict.fromkeys(env.agents, 1))  # the episode goes on
     assert not any(info["diverged"] for info in infos.values())
     assert infos["arm_0"]["episode_diverged_reaches"] == 1
+
+
+def _stuck_scene(batch, rows) -> None:
+    """In ``rows`` of an obstacle batch, one item at the reflex demo's target (0.5, 0.5) in
+    arm 0's frame and one sphere in arm 0's plane: row 0 the demo's circle (path only), row 1 a
+    circle over the static shape of the activation for the target (final-shape blocked); the
+    other spheres far above. Without the reflex both arms stay stuck."""
+    task, d = batch.task, batch.config.directions[0]
+    shape = batch.reacher.static(np.array([[[0.5, 0.5]]]), np.ones((1, 1), bool),
+                                 batch.config.capture_radius).centreline[0]
+    on_shape = shape[:, 3 * (shape.shape[1] - 1) // 4]
+    circles = [(0.8, 0.28, 0.1), (on_shape[0] + 0.03, on_shape[1], 0.05)]
+    for row in rows:
+        head = task.head[row]
+        task.alive[row] = False
+        task.alive[row, 0] = True
+        task.food[row, 0] = [head[0] + 0.5 * d[0], 0.5, head[1] + 0.5 * d[1]]
+        forward, height, radius = circles[row]
+        x, z = head + forward * d
+        task.obstacles.shape[row] = 0
+        task.obstacles.centre[row] = [x, 50.0, z]
+        task.obstacles.half_size[row] = 0.01
+        task.obstacles.centre[row, 0] = [x, height, z]
+        task.obstacles.half_size[row, 0] = radius
+
+
+def test_a_retried_stuck_reach_counts_once_until_its_row_is_reset():
+    """The same item tried again by the same arm from the same head (after crawling away and
+    back too, which changes the crawl counts) is one stuck reach; a copy of the batch keeps its
+    rows' stuck reaches as its own; a reset of a row clears that row's only."""
+    batch = octobench.envs.make_batch(PLAIN, 2)
+    batch.reset(seeds=[0, 0])
+    _stuck_scene(batch, (0, 1))
+    reach = np.zeros((2, 4), np.int64)
+    out = batch.step(reach)
+    assert out.stuck.tolist() == [[1, 0, 0, 0], [1, 0, 0, 0]]
+    assert out.stuck_final_shape.tolist() == [[0, 0, 0, 0], [1, 0, 0, 0]]
+    assert out.contact.touched[:, 0, 0].all() and out.contact.final_blocked[:, 0, 0].tolist() \
+        == [False, True]
+    away, back = np.array([[0, 1, 0, 0]] * 2), np.array([[0, 0, 0, 1]] * 2)  # arms 1, 3 crawl
+    head = batch.task.head.copy()
+    for actions in (reach, away, back, reach):
+        out = batch.step(actions)
+        assert not out.stuck.any() and not out.stuck_final_shape.any()
+    assert batch.task.crawl_counts.tolist() == [[0, 1, 0, 1]] * 2  # away and back again
+    np.testing.assert_allclose(batch.task.head, head, atol=1e-12)
+    assert (out.episode["obstacle_encounters"] >= 4).all()
+    assert out.episode["stuck_reaches"].tolist() == [1.0, 1.0]
+    assert out.episode["stuck_final_shape"].tolist() == [0.0, 1.0]
+    twin = copy.deepcopy(batch)
+    assert not twin.step(reach).stuck.any()
+    batch.reset(indices=[1], seeds=[0])
+    _stuck_scene(batch, (1,))
+    assert batch.episode_stats()["stuck_reaches"].tolist() == [1.0, 0.0]
+    out = batch.step(reach)
+    assert out.stuck.tolist() == [[0, 0, 0, 0], [1, 0, 0, 0]]
+    assert out.episode["stuck_reaches"].tolist() == [1.0, 1.0]
+    assert not twin.step(reach).stuck.any()  # the copy's rows were not reset

@@ -27,7 +27,8 @@ IDS = {1: "octobench/forage-1arm-v0", 2: "octobench/forage-2arm-v0", 4: "octoben
 E2E = "octobench/forage-1arm-e2e-v0"
 LOG_KEYS = {"Episode/food_collected_pct", "Episode/net_energy", "Episode/team_return", "Episode/steps",
             "Episode/muscle_energy", "Episode/food_collected", "Episode/crawl_steps"}
-OBSTACLE_LOG_KEYS = {"Episode/obstacle_encounters", "Episode/encounters_overcome"}
+OBSTACLE_LOG_KEYS = {"Episode/obstacle_encounters", "Episode/encounters_overcome",
+                     "Episode/stuck_reaches", "Episode/stuck_final_shape"}
 B = 4
 
 
@@ -335,6 +336,7 @@ def test_obstacle_envs_log_their_encounters() -> None:
     assert set(extras["log"]) == LOG_KEYS | OBSTACLE_LOG_KEYS
     assert all(v.shape == (1,) for v in extras["log"].values())
     assert extras["log"]["Episode/encounters_overcome"] <= extras["log"]["Episode/obstacle_encounters"]
+    assert extras["log"]["Episode/stuck_final_shape"] <= extras["log"]["Episode/stuck_reaches"]
 
 
 # ---- determinism -------------------------------------------------------------------------------
