@@ -69,6 +69,10 @@ SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
     ("ppo-decentral", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
                                                     "team_reward": True},
 }
+# The obstacle-trained track (baselines.registry.OBSTACLE_TRACK) trains with its kind's 4-arm settings.
+for _kind in ("ppo-central", "ppo-decentral"):
+    SCENARIO_SETTINGS[(_kind, "octobench/forage-4arm-obstacles-static-v1")] = \
+        SCENARIO_SETTINGS[(_kind, "octobench/forage-4arm-v0")]
 
 
 @dataclass(frozen=True)

@@ -19,23 +19,40 @@ from baselines.q_policy import MAX_ARMS as Q_MAX_ARMS
 from baselines.q_policy import QPolicy
 from baselines.random_policy import RandomConfig, RandomPolicy
 from octobench.bench.baselines import BaselineSpec
-from octobench.envs import EnvInfo
+from octobench.envs import OBSTACLES_STATIC_V1, EnvInfo
 
 
 def _hierarchical(info: EnvInfo) -> bool:
     return info.control == "hierarchical"
 
 
-def _ppo_policy(info: EnvInfo, checkpoint: Path | None, seed: int) -> ppo.PPOPolicy:
+#: The obstacle-trained PPO track (docs/model.md 6): each name trains its PPO kind on the v1
+#: obstacles in static physics and is evaluated there and on the v1 ids in dynamic physics.
+OBSTACLE_TRACK = {"ppo-central-obstacles": "ppo-central", "ppo-decentral-obstacles": "ppo-decentral"}
+OBSTACLE_TRACK_IDS = ("octobench/forage-4arm-obstacles-v1", "octobench/forage-4arm-obstacles-reflex-v1")
+
+
+def _ppo_policy(info: EnvInfo, checkpoint: Path | None, seed: int,
+                trained_on: dict[str, str] | None = None) -> ppo.PPOPolicy:
     if checkpoint is None:
         raise ValueError(f"a trained policy needs a checkpoint for {info.env_id}")
-    return ppo.PPOPolicy(checkpoint, octobench.envs.spec(info.env_id).checkpoint_env, seed=seed)
+    env_id = (trained_on or {}).get(info.env_id) or octobench.envs.spec(info.env_id).checkpoint_env
+    return ppo.PPOPolicy(checkpoint, env_id, seed=seed)
 
 
 def _ppo(name: str, description: str) -> BaselineSpec:
     return BaselineSpec(name=name, description=description, supports=partial(ppo.supports, name),
                         build=_ppo_policy, checkpoints=CHECKPOINTS,
                         train=partial(ppo.train_baseline, name))
+
+
+def _ppo_with_obstacles(name: str, description: str) -> BaselineSpec:
+    trained_on = dict.fromkeys(OBSTACLE_TRACK_IDS, OBSTACLES_STATIC_V1)
+    return BaselineSpec(name=name, description=description,
+                        supports=lambda info: info.env_id in (*OBSTACLE_TRACK_IDS, OBSTACLES_STATIC_V1),
+                        build=partial(_ppo_policy, trained_on=trained_on), checkpoints=CHECKPOINTS,
+                        train=partial(ppo.train_baseline, OBSTACLE_TRACK[name]),
+                        trained_on=trained_on)
 
 
 def baseline_specs() -> tuple[BaselineSpec, ...]:
@@ -54,4 +71,8 @@ def baseline_specs() -> tuple[BaselineSpec, ...]:
         _ppo("ppo-central", "rsl-rl PPO, joint observation -> joint action"),
         _ppo("ppo-decentral", "rsl-rl PPO, one shared per-arm policy, critic on state()"),
         _ppo("e2e", "rsl-rl PPO, observation -> muscle-activation coefficients + crawl"),
+        _ppo_with_obstacles("ppo-central-obstacles", "ppo-central trained among the v1 obstacles "
+                            "(static physics), for the v1 obstacle ids"),
+        _ppo_with_obstacles("ppo-decentral-obstacles", "ppo-decentral trained among the v1 "
+                            "obstacles (static physics), for the v1 obstacle ids"),
     )

@@ -37,6 +37,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+import octobench.envs
+
 if TYPE_CHECKING:
     import pandas as pd
 
@@ -93,6 +95,10 @@ class BaselineSpec:
     """A trained baseline's checkpoint root (None: untrained, evaluated once with train seed -1)."""
     train: Trainer | None = None
     """What ``octobench train`` runs (needs ``checkpoints``, where ``--ship`` puts the result)."""
+    trained_on: Mapping[str, str] | None = None
+    """Evaluation id -> the id whose checkpoints are evaluated there, for a baseline trained
+    somewhere other than the id's ``EnvSpec.policies_from`` (the obstacle-trained PPO track);
+    None, or an id it does not name: ``policies_from``."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.name, str) and self.name):
@@ -112,6 +118,10 @@ class BaselineSpec:
     def trains(self) -> bool:
         """Evaluated from checkpoints, one unit per training seed."""
         return self.checkpoints is not None
+
+    def checkpoint_env(self, env_id: str) -> str:
+        """The id whose checkpoints are evaluated on ``env_id`` (:attr:`trained_on`)."""
+        return (self.trained_on or {}).get(env_id) or octobench.envs.spec(env_id).checkpoint_env
 
     def checkpoint_dir(self, env_id: str) -> Path:
         """``<checkpoints>/<name>/<env id without "octobench/">``."""

@@ -40,7 +40,7 @@ def record_reaches(episodes: int, policy: str = POLICY, env_id: str = RECORD_ENV
     """Every *reach all* with a target in W of ``policy`` in episodes of seeds 0..episodes-1."""
     spec = baseline(policy)
     info = EnvInfo.of(env_id)
-    checkpoint = spec.checkpoint_path(octobench.envs.spec(env_id).checkpoint_env, train_seed)
+    checkpoint = spec.checkpoint_path(spec.checkpoint_env(env_id), train_seed)
     agent = spec.build(info, checkpoint if spec.trains else None, train_seed)
     batch = octobench.envs.make_batch(env_id, episodes)
     batch.reset(seeds=list(range(episodes)))

@@ -107,7 +107,7 @@ def units(config: BenchConfig) -> tuple[list[Unit], list[str]]:
                 out += [Unit(env_id, name, seed, path) for seed, path in sorted(given.items())] \
                     or [Unit(env_id, name, -1, None)]
                 continue
-            trained_on = octobench.envs.spec(env_id).checkpoint_env
+            trained_on = spec.checkpoint_env(env_id)
             seeds = config.train_seeds if config.train_seeds is not None else \
                 spec.shipped_seeds(trained_on)
             for seed in seeds:
@@ -177,7 +177,7 @@ def eval_unit(policy: str, env_id: str, checkpoint: str | Path | None = None, se
                          f"baselines registry")
     ckpt = Path(checkpoint) if checkpoint else None
     if ckpt is None and spec.trains:
-        ckpt = spec.checkpoint_path(octobench.envs.spec(env_id).checkpoint_env, seed)
+        ckpt = spec.checkpoint_path(spec.checkpoint_env(env_id), seed)
         if not ckpt.is_file():
             raise FileNotFoundError(f"no shipped checkpoint {ckpt}; pass --checkpoint")
     return Unit(env_id, policy, seed if ckpt else -1, ckpt)

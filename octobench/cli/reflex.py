@@ -20,6 +20,20 @@ def _replay(args: argparse.Namespace) -> None:
     print_result(result, args.json)
 
 
+def _losses(args: argparse.Namespace) -> None:
+    from octobench.bench.food_loss import food_losses
+    from octobench.files import atomic_write_text
+
+    try:
+        table = food_losses(args.env, args.policies, episodes=args.episodes)
+    except (KeyError, ValueError, FileNotFoundError) as exc:
+        raise SystemExit(message(exc)) from None
+    out = Path(args.out)
+    atomic_write_text(out, table.to_csv(index=False))
+    print(table.drop(columns=["env_id"]).to_markdown(index=False))
+    print(f"table: {out}")
+
+
 def add_parsers(commands: argparse._SubParsersAction) -> None:
     group = commands.add_parser("reflex", help="the sensory reflex's experiments (docs/model.md 6)")
     subs = group.add_subparsers(dest="reflex_command", required=True)
@@ -44,3 +58,13 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--out", default="results/reflex-replay", help="folder of the figures")
     sub.add_argument("--json", action="store_true", help="print one JSON object")
     sub.set_defaults(handler=_replay)
+
+    sub = subs.add_parser("losses", help="where the food goes among obstacles: each unit on the "
+                          "same seeds with the obstacles' effects taken away one at a time")
+    sub.add_argument("--env", default="octobench/forage-4arm-obstacles-v1",
+                     help="an obstacle id (default: octobench/forage-4arm-obstacles-v1)")
+    sub.add_argument("--policies", nargs="+", default=["greedy", "ppo-central", "ppo-decentral"],
+                     help="baselines (trained ones: their training seed 0)")
+    sub.add_argument("--episodes", type=int, default=100, help="episode seeds 0..N-1 (default 100)")
+    sub.add_argument("--out", required=True, help="CSV file of the table (written atomically)")
+    sub.set_defaults(handler=_losses)

@@ -134,16 +134,25 @@ class Reacher:
         return (np.zeros((n_arms, 3, self.arm.n_voronoi)), np.zeros(n_arms),
                 np.zeros(valid.shape, dtype=bool), valid.copy())
 
-    def static(self, targets: np.ndarray, valid: np.ndarray, capture_radius: float) -> ReachOutcome:
-        """Static physics for A arms: ``targets`` (A, M, 2) in L0 (arm frame), ``valid`` (A, M)."""
+    def static(self, targets: np.ndarray, valid: np.ndarray, capture_radius: float,
+               obstacles: np.ndarray | None = None) -> ReachOutcome:
+        """Static physics for A arms: ``targets`` (A, M, 2) in L0 (arm frame), ``valid`` (A, M).
+        With ``obstacles`` (A, K, 5) (sections in the arm frame, L0), a target whose static shape
+        overlaps one of its arm's sections is not captured (the final-shape check of
+        :mod:`octobench.control.sections`; docs/model.md 6, static physics with obstacles); the
+        arm still takes that activation and pays for it. No contact is reported."""
         alpha, energy, captured, remaining = self._start(valid)
         length = self.arm.length
+        felt = obstacles is not None and bool((obstacles[..., 0] != NO_SECTION).any())
         while remaining.any():
             a, m, new, cost = self._next_targets(alpha, targets, remaining)
             alpha[a], remaining[a, m] = new, False
             energy[a] += cost
-            tip = static_map(self.params, new).centreline[:, :, -1] / length
-            captured[a, m] = np.hypot(*(tip - targets[a, m]).T) <= capture_radius
+            shapes = static_map(self.params, new).centreline / length
+            captured[a, m] = np.hypot(*(shapes[:, :, -1] - targets[a, m]).T) <= capture_radius
+            if felt:
+                captured[a, m] &= ~shape_overlaps_any(shapes, self.params.node_radius / length,
+                                                      obstacles[a])
         shape = static_map(self.params, alpha).centreline / length if len(alpha) else \
             np.zeros((0, 2, self.arm.n_elements + 1))
         return ReachOutcome(captured, energy, alpha, shape, np.zeros(len(alpha)), None,

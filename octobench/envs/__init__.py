@@ -9,7 +9,15 @@ use, so ``import octobench`` stays cheap and still registers every id.
 ['octobench/forage-1arm-dynamic-v0', 'octobench/forage-1arm-e2e-v0']
 """
 
-from octobench.envs.registry import REGISTRY, EnvSpec, make, make_batch, register, spec
+from octobench.envs.registry import (
+    OBSTACLES_STATIC_V1,
+    REGISTRY,
+    EnvSpec,
+    make,
+    make_batch,
+    register,
+    spec,
+)
 
 #: Public names loaded on first access: attribute -> module that defines it.
 _LAZY = {"ForagingBatch": "octobench.envs.core", "EndToEndBatch": "octobench.envs.e2e",
@@ -17,8 +25,8 @@ _LAZY = {"ForagingBatch": "octobench.envs.core", "EndToEndBatch": "octobench.env
          "RslRlVecEnv": "octobench.envs.vec_env"}
 
 __all__ = [
-    "REGISTRY", "EndToEndBatch", "EnvInfo", "EnvSpec", "ForagingBatch", "OctopusParallelEnv",
-    "RslRlVecEnv", "make", "make_batch", "register", "spec",
+    "OBSTACLES_STATIC_V1", "REGISTRY", "EndToEndBatch", "EnvInfo", "EnvSpec", "ForagingBatch",
+    "OctopusParallelEnv", "RslRlVecEnv", "make", "make_batch", "register", "spec",
 ]
 
 

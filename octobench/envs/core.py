@@ -278,8 +278,9 @@ class ForagingBatch:
         energy = np.full(len(busy), self._idle.energy[0])
         captured = np.zeros(valid.shape, dtype=bool)
         env, arm = candidates.env[busy], candidates.arm[busy]
+        obstacles = candidates.obstacles[busy] if self.config.n_obstacles else None
         outcome = self.reacher.static(candidates.targets[busy], valid[busy],
-                                      self.config.capture_radius)
+                                      self.config.capture_radius, obstacles)
         captured[busy] = outcome.captured
         energy[busy] = outcome.energy
         return BatchOutcome(captured, energy, env, arm, outcome.centreline, None)

@@ -31,8 +31,11 @@ SCENARIOS = {"1arm": "forage_1arm", "2arm": "forage_2arm", "4arm": "forage_4arm"
 #: reflex as the paper draws it (the contact-side muscle at its maximum, issue 13 item 4).
 OBSTACLES_V1: dict[str, object] = {
     "obstacle_layout": "in_the_way", "footprints_block_crawls": False,
-    "obstacle_shapes": ("sphere",), "obstacle_size": (0.05, 0.1), "obstacle_clearance": 0.05,
+    "obstacle_shapes": ("sphere",), "obstacle_size": (0.025, 0.05), "obstacle_clearance": 0.05,
     "n_obstacles": 16, "reflex_increase": 1.0, "reflex_muscle_time": 0.7}
+#: The training id of the obstacle-trained PPO track (docs/model.md 6): v1's obstacles in
+#: static physics.
+OBSTACLES_STATIC_V1 = "octobench/forage-4arm-obstacles-static-v1"
 #: Keyword arguments of ``make`` that are not ForagingConfig fields (``episode_dict``: see the
 #: env docstring's "Info"; False for torchrl and BenchMARL).
 ENV_ARGUMENTS = ("render_mode", "max_cycles", "episode_dict")
@@ -145,6 +148,11 @@ def _register_defaults() -> None:
                          description="4 arms, obstacles in the arms' way that do not block crawls, "
                                      f"dynamic physics, {'sensory reflex' if reflex else 'no reflex'}"
                                      " (docs/model.md 6)"))
+    register(EnvSpec(OBSTACLES_STATIC_V1, "4arm-obstacles",
+                     config_overrides={**OBSTACLES_V1, "physics": "static"},
+                     description="the v1 obstacles in static physics, for training: they hide "
+                                 "food, and a target whose static shape overlaps one is missed "
+                                 "(docs/model.md 6)"))
     register(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end",
                      description="1 arm, end-to-end: muscle-activation coefficients + crawl "
                                  "(docs/protocol.md 7)"))

@@ -73,7 +73,10 @@ class ForagingConfig:
     plane_tolerance: float = 1e-6
     """An item is in an arm's plane when its lateral offset is at most this (L0)."""
     n_obstacles: int = 0
-    """Obstacles per episode (docs/model.md 6); more than 0 needs ``physics = "dynamic"`` and an arena."""
+    """Obstacles per episode (docs/model.md 6); more than 0 needs an arena. In static physics they
+    are geometry only, a training fidelity: they hide food and block crawls as in dynamic
+    physics, and a target whose static shape overlaps one is not captured; contact and the
+    reflex need ``physics = "dynamic"``."""
     obstacle_shapes: tuple[str, ...] = ("sphere", "box")
     """Names from ``OBSTACLE_SHAPES``; each obstacle's shape is drawn uniformly from them."""
     obstacle_size: tuple[float, float] = (0.15, 0.3)
@@ -90,6 +93,9 @@ class ForagingConfig:
     footprints_block_crawls: bool = True
     """A crawl whose head would end in an obstacle's footprint is cancelled (the v0 ids); False
     lets the body crawl under the floating solids (the v1 ids, docs/model.md 6)."""
+    obstacles_hide_food: bool = True
+    """Items behind an obstacle are left out of the observation (docs/model.md 6); False only
+    to measure what hiding costs (``octobench reflex losses``)."""
     reflex: bool = False
     """The sensory reflex of docs/model.md 6 (needs ``physics = "dynamic"``)."""
     reflex_increase: float = 0.5
@@ -126,8 +132,9 @@ class ForagingConfig:
             fail("food_layout", f"one of {FOOD_LAYOUTS}")
         if self.obstacle_layout not in OBSTACLE_LAYOUTS:
             fail("obstacle_layout", f"one of {OBSTACLE_LAYOUTS}")
-        if not isinstance(self.footprints_block_crawls, bool):
-            fail("footprints_block_crawls", "True or False")
+        for name in ("footprints_block_crawls", "obstacles_hide_food"):
+            if not isinstance(getattr(self, name), bool):
+                fail(name, "True or False")
         if self.physics not in PHYSICS_MODES:
             fail("physics", f"one of {PHYSICS_MODES}")
         def number(v: object) -> bool:
@@ -163,8 +170,6 @@ class ForagingConfig:
             fail("reflex", "True or False")
         if not (number(self.reflex_increase) and 0 <= self.reflex_increase <= 1):
             fail("reflex_increase", "a number in [0, 1]")
-        if self.n_obstacles and self.physics != "dynamic":
-            fail("n_obstacles", "0 unless physics is 'dynamic' (obstacles need the simulator)")
         if self.n_obstacles and self.arena is None:
             fail("n_obstacles", "0 when arena is None (obstacles are placed in the arena)")
         if self.reflex and self.physics != "dynamic":

@@ -273,8 +273,8 @@ class ForagingTask:
         elevation, forwards = np.zeros((b, i, f)), np.zeros((b, i, f))
         kernels.observe(self.food, self.alive, self.crawl_counts, self.prev_actions, start,
                         crawl_step, directions, cfg.plane_tolerance, v.grid, v.origin, v.cell,
-                        polygon, *self.obstacles, cfg.footprints_block_crawls, obs, elevation,
-                        forwards)
+                        polygon, *self.obstacles, cfg.footprints_block_crawls,
+                        cfg.obstacles_hide_food, obs, elevation, forwards)
         np.arctan2(elevation, forwards, out=elevation)  # NumPy's, as the reference (see kernels)
         elevation /= np.pi
         obs[:, :, 1:self.layout.wall:2] = elevation

@@ -201,7 +201,7 @@ def step(actions, env, arm, index, captured, reach_energy, encounters, overcome,
 @njit(cache=True)
 def observe(food, alive, crawl_counts, prev_actions, start, crawl_step, directions,
             plane_tolerance, grid, origin, cell, polygon, obstacle_shape, obstacle_centre,
-            obstacle_half, footprints_block, obs, heights, forwards):
+            obstacle_half, footprints_block, hide_food, obs, heights, forwards):
     """Every arm's float32 observation into ``obs`` (B, I, size, zeros), in the layout of
     :class:`~octobench.tasks.ObservationLayout` with its elevation slots left 0, and the
     (height, forward) into ``heights`` and ``forwards`` (B, I, F, zeros) of the items in its
@@ -245,7 +245,7 @@ def observe(food, alive, crawl_counts, prev_actions, start, crawl_step, directio
                     continue
                 if not in_grid(grid, origin, cell, f, h):
                     continue
-                if n_obstacles and occluded(sections[i], f, h):
+                if n_obstacles and hide_food and occluded(sections[i], f, h):
                     continue
                 count[i] = insert_stable(near[i], near_index[i], forwards[b, i], count[i],
                                          math.hypot(f, h), t, f)

@@ -152,7 +152,7 @@ def observations(task: ForagingTask) -> np.ndarray:
     b, i, f = task.num_envs, cfg.n_arms, cfg.observed_food
     forward, height, in_plane = arm_coordinates(task)
     visible = in_region(task.attention, forward, height, in_plane)
-    if cfg.n_obstacles:  # items behind an obstacle are hidden (docs/model.md 6)
+    if cfg.n_obstacles and cfg.obstacles_hide_food:  # items behind one are hidden (docs/model.md 6)
         visible &= ~occluded(sections(task), forward, height)
     distance = np.where(visible, np.hypot(forward, height), np.inf)
     order = np.argsort(distance, axis=2, kind="stable")[:, :, :f]

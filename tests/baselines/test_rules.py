@@ -284,6 +284,7 @@ def test_registry_builds_the_rule_policies(infos):
     assert isinstance(policy, RandomPolicy) and policy.config.seed == 5
     with pytest.raises(ValueError, match="checkpoint"):
         baseline("ppo-central").build(infos[ONE], None, 0)
-    assert [n for n, s in registered().items() if s.trains] == ["ppo-central", "ppo-decentral", "e2e"]
-    assert [n for n, s in registered().items() if s.train is not None] == \
-        ["ppo-central", "ppo-decentral", "e2e"]
+    trained = ["ppo-central", "ppo-decentral", "e2e", "ppo-central-obstacles",
+               "ppo-decentral-obstacles"]
+    assert [n for n, s in registered().items() if s.trains] == trained
+    assert [n for n, s in registered().items() if s.train is not None] == trained

@@ -20,7 +20,8 @@ from octobench.bench.baselines import (
 from octobench.bench.outside import resolve
 
 ONE = "octobench/forage-1arm-v0"
-OCTOBENCH_BASELINES = ["random", "greedy", "q-policy", "ppo-central", "ppo-decentral", "e2e"]
+OCTOBENCH_BASELINES = ["random", "greedy", "q-policy", "ppo-central", "ppo-decentral", "e2e",
+                       "ppo-central-obstacles", "ppo-decentral-obstacles"]
 
 
 class CrawlPolicy:

@@ -294,3 +294,24 @@ def test_final_shape_blocked_target_is_not_freed_by_the_reflex_and_a_path_only_o
     padded = fresh.dynamic(targets[:, :1], valid[:, :1], RADIUS, 8.0, 0.01, obstacles, True,
                            0.5, 0.5)  # the same arms from the memo, padded to one target
     np.testing.assert_array_equal(padded.contact.final_blocked, [[False], [True]])
+
+
+def test_static_physics_misses_a_target_whose_shape_overlaps_an_obstacle(reacher):
+    """Static physics with obstacles (the training fidelity, docs/model.md 6): the same scene as
+    above; arm 1's final-shape obstacle costs it the target, arm 0's path-only one does not (no
+    path in static physics), and without obstacles both capture with the same energy."""
+    targets = np.array([[[0.5, 0.5], [2 * S, 0.3]]] * 2)
+    valid = np.array([[True, False]] * 2)
+    alpha = solve(reacher.controller, targets[0, :1], np.zeros((1, 3, 99)))
+    shape = static_map(reacher.params, alpha).centreline[0] / reacher.arm.length
+    on_shape = shape[:, 3 * (shape.shape[1] - 1) // 4]
+    obstacles = np.zeros((2, 1, 5))
+    obstacles[0, 0] = [1.0, 0.8, 0.28, 0.1, 0.0]
+    obstacles[1, 0] = [1.0, on_shape[0] + 0.03, on_shape[1], 0.05, 0.0]
+    free = reacher.static(targets, valid, RADIUS)
+    blocked = reacher.static(targets, valid, RADIUS, obstacles)
+    assert free.captured[:, 0].tolist() == [True, True]
+    assert blocked.captured[:, 0].tolist() == [True, False]
+    np.testing.assert_array_equal(blocked.energy, free.energy)
+    np.testing.assert_array_equal(blocked.activation, free.activation)
+    assert blocked.contact is None

@@ -33,6 +33,7 @@ CONFIGS = {
                                observed_food=3),
     "4arm-obstacles": forage_4arm_obstacles(n_food=12, max_steps=60),
     "4arm-obstacles-v1": forage_4arm_obstacles(**OBSTACLES_V1, n_food=12, max_steps=60),
+    "4arm-obstacles-seen": forage_4arm_obstacles(obstacles_hide_food=False, n_food=12, max_steps=60),
 }
 
 

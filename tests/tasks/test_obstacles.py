@@ -2,6 +2,8 @@
 crawls, hidden food, the encounter counters and the config fields. Hand-computed cases use
 rectangles for W and V (tests.tasks.Box); the sampler uses the shipped W."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -317,6 +319,10 @@ def test_an_occluded_item_is_not_observed_but_is_still_a_candidate():
     np.testing.assert_allclose(candidates.obstacles[:, 0], [[CIRCLE, S, 0.2, 0.1, 0.0], [0] * 5,
                                                             [CIRCLE, -S, 0.2, 0.1, 0.0], [0] * 5])
 
+    # obstacles_hide_food=False (the losses' ablation) observes what the plain task observes
+    task.config = dataclasses.replace(task.config, obstacles_hide_food=False)
+    np.testing.assert_array_equal(seen(task), seen(plain))
+
 
 def test_encounters_accumulate_per_episode():
     assert EPISODE_STATS[5:7] == ("obstacle_encounters", "encounters_overcome")
@@ -346,7 +352,6 @@ def test_obstacle_scenario_and_defaults():
 
 
 @pytest.mark.parametrize(("overrides", "field", "value", "hint"), [
-    ({"physics": "static"}, "n_obstacles", "8", "dynamic"),
     ({"arena": None, "food_layout": "band"}, "n_obstacles", "8", "arena"),
     ({"n_obstacles": -1}, "n_obstacles", "-1", ">= 0"),
     ({"n_obstacles": 1.0}, "n_obstacles", "1.0", ">= 0"),
@@ -369,6 +374,12 @@ def test_obstacle_config_validation(overrides, field, value, hint):
     message = str(info.value)
     assert message.startswith(f"ForagingConfig.{field} = {value} is invalid"), message
     assert hint in message
+
+
+def test_static_physics_takes_obstacles_but_not_the_reflex():
+    assert forage_4arm_obstacles(physics="static").n_obstacles == 8
+    with pytest.raises(ValueError, match=r"^ForagingConfig\.reflex = True is invalid.*dynamic"):
+        forage_4arm_obstacles(physics="static", reflex=True)
 
 
 def test_reflex_needs_dynamic_physics():
