@@ -50,15 +50,21 @@ def food_losses(env_id: str, policies: list[str], episodes: int = 100, batch_siz
     if not octobench.envs.spec(env_id).config().n_obstacles:
         raise ValueError(f"env_id = {env_id!r} is invalid: expected an obstacle id "
                          f"(n_obstacles > 0)")
+    config = octobench.envs.spec(env_id).config()
     seeds = list(range(episodes))
     rows = []
     for policy in policies:
         unit = eval_unit(policy, env_id, seed=0)
         start = time.perf_counter()
-        food = {}
+        food: dict[str, float] = {}
+        runs: dict[tuple, float] = {}  # an ablation the id already has (v1 crawls) is not rerun
         for name, ablation in ABLATIONS.items():
-            records, _ = evaluate_detailed(unit, seeds, batch_size, {**(overrides or {}), **ablation})
-            food[name] = float(np.mean([r["food_collected_pct"] for r in records]))
+            changes = tuple(sorted((k, v) for k, v in ablation.items() if getattr(config, k) != v))
+            if changes not in runs:
+                records, _ = evaluate_detailed(unit, seeds, batch_size,
+                                               {**(overrides or {}), **dict(changes)})
+                runs[changes] = float(np.mean([r["food_collected_pct"] for r in records]))
+            food[name] = runs[changes]
             if progress:
                 print(f"{policy} on {env_id}, {name}: {food[name]:.2f}% food", flush=True)
         total = food["no obstacles"] - food["obstacles"]

@@ -33,3 +33,11 @@ def test_losses_add_up_and_no_obstacles_is_the_dynamic_id(table):
 def test_a_plain_id_is_refused():
     with pytest.raises(ValueError, match="env_id = 'octobench/forage-4arm-v0' is invalid"):
         food_loss.food_losses("octobench/forage-4arm-v0", ["greedy"], episodes=1)
+
+
+def test_v1_crawls_are_not_blocked_so_that_loss_is_zero():
+    row = food_loss.food_losses("octobench/forage-4arm-obstacles-v1", ["greedy"], episodes=2,
+                                batch_size=2, progress=False, overrides=SHORT).iloc[0]
+    assert row["food_crawls_not_blocked"] == row["food_obstacles"]
+    assert row["food_neither"] == row["food_food_not_hidden"]
+    assert row["loss_blocked_crawls"] == 0.0
