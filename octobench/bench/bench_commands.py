@@ -61,7 +61,7 @@ def format_tables(df: pd.DataFrame) -> str:
 
 
 def write_plots(df: pd.DataFrame, directory: Path, curves: pd.DataFrame | None = None) -> list[Path]:
-    """Box plots per env id, the obstacle bars, and the learning curves: ``curves`` (long format,
+    """Box plots per env id, the obstacle experiment's, and the learning curves: ``curves`` (long format,
     :func:`learning_curve_frame`'s columns), by default the shipped checkpoints' of the run's
     trained policies."""
     directory.mkdir(parents=True, exist_ok=True)
@@ -73,7 +73,7 @@ def write_plots(df: pd.DataFrame, directory: Path, curves: pd.DataFrame | None =
         written.append(path)
     if df.loc[df["env_id"].isin(plots.OBSTACLE_CONDITIONS), "env_id"].nunique() >= 2:
         path = directory / "obstacles-food.png"
-        plots.obstacle_bars(df).savefig(path, dpi=110, bbox_inches="tight")
+        plots.obstacle_boxes(df).savefig(path, dpi=110, bbox_inches="tight")
         written.append(path)
     if curves is None:
         curves = learning_curve_frame(sorted(df["policy"].unique()), sorted(df["env_id"].unique()))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 
+import numpy as np
 import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
@@ -82,30 +83,44 @@ def learning_curves(curves_df: pd.DataFrame, metrics: Sequence[str] | None = Non
     return fig
 
 
-#: The conditions of the obstacle experiment (docs/model.md 6, the paper's Fig. 4arm-demo b), left to right.
-OBSTACLE_CONDITIONS: dict[str, str] = {
-    "octobench/forage-4arm-v0": "no obstacles (static)",
-    "octobench/forage-4arm-dynamic-v0": "no obstacles",
-    "octobench/forage-4arm-obstacles-v0": "obstacles, no reflex",
-    "octobench/forage-4arm-obstacles-reflex-v0": "obstacles + reflex",
+#: The conditions of the obstacle experiment (docs/model.md 6, the paper's Fig. 4arm-demo b):
+#: env id -> (panel, condition), left to right; the obstacle-free ids appear in every panel.
+OBSTACLE_CONDITIONS: dict[str, tuple[str, str]] = {
+    "octobench/forage-4arm-v0": ("", "no obstacles (static)"),
+    "octobench/forage-4arm-dynamic-v0": ("", "no obstacles"),
+    "octobench/forage-4arm-obstacles-v0": ("v0: uniform, crawls blocked", "obstacles, no reflex"),
+    "octobench/forage-4arm-obstacles-reflex-v0": ("v0: uniform, crawls blocked", "obstacles + reflex"),
+    "octobench/forage-4arm-obstacles-v1": ("v1: in the arms' way", "obstacles, no reflex"),
+    "octobench/forage-4arm-obstacles-reflex-v1": ("v1: in the arms' way", "obstacles + reflex"),
 }
 
 
-def obstacle_bars(df: pd.DataFrame, metric: str = "food_collected_pct",
-                  size: tuple[float, float] = (6.4, 3.4)) -> Figure:
-    """% food collected per policy under each condition of :data:`OBSTACLE_CONDITIONS` present in
-    `df`: mean over episodes (all training seeds pooled) with a 95% bootstrap CI (seaborn, seed 0)."""
-    sub = df[df["env_id"].isin(OBSTACLE_CONDITIONS) & (df["metric"] == metric)].copy()
+def obstacle_boxes(df: pd.DataFrame, metric: str = "food_collected_pct",
+                   panel_size: tuple[float, float] = (6.4, 3.4)) -> Figure:
+    """The paper-style box plot of `metric` per policy under each condition of
+    :data:`OBSTACLE_CONDITIONS` present in `df`, one panel per obstacle layout (all episodes of
+    all training seeds pooled; the obstacle-free conditions repeated in each panel)."""
+    sub = df[df["env_id"].isin(OBSTACLE_CONDITIONS) & (df["metric"] == metric)]
     if sub["env_id"].nunique() < 2:
         raise ValueError(f"need at least two of {list(OBSTACLE_CONDITIONS)} in df")
-    sub["condition"] = sub["env_id"].map(OBSTACLE_CONDITIONS)
-    order = [c for e, c in OBSTACLE_CONDITIONS.items() if e in set(sub["env_id"])]
-    fig = Figure(figsize=size, layout="constrained")
-    ax = fig.subplots()
-    sns.barplot(data=sub, x="policy", y="value", hue="condition", hue_order=order,
-                errorbar=("ci", 95), seed=0, ax=ax)
-    ax.set_ylabel(BOX_LABELS.get(metric, metric))
-    ax.set_xlabel("")
-    ax.set_ylim(0, 105 if metric == "food_collected_pct" else None)
-    ax.legend(fontsize=8, loc="lower right")
+    present = [e for e in OBSTACLE_CONDITIONS if e in set(sub["env_id"])]
+    panels = list(dict.fromkeys(OBSTACLE_CONDITIONS[e][0] for e in present if OBSTACLE_CONDITIONS[e][0]))
+    panels = panels or [""]
+    order = list(dict.fromkeys(OBSTACLE_CONDITIONS[e][1] for e in present))
+    fig = Figure(figsize=(panel_size[0], panel_size[1] * len(panels)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharey=True))
+    for ax, panel in zip(axes, panels, strict=True):
+        ids = [e for e in present if OBSTACLE_CONDITIONS[e][0] in ("", panel)]
+        part = sub[sub["env_id"].isin(ids)]
+        part = part.assign(condition=part["env_id"].map({e: c for e, (_, c) in OBSTACLE_CONDITIONS.items()}))
+        hue = [c for c in order if c in set(part["condition"])]
+        sns.boxplot(data=part, x="policy", y="value", hue="condition", hue_order=hue, ax=ax,
+                    fliersize=2)
+        ax.set_title(panel, fontsize=9)
+        ax.set_ylabel(BOX_LABELS.get(metric, metric))
+        ax.set_xlabel("")
+        ax.tick_params(axis="x", labelsize=8)
+        ax.legend(fontsize=7, loc="lower left")
+    if metric == "food_collected_pct":
+        axes[0].set_ylim(0, 105)
     return fig

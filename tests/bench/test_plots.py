@@ -6,7 +6,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from octobench.bench.metrics import long_format
-from octobench.bench.plots import BOX_METRICS, box_plots, learning_curves, obstacle_bars
+from octobench.bench.plots import BOX_METRICS, box_plots, learning_curves, obstacle_boxes
 from tests.bench import synthetic_records
 
 ENV = "octobench/forage-1arm-v0"
@@ -47,18 +47,21 @@ def test_learning_curves_grid():
         learning_curves(pd.DataFrame(rows).drop(columns="train_seed"))
 
 
-def test_obstacle_bars_one_bar_per_policy_and_condition():
-    df = long_format(synthetic_records(episodes=6, env_ids=("octobench/forage-1arm-v0",
-                                                            "octobench/forage-2arm-v0")))
-    env_ids = {"octobench/forage-1arm-v0": "octobench/forage-4arm-dynamic-v0",
-               "octobench/forage-2arm-v0": "octobench/forage-4arm-obstacles-v0"}
+def test_obstacle_boxes_one_panel_per_layout_and_the_free_condition_in_each():
+    ids = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-4arm-v0")
+    df = long_format(synthetic_records(episodes=6, env_ids=ids))
+    env_ids = dict(zip(ids, ("octobench/forage-4arm-dynamic-v0",
+                             "octobench/forage-4arm-obstacles-v0",
+                             "octobench/forage-4arm-obstacles-reflex-v1"), strict=True))
     df = df[df["env_id"].isin(env_ids)].assign(env_id=lambda d: d["env_id"].map(env_ids))
-    fig = obstacle_bars(df)
-    ax = fig.axes[0]
-    n_policies, n_conditions = df["policy"].nunique(), df["env_id"].nunique()
-    bars = [p for p in ax.patches if p.get_height() > 0]
-    assert len(bars) == n_policies * n_conditions
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["no obstacles",
-                                                                   "obstacles, no reflex"]
+    fig = obstacle_boxes(df)
+    assert [ax.get_title() for ax in fig.axes] == ["v0: uniform, crawls blocked",
+                                                   "v1: in the arms' way"]
+    legends = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
+    assert legends == [["no obstacles", "obstacles, no reflex"],
+                       ["no obstacles", "obstacles + reflex"]]
+    for ax in fig.axes:  # one box per policy and condition
+        boxes = [p for p in ax.patches if type(p).__name__ == "PathPatch"]
+        assert len(boxes) == df["policy"].nunique() * 2
     with pytest.raises(ValueError, match="at least two"):
-        obstacle_bars(df[df["env_id"] == "octobench/forage-4arm-dynamic-v0"])
+        obstacle_boxes(df[df["env_id"] == "octobench/forage-4arm-dynamic-v0"])
