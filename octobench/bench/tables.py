@@ -101,7 +101,8 @@ def format_iqr(median: float, q25: float, q75: float, digits: int = 4) -> str:
 
 def markdown_table(frame: pd.DataFrame) -> str:
     """A pipe table of `frame`'s cells as strings (via tabulate when importable, else fixed-width)."""
-    cells = frame.astype(str).apply(lambda column: column.str.replace("|", "\\|"))
+    # map(str), not astype(str): pandas 3's string dtype keeps NaN a float
+    cells = frame.map(str).apply(lambda column: column.str.replace("|", "\\|"))
     if HAS_TABULATE:
         return cells.to_markdown(index=False)
     header = [str(c) for c in cells.columns]

@@ -89,6 +89,14 @@ def test_markdown_table_fallback_alignment(monkeypatch):
     assert text.splitlines() == ["| name |   x |", "|:-----|----:|", "| a    | 1.5 |", "| bbb  |   - |"]
 
 
+@pytest.mark.parametrize("tabulate", [True, False])
+def test_markdown_table_shows_a_missing_number(monkeypatch, tabulate):
+    """A policy that met no obstacle has no overcome share (NaN): the table says nan."""
+    monkeypatch.setattr(tables, "HAS_TABULATE", tabulate and tables.HAS_TABULATE)
+    text = markdown_table(pd.DataFrame({"policy": ["a", "b"], "overcome_pct": [50.0, np.nan]}))
+    assert "nan" in text.splitlines()[-1] and "50" in text.splitlines()[-2]
+
+
 def _obstacle_records(policy: str, seeds, stuck: bool) -> list[dict]:
     from octobench.bench.metrics import episode_metrics
 
