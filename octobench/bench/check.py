@@ -88,6 +88,10 @@ EXTRA_UNITS: tuple[tuple[str, str, tuple[int, ...]], ...] = (
     # firing at each try (its tips move with the reflex increase)
     ("octobench/forage-4arm-obstacles-v0", "greedy", (1, 2)),
     ("octobench/forage-4arm-obstacles-reflex-v0", "greedy", (1, 2)),
+    # v1, episode 0: 3 stuck reaches without the reflex, none with it; episode 2: an arm stuck
+    # from the start to the end of the episode (7 items) with and without the reflex
+    ("octobench/forage-4arm-obstacles-v1", "greedy", (0, 2)),
+    ("octobench/forage-4arm-obstacles-reflex-v1", "greedy", (0, 2)),
 )
 #: Static units on more than CHECK_EPISODES episodes. The capture radius only moves a capture
 #: whose miss lies between the old and the new radius; NN-ES misses stay far below 0.05 L0 (a

@@ -70,7 +70,7 @@ def test_the_units_are_every_static_unit_and_the_simulator_units():
     assert keys[ONE_GREEDY].episode_seeds == tuple(range(CHECK_EPISODES))
     assert keys[E2E_RANDOM].episode_seeds == tuple(range(EPISODES[E2E_RANDOM]))
     assert [u.key for u in check_units(["1arm-v0|greedy"])] == [ONE_GREEDY]
-    assert [u.key for u in check_units(["*obstacles-reflex*"])] == [REFLEX]
+    assert [u.key for u in check_units(["*obstacles-reflex-v0*"])] == [REFLEX]
 
 
 def test_update_writes_the_selected_units_with_every_metric(written, values):
