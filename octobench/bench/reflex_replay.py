@@ -13,6 +13,7 @@ Every fraction comes with a 95% percentile bootstrap interval over its targets
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -22,6 +23,7 @@ import octobench.envs
 from octobench.bench.baselines import baseline
 from octobench.bench.stats import mean, stratified_bootstrap_ci
 from octobench.envs import EnvInfo
+from octobench.files import atomic_write_text
 from octobench.tasks import REACH
 from octobench.validation import reflex_replay as rr
 
@@ -82,7 +84,8 @@ def reflex_replay(episodes: int = 20, radius_range: tuple[float, float] = rr.RAD
                   seed: int = 0, out: Path | None = DEFAULT_OUT, policy: str = POLICY,
                   max_reaches: int | None = None, physics_env: str = PHYSICS_ENV,
                   clear_rest: bool = True) -> dict[str, object]:
-    """Record, replay and summarise; write the figures into ``out`` (None: none).
+    """Record, replay and summarise; write the figures and ``summary.json`` (the returned
+    summary) into ``out`` (None: none).
     ``max_reaches`` keeps the first reaches only (tests); ``physics_env`` is the id whose
     dynamic-physics and reflex settings are used; ``clear_rest`` False keeps the cylinders
     drawn across the resting arm (the authors' draw as is)."""
@@ -132,6 +135,8 @@ def reflex_replay(episodes: int = 20, radius_range: tuple[float, float] = rr.RAD
     if out is not None:
         summary["figures"] = _figures(Path(out), reacher, reaches, result, settings)
     summary["wall_s"] = round(time.perf_counter() - start, 1)
+    if out is not None:  # the figures' numbers beside them
+        atomic_write_text(Path(out) / "summary.json", json.dumps(summary, indent=1) + "\n")
     return summary
 
 

@@ -114,3 +114,4 @@ def test_cli_json(monkeypatch, tmp_path, capsys):
     result = json.loads(capsys.readouterr().out)
     assert result["reaches"] == 4 and result["radius_range"] == [0.03, 0.04]
     assert (tmp_path / "capture.png").is_file()
+    assert json.loads((tmp_path / "summary.json").read_text()) == result
