@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 import octobench.envs
+from octobench.bench.results import git_info
 from octobench.bench.runner import eval_unit, evaluate_detailed
 
 #: Name -> ``make_batch`` overrides of the obstacle id, in the order they are run.
@@ -44,13 +45,16 @@ LOSSES = ("total", "blocked_crawls", "hidden_food", "contact", "interaction")
 
 def food_losses(env_id: str, policies: list[str], episodes: int = 100, batch_size: int = 100,
                 progress: bool = True, overrides: dict | None = None) -> pd.DataFrame:
-    """One row per policy: food collected (mean %) under each ablation and the losses of the
-    module docstring, for ``env_id`` (an obstacle id) on episode seeds 0..episodes-1;
-    ``overrides`` (``make_batch``'s) apply under every ablation (tests shorten episodes)."""
+    """One row per policy: food collected (mean %) under each ablation, the losses of the
+    module docstring, its wall time and the commit that measured it, for ``env_id`` (an obstacle
+    id) on episode seeds 0..episodes-1; ``overrides`` (``make_batch``'s) apply under every
+    ablation (tests shorten episodes)."""
     if not octobench.envs.spec(env_id).config().n_obstacles:
         raise ValueError(f"env_id = {env_id!r} is invalid: expected an obstacle id "
                          f"(n_obstacles > 0)")
     config = octobench.envs.spec(env_id).config()
+    git = git_info()
+    commit = f"{git['commit']}{'-dirty' if git['dirty'] else ''}"
     seeds = list(range(episodes))
     rows = []
     for policy in policies:
@@ -77,5 +81,5 @@ def food_losses(env_id: str, policies: list[str], episodes: int = 100, batch_siz
                      "train_seed": unit.train_seed, "episodes": episodes,
                      **{f"food_{k.replace(' ', '_')}": round(v, 2) for k, v in food.items()},
                      **{f"loss_{k}": round(v, 2) for k, v in losses.items()},
-                     "wall_s": round(time.perf_counter() - start, 1)})
+                     "wall_s": round(time.perf_counter() - start, 1), "commit": commit})
     return pd.DataFrame(rows)

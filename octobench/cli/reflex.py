@@ -21,16 +21,17 @@ def _replay(args: argparse.Namespace) -> None:
 
 
 def _losses(args: argparse.Namespace) -> None:
-    from octobench.bench.food_loss import food_losses
+    from octobench.bench import food_loss
+    from octobench.bench.tables import markdown_table
     from octobench.files import atomic_write_text
 
     try:
-        table = food_losses(args.env, args.policies, episodes=args.episodes)
+        table = food_loss.food_losses(args.env, args.policies, episodes=args.episodes)
     except (KeyError, ValueError, FileNotFoundError) as exc:
         raise SystemExit(message(exc)) from None
     out = Path(args.out)
     atomic_write_text(out, table.to_csv(index=False))
-    print(table.drop(columns=["env_id"]).to_markdown(index=False))
+    print(markdown_table(table.drop(columns=["env_id", "commit"])))
     print(f"table: {out}")
 
 

@@ -41,3 +41,20 @@ def test_v1_crawls_are_not_blocked_so_that_loss_is_zero():
     assert row["food_crawls_not_blocked"] == row["food_obstacles"]
     assert row["food_neither"] == row["food_food_not_hidden"]
     assert row["loss_blocked_crawls"] == 0.0
+
+
+def test_cli_writes_the_table(monkeypatch, tmp_path, capsys):
+    import functools
+
+    import pandas as pd
+
+    from octobench.cli import main
+
+    monkeypatch.setattr(food_loss, "food_losses",
+                        functools.partial(food_loss.food_losses, overrides=SHORT, progress=False))
+    out = tmp_path / "losses.csv"
+    main(["reflex", "losses", "--env", "octobench/forage-4arm-obstacles-v1", "--policies",
+          "greedy", "--episodes", "1", "--out", str(out)])
+    table = pd.read_csv(out)
+    assert table["policy"].tolist() == ["greedy"] and table["commit"].str.len().iloc[0] >= 40
+    assert "loss_contact" in capsys.readouterr().out
