@@ -119,7 +119,7 @@ def obstacle_boxes(df: pd.DataFrame, metric: str = "food_collected_pct",
         ax.set_title(panel, fontsize=9)
         ax.set_ylabel(BOX_LABELS.get(metric, metric))
         ax.set_xlabel("")
-        ax.tick_params(axis="x", labelsize=8)
+        ax.tick_params(axis="x", labelsize=8, labelrotation=12)
         ax.legend(fontsize=7, loc="lower left")
     if metric == "food_collected_pct":
         axes[0].set_ylim(0, 105)
