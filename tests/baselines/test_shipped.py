@@ -8,6 +8,7 @@ import torch
 
 from baselines.checkpoints import CHECKPOINTS
 from baselines.ppo import PPOConfig, PPOPolicy, load_checkpoint, train
+from baselines.registry import OBSTACLE_TRACK
 from octobench.bench.baselines import baseline, registered, train_command
 
 SHIPPED = [(name, path.parent.name, int(path.stem.split("_")[1]))
@@ -30,7 +31,8 @@ def test_the_trained_baselines_ship_into_the_package_checkpoints():
 def test_every_trained_baseline_ships_three_seeds_per_supported_env():
     expected = {"ppo-central": ["forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0"],
                 "ppo-decentral": ["forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0"],
-                "e2e": ["forage-1arm-e2e-v0"]}
+                "e2e": ["forage-1arm-e2e-v0"],
+                **dict.fromkeys(OBSTACLE_TRACK, ["forage-4arm-obstacles-static-v1"])}
     for name, envs in expected.items():
         for env in envs:
             assert baseline(name).shipped_seeds(f"octobench/{env}") == [0, 1, 2], (name, env)
@@ -42,7 +44,8 @@ def test_a_shipped_checkpoint_records_the_command_that_rebuilds_it(name, env, se
     path = checkpoint_path(name, env_id, seed)
     payload = load_checkpoint(path)
     info = json.loads(path.with_suffix(".json").read_text())
-    config = PPOConfig.for_env(name, env_id, seed=seed, iterations=info["iterations"])
+    kind = OBSTACLE_TRACK.get(name, name)  # the obstacle-trained track trains its PPO kind
+    config = PPOConfig.for_env(kind, env_id, seed=seed, iterations=info["iterations"])
     # the command's config (defaults + SCENARIO_SETTINGS) is the one the weights were trained with
     stored = {k: tuple(v) if isinstance(v, list) else v for k, v in payload["config"].items()}
     current = dataclasses.asdict(config)
