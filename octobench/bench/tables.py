@@ -12,12 +12,12 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from octobench.bench.metrics import LONG_COLUMNS, OBSTACLE_METRIC_NAMES, shown_in, sort_long
+from octobench.bench.metrics import LONG_COLUMNS, METRICS_DECLARED, OBSTACLE_METRIC_NAMES, shown_in, sort_long
 from octobench.bench.stats import iqm, mean, stratified_bootstrap_ci
 
 TABLE_METRICS: tuple[str, ...] = shown_in("table")
-#: The distinct stuck reaches of :func:`obstacle_totals` (optional metrics of obstacle envs).
-STUCK_METRICS: tuple[str, ...] = ("stuck_reaches", "stuck_final_shape")
+#: The distinct stuck reaches of :func:`obstacle_totals`: the optional metrics of obstacle envs.
+STUCK_METRICS: tuple[str, ...] = tuple(m.name for m in METRICS_DECLARED if m.obstacle and m.dynamic)
 EPISODE_SUMMARY_COLUMNS: tuple[str, ...] = (
     "env_id", "policy", "metric", "episodes", "n", "median", "q25", "q75", "min", "max",
 )

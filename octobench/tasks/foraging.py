@@ -239,10 +239,9 @@ class ForagingTask:
     def _add_reach_counts(self, env: np.ndarray, result: ReachResult) -> None:
         """Add the reach counts the kernel does not see (``diverged``) to the episode stats of
         the reaching arms' rows ``env`` (A,)."""
-        episode = self.episode
-        for name, value in (("diverged_reaches", result.diverged),):
-            if value is not None and len(value):
-                np.add.at(episode[name], env, np.asarray(value, dtype=np.float64))
+        if result.diverged is not None and len(result.diverged):
+            np.add.at(self.episode["diverged_reaches"], env,
+                      np.asarray(result.diverged, dtype=np.float64))
 
     def add_episode_stat(self, name: str) -> None:
         """Keep one more per-episode count ``name`` for the layer above (the env batch's
