@@ -5,7 +5,8 @@ only when its library is missing):
   PPO learns, and SB3's episode statistics (``ep_info_buffer``, ``rollout/ep_rew_mean``) are the
   per-agent returns octobench computed.
 - torchrl's ``PettingZooWrapper`` (what BenchMARL builds on): ``check_env_specs`` passes and a whole
-  episode's rollout carries the info keys, equal to what octobench reported. It needs
+  episode's rollout carries the info keys, equal to what octobench reported.
+- Both again on an obstacle id (dynamic physics, contact, the distinct stuck reaches). It needs
   ``episode_dict = False`` (OctopusParallelEnv docstring, "Info"); a canary checks that torchrl
   still crashes without it, so we notice when the default could follow torchrl too.
 
@@ -30,6 +31,9 @@ SB3_IDS = {"octobench/forage-1arm-v0": 4, "octobench/forage-2arm-v0": 2}
 #: row (512 steps) finishes at least two episodes of at most 180 steps.
 N_STEPS = 256
 TORCHRL_IDS = ["octobench/forage-1arm-v0", "octobench/forage-2arm-v0"]
+#: An obstacle id (contact, reflex-free, dynamic physics), its shortened horizon and the env seed
+#: whose random rollout (torch seed 0) meets obstacles: 3 encounters, 2 distinct stuck reaches.
+OBSTACLE_ID, OBSTACLE_STEPS, OBSTACLE_SEED = "octobench/forage-4arm-obstacles-v1", 100, 2
 #: torchrl 0.11 warns that it was tested with PettingZoo 1.24.3 (we run 1.28).
 TORCHRL_VERSION_WARNING = "ignore:PettingZoo in TorchRL is tested:UserWarning"
 
@@ -68,6 +72,7 @@ class EpisodeRecorder(BaseParallelWrapper):
                                              "arm_return": info["episode_arm_return"],
                                              "team_return": info["episode_return"],
                                              "steps": info["episode_steps"],
+                                             "stuck": info.get("episode_stuck_reaches"),
                                              "summed": self.sums[agent]})
         return out
 
@@ -143,12 +148,35 @@ def test_sb3_ppo_through_supersuit_logs_octobench_returns(env_id, tmp_path, one_
           f"{len(model.ep_info_buffer)} agent-episodes, {time.perf_counter() - start:.1f} s")
 
 
-def _torchrl_env(env_id: str, episode_dict: bool):
+def test_sb3_ppo_through_supersuit_trains_on_an_obstacle_id(tmp_path, one_thread):
+    """SB3 through SuperSuit on an obstacle id (dynamic physics, the stuck-reach infos): PPO
+    runs, and each episode SB3 logs is octobench's, with its distinct stuck reaches an int."""
+    ss = pytest.importorskip("supersuit", reason="SuperSuit is not installed (interop extra)")
+    pytest.importorskip("stable_baselines3", reason="stable-baselines3 is not installed (interop extra)")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.utils import set_random_seed
+
+    venv = ss.pettingzoo_env_to_vec_env_v1(EpisodeRecorder(octobench.make(OBSTACLE_ID,
+                                                                         max_cycles=30)))
+    venv = ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
+    set_random_seed(0)
+    venv.venv.reset(seed=OBSTACLE_SEED)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, device="cpu")
+    model.learn(256)
+    (recorder,) = [sub.par_env for sub in venv.venv.vec_envs]  # SuperSuit's copy of the env
+    episodes = [e for agent in recorder.possible_agents for e in recorder.episodes[agent]]
+    assert model.num_timesteps == 256 and len(episodes) == 4 * 2  # 4 arms, 2 episodes of 30
+    assert sorted((e["r"], e["l"]) for e in model.ep_info_buffer) == \
+        sorted((e["arm_return"], e["steps"]) for e in episodes)
+    assert all(isinstance(e["stuck"], int) and e["stuck"] >= 0 for e in episodes)
+
+
+def _torchrl_env(env_id: str, episode_dict: bool, seed: int = 0, **overrides):
     pytest.importorskip("torchrl", reason="torchrl is not installed (interop extra)")
     from torchrl.envs import PettingZooWrapper
 
-    base = octobench.make(env_id, episode_dict=episode_dict)
-    return base, PettingZooWrapper(base, return_state=True, categorical_actions=True, seed=0)
+    base = octobench.make(env_id, episode_dict=episode_dict, **overrides)
+    return base, PettingZooWrapper(base, return_state=True, categorical_actions=True, seed=seed)
 
 
 @pytest.mark.filterwarnings(TORCHRL_VERSION_WARNING)
@@ -183,6 +211,30 @@ def test_torchrl_rollout_carries_the_info_keys(env_id):
     # Every flat key of octobench's infos, no more (the spec comes from reset's infos).
     _, reset_infos = base.reset(seed=0)
     assert set(keys) == set(reset_infos[base.possible_agents[0]]) >= {"team_reward", "collected"}
+
+
+@pytest.mark.filterwarnings(TORCHRL_VERSION_WARNING)
+def test_torchrl_rollout_of_an_obstacle_id_carries_the_contact_and_stuck_keys():
+    """The obstacle ids' extra infos (contact, distinct stuck reaches, divergence) go through
+    torchrl's specs, and their per-step values add up to the episode totals octobench keeps."""
+    from torchrl.envs.utils import check_env_specs
+
+    base, env = _torchrl_env(OBSTACLE_ID, episode_dict=False, seed=OBSTACLE_SEED,
+                             max_cycles=OBSTACLE_STEPS)
+    torch.manual_seed(0)  # torchrl's random actions
+    td = env.rollout(max_steps=2 * OBSTACLE_STEPS, break_when_any_done=True)  # the seed's episode
+    info = td["next", "arm", "info"]
+    assert {"contact", "encounters", "stuck", "stuck_final_shape", "diverged",
+            "episode_stuck_reaches", "episode_diverged_reaches"} <= set(info.keys())
+    episode = base.batch.task.episode_stats()
+    assert td.shape[0] == OBSTACLE_STEPS
+    for step_key, total in (("encounters", "obstacle_encounters"), ("stuck", "stuck_reaches"),
+                            ("stuck_final_shape", "stuck_final_shape"),
+                            ("diverged", "diverged_reaches")):
+        assert info[step_key].sum().item() == episode[total][0] == \
+            info[f"episode_{total}"][-1, 0].item(), step_key
+    assert 0 < episode["stuck_reaches"][0] < episode["obstacle_encounters"][0]
+    check_env_specs(env)
 
 
 @pytest.mark.filterwarnings(TORCHRL_VERSION_WARNING)
