@@ -39,7 +39,7 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -m ''
 
-# Regenerate the lock from pyproject's ranges (runtime, dev, interop and ray extras), keeping the
+# Regenerate the lock from pyproject's ranges (runtime, dev, interop, ray and benchmarl extras), keeping the
 # locked versions that still satisfy them (`make lock UPGRADE=1`: the newest of everything). Then
 # rerun `make test` and `make check`, and commit the lock with the change.
 UPGRADE ?=
@@ -47,7 +47,7 @@ lock:
 	$(PYTHON) -m venv $(LOCK_VENV)
 	$(LOCK_VENV)/bin/pip install -q $(PIP_TOOLS)
 	$(LOCK_VENV)/bin/pip-compile $(if $(UPGRADE),--upgrade) --allow-unsafe --extra dev --extra interop \
-		--extra ray --strip-extras --no-emit-index-url --no-emit-find-links -o $(LOCK) pyproject.toml
+		--extra ray --extra benchmarl --strip-extras --no-emit-index-url --no-emit-find-links -o $(LOCK) pyproject.toml
 
 # Early warning: the suite in a throwaway venv with the newest releases pyproject allows (torch held
 # at 2.13.0, see above). Run it before `make lock` and when a dependency publishes a new release.
