@@ -124,3 +124,36 @@ def obstacle_boxes(df: pd.DataFrame, metric: str = "food_collected_pct",
     if metric == "food_collected_pct":
         axes[0].set_ylim(0, 105)
     return fig
+
+
+def performance_profiles(profile_df: pd.DataFrame, panel_size: tuple[float, float] = (4.0, 3.2)) -> Figure:
+    """Performance profiles (rliable): one panel per score kind, per policy the fraction of episodes
+    with a normalised score above tau as a line, its bootstrap band shaded.
+
+    Args:
+        profile_df: columns policy, kind, tau, fraction, low, high
+            (:func:`octobench.bench.aggregate.performance_profile`).
+        panel_size: inches (width, height) per panel.
+    """
+    missing = [c for c in ("policy", "kind", "tau", "fraction", "low", "high") if c not in profile_df]
+    if missing:
+        raise KeyError(f"profile_df lacks columns {missing}")
+    kinds = list(dict.fromkeys(profile_df["kind"]))
+    policies = list(dict.fromkeys(profile_df["policy"]))
+    colours = dict(zip(policies, sns.color_palette(n_colors=len(policies)), strict=True))
+    fig = Figure(figsize=(panel_size[0] * len(kinds), panel_size[1]), layout="constrained")
+    axes = fig.subplots(1, len(kinds), squeeze=False, sharey=True)[0]
+    for ax, kind in zip(axes, kinds, strict=True):
+        for policy in policies:
+            sub = profile_df[(profile_df["kind"] == kind) & (profile_df["policy"] == policy)]
+            if sub.empty:
+                continue
+            ax.plot(sub["tau"], sub["fraction"], color=colours[policy], label=policy)
+            ax.fill_between(sub["tau"], sub["low"], sub["high"], color=colours[policy], alpha=0.2,
+                            linewidth=0)
+        ax.set_title(kind)
+        ax.set_xlabel("normalised score tau")
+        ax.set_ylim(-0.02, 1.02)
+    axes[0].set_ylabel("fraction of episodes with score > tau")
+    axes[0].legend(fontsize=8)
+    return fig

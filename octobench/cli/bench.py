@@ -99,10 +99,11 @@ def _eval(args: argparse.Namespace) -> None:
 
 
 def _table(args: argparse.Namespace) -> None:
+    from octobench.bench.aggregate import aggregate_report
     from octobench.bench.bench_commands import table
 
     with _user_errors():
-        print(table(args.run))
+        print((aggregate_report if args.aggregate else table)(args.run))
 
 
 def _plot(args: argparse.Namespace) -> None:
@@ -188,6 +189,11 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
                             ("plot", "write the box plots and learning curves of a run")):
         sub = commands.add_parser(name, help=help_text)
         sub.add_argument("run", metavar="RUN", help="results/<RUN> or a run directory")
+        if name == "table":
+            sub.add_argument("--aggregate", action="store_true", help="instead of the per-id "
+                             "tables: IQM, probability of improvement and performance profiles of "
+                             "the normalised scores across env ids (writes aggregate.csv, "
+                             "probability-of-improvement.csv, performance-profile.png into RUN)")
         sub.set_defaults(handler=_table if name == "table" else _plot)
     sub = commands.add_parser("leaderboard", help="update: leaderboards/<env>.csv and .md from a "
                               "run; compare: a run's outside policies beside them")
