@@ -69,10 +69,13 @@ SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
     ("ppo-decentral", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
                                                     "team_reward": True},
 }
-# The obstacle-trained track (baselines.registry.OBSTACLE_TRACK) trains with its kind's 4-arm settings.
+# The obstacle-trained track (baselines.registry.OBSTACLE_TRACK) and 8 arms train with their kind's
+# 4-arm settings, the sparse 2-arm tier with its 2-arm settings (none tuned for them).
 for _kind in ("ppo-central", "ppo-decentral"):
-    SCENARIO_SETTINGS[(_kind, "octobench/forage-4arm-obstacles-static-v1")] = \
-        SCENARIO_SETTINGS[(_kind, "octobench/forage-4arm-v0")]
+    for _env_id, _like in (("octobench/forage-4arm-obstacles-static-v1", "octobench/forage-4arm-v0"),
+                           ("octobench/forage-8arm-v0", "octobench/forage-4arm-v0"),
+                           ("octobench/forage-2arm-sparse-v0", "octobench/forage-2arm-v0")):
+        SCENARIO_SETTINGS[(_kind, _env_id)] = SCENARIO_SETTINGS[(_kind, _like)]
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ EPISODE_SEED_BASE = 0
 #: What ``octobench bench`` runs with no arguments: the static benchmark ids (dynamic ids are
 #: opt-in: a 4-arm dynamic episode takes seconds, not milliseconds).
 DEFAULT_ENVS = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-4arm-v0",
+                "octobench/forage-8arm-v0", "octobench/forage-2arm-sparse-v0",
                 "octobench/forage-1arm-e2e-v0")
 
 

@@ -25,6 +25,7 @@ if TYPE_CHECKING:
 
 #: Scenario name -> the :mod:`octobench.tasks` function that builds its config (docs/protocol.md 5.2).
 SCENARIOS = {"1arm": "forage_1arm", "2arm": "forage_2arm", "4arm": "forage_4arm",
+             "8arm": "forage_8arm", "2arm-sparse": "forage_2arm_sparse",
              "4arm-obstacles": "forage_4arm_obstacles"}
 #: The v1 obstacle ids' changes to the v0 scenario (docs/model.md 6, "The v1 obstacle ids"):
 #: spheres across the arms' reaches for food, footprints that do not block crawls, and the
@@ -126,9 +127,12 @@ def make_batch(env_id: str, num_envs: int, **overrides: object) -> ForagingBatch
 
 
 def _register_defaults() -> None:
-    for arms in ("1arm", "2arm", "4arm"):
+    for arms in ("1arm", "2arm", "4arm", "8arm"):
         register(EnvSpec(f"octobench/forage-{arms}-v0", arms,
                          description=f"{arms[0]} arm(s), static physics (docs/protocol.md 5.2)"))
+    register(EnvSpec("octobench/forage-2arm-sparse-v0", "2arm-sparse",
+                     description="2 arms, the same 20 items in the hexagon scaled by 2, static "
+                                 "physics (docs/experiments.md, \"A tier with headroom\")"))
     for arms in ("1arm", "2arm", "4arm"):
         register(EnvSpec(f"octobench/forage-{arms}-dynamic-v0", arms,
                          config_overrides={"physics": "dynamic"},

@@ -29,15 +29,18 @@ from octobench.tasks.obstacles import (
 from octobench.tasks.scenarios import (
     forage_1arm,
     forage_2arm,
+    forage_2arm_sparse,
     forage_4arm,
     forage_4arm_obstacles,
+    forage_8arm,
     sample_food,
 )
 
 __all__ = [
     "CIRCLE", "CRAWL", "EPISODE_STATS", "NO_SECTION", "OBSTACLE_SHAPES", "REACH", "RECTANGLE",
     "ForagingConfig", "ForagingTask", "ObservationLayout", "Obstacles", "ReachCandidates",
-    "ReachResult", "StepOutput", "forage_1arm", "forage_2arm", "forage_4arm",
-    "forage_4arm_obstacles", "in_footprint", "net_energy", "occluded", "plane_sections", "sample_food",
+    "ReachResult", "StepOutput", "forage_1arm", "forage_2arm", "forage_2arm_sparse", "forage_4arm",
+    "forage_4arm_obstacles", "forage_8arm", "in_footprint", "net_energy", "occluded",
+    "plane_sections", "sample_food",
     "sample_obstacles",
 ]

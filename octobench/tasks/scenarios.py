@@ -46,12 +46,21 @@ def forage_1arm(**overrides: object) -> ForagingConfig:
                              "band_length": 8.0, "observed_food": 5, **overrides})
 
 
+#: The 2-arm arena (docs/protocol.md 5.2), L0.
+HEXAGON = ((0.0, 0.0), (2.0, 0.0), (6.0, 4.0), (6.0, 6.0), (4.0, 6.0), (0.0, 2.0))
+
+
 def forage_2arm(**overrides: object) -> ForagingConfig:
     """2 arms (+x, +z), 20 food in the hexagon arena, start at its corner (0, 0), F = 10."""
-    hexagon = ((0.0, 0.0), (2.0, 0.0), (6.0, 4.0), (6.0, 6.0), (4.0, 6.0), (0.0, 2.0))
     return ForagingConfig(**{"arm_directions_deg": (0.0, 90.0), "n_food": 20,
-                             "food_layout": "arena", "arena": hexagon, "observed_food": 10,
+                             "food_layout": "arena", "arena": HEXAGON, "observed_food": 10,
                              **overrides})
+
+
+def forage_2arm_sparse(**overrides: object) -> ForagingConfig:
+    """:func:`forage_2arm` in the hexagon scaled by 2 (4 times the area, the same 20 items): the
+    harder tier chosen by measurement (docs/experiments.md, "A tier with headroom")."""
+    return forage_2arm(**{"arena": tuple((2.0 * x, 2.0 * z) for x, z in HEXAGON), **overrides})
 
 
 def forage_4arm(**overrides: object) -> ForagingConfig:
@@ -60,6 +69,13 @@ def forage_4arm(**overrides: object) -> ForagingConfig:
     return ForagingConfig(**{"arm_directions_deg": (0.0, 90.0, 180.0, 270.0), "n_food": 40,
                              "food_layout": "arena", "arena": square, "observed_food": 5,
                              **overrides})
+
+
+def forage_8arm(**overrides: object) -> ForagingConfig:
+    """8 arms at 45 degrees (all eight arms of an octopus), 40 food in the square [-3, 3]^2,
+    start at the centre, F = 5. A diagonal arm's crawl moves the head off the food grid; its
+    reaches cover the grid's diagonals."""
+    return forage_4arm(**{"arm_directions_deg": tuple(45.0 * k for k in range(8)), **overrides})
 
 
 def forage_4arm_obstacles(**overrides: object) -> ForagingConfig:
