@@ -12,7 +12,7 @@ from functools import partial
 from pathlib import Path
 
 import octobench.envs
-from baselines import ppo
+from baselines import benchmarl_policy, ppo
 from baselines.checkpoints import CHECKPOINTS
 from baselines.greedy import GreedyPolicy
 from baselines.q_policy import MAX_ARMS as Q_MAX_ARMS
@@ -55,6 +55,15 @@ def _ppo_with_obstacles(name: str, description: str) -> BaselineSpec:
                         trained_on=trained_on)
 
 
+def _benchmarl(algorithm: str, description: str) -> BaselineSpec:
+    """A BenchMARL algorithm's actor (trained by ``python -m octobench.integrations.benchmarl
+    --algorithm ALGORITHM --task ID --ship``; no ``train``: baselines import only the public API)."""
+    name = f"benchmarl-{algorithm}"
+    return BaselineSpec(name=name, description=description,
+                        supports=partial(benchmarl_policy.supports, name, CHECKPOINTS),
+                        build=benchmarl_policy.build, checkpoints=CHECKPOINTS)
+
+
 def baseline_specs() -> tuple[BaselineSpec, ...]:
     """The baselines of docs/protocol.md 7, in the order the benchmark runs them."""
     return (
@@ -75,4 +84,7 @@ def baseline_specs() -> tuple[BaselineSpec, ...]:
                             "(static physics), for the v1 obstacle ids"),
         _ppo_with_obstacles("ppo-decentral-obstacles", "ppo-decentral trained among the v1 "
                             "obstacles (static physics), for the v1 obstacle ids"),
+        _benchmarl("mappo", "BenchMARL MAPPO (shared actor, critic on state()), sampled"),
+        _benchmarl("ippo", "BenchMARL IPPO (shared actor, per-arm critic), sampled"),
+        _benchmarl("qmix", "BenchMARL QMIX (shared Q-network, mixer on state()), greedy on Q"),
     )

@@ -1,0 +1,358 @@
+"""BenchMARL's algorithms (MAPPO, IPPO, QMIX) on the hierarchical octobench ids.
+
+Needs the extra ``pip install 'octobench[benchmarl]'`` (BenchMARL 1.5.2, torchrl < 0.12); both load
+only when used, and a missing one raises ImportError naming the extra. The task classes live in
+:mod:`octobench.integrations.benchmarl_task` (:func:`make_task`, :func:`task_enum` here).
+
+Train one run (one torch thread, CPU), stopped by the env-step budget or the wall clock, whichever
+comes first::
+
+    python -m octobench.integrations.benchmarl --algorithm mappo --task forage-2arm-v0 --seed 0 \\
+        [--max-env-steps 1020000] [--max-minutes 30] [--out DIR] [--ship]
+
+``DIR`` (default ``results/benchmarl/<algorithm>-<env>-seed<s>``) gets ``checkpoint.pt`` (the
+trained actor in plain torch, :func:`export_policy`), ``curve.csv`` (long format: ``step`` =
+iteration, ``env_steps``, ``metric``, ``value``; every scalar BenchMARL logs to CSV under its file
+name, plus ``mean_reward``, ``food_collected_pct`` and ``net_energy`` as octobench's curves name
+them), ``train.json`` (``stopped_by``: ``max_env_steps`` or ``max_minutes``, ``env_steps``,
+``wall_s``, the configs) and BenchMARL's own folder ``benchmarl/``. ``--ship`` copies the three
+into the baseline ``benchmarl-<algorithm>``'s checkpoints (``seed_<s>.pt``, ``.json``,
+``.curves.csv``; ``BaselineSpec.checkpoint_path``), found through bench's baseline registry.
+
+Configs: BenchMARL's YAML defaults (``ExperimentConfig.get_from_yaml()``, the algorithm's
+``*Config.get_from_yaml()``, ``MlpConfig.get_from_yaml()`` = ``layers/mlp``: 256x256 Tanh, for the
+actor and the critic): lr 5e-5, gamma 0.99, shared policy parameters; on-policy 6,000 env steps per
+iteration from 10 envs, 45 passes of minibatches of 400; QMIX 6,000 per iteration, 1,000 steps of
+batch 128, epsilon 0.8 -> 0.01 over a third of the frame budget. Decisions (where octobench needs
+otherwise, or the issue left room):
+
+- **No BenchMARL evaluation, rendering, checkpoints, marl-eval JSON or wandb**: we evaluate with
+  ``octobench.evaluate`` (the benchmark's seeds); the loggers are ``["csv"]``.
+- **The env-step budget is whole iterations**, rounded down (at least one); 1,020,000 = 170 x
+  6,000, the PPO baselines' budget. **The wall clock** (from the start of setup) stops the run
+  after the iteration whose successor, at the last iteration's pace, would end past it; BenchMARL
+  has no hook for that, so a callback raises ``BudgetReached`` (a BaseException, so that
+  BenchMARL's "Experiment failed" handler lets it through) and the run is closed here. A slower
+  last iteration overruns (the shipped 10-minute run: 600.3 s). QMIX's epsilon still anneals over
+  a third of the env-step budget.
+- **Rewards are the env's own per-arm rewards** (they sum to the team reward). MAPPO's shared
+  critic reads ``state()`` and regresses all arms' returns; QMIX trains on their mean (BenchMARL's
+  global reward), IPPO each arm on its own.
+- **Env seeds** ``1_000_003 * (seed + 1) + copy``: distinct per env copy, disjoint from the
+  evaluation seeds (benchmarl_task).
+
+Speed (MAPPO, forage-2arm-v0, one thread, 2-core machine, 2026-12-16): 17.2 s per 6,000-step
+iteration (9.8 s collecting through torchrl's wrapper, 7.3 s training), about 350 env steps/s,
+so 1,020,000 env steps take about 49 minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import io
+import json
+import shutil
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import octobench.envs
+from octobench.files import atomic_write_bytes, atomic_write_text
+
+EXTRA = "pip install 'octobench[benchmarl]'"
+ALGORITHMS = ("mappo", "ippo", "qmix")
+#: The exported checkpoint (:func:`export_policy`), read by ``baselines/benchmarl_policy.py``.
+CHECKPOINT_KIND, FORMAT_VERSION = "octobench-benchmarl", 1
+#: BenchMARL's output key of each algorithm's actor network: logits, or per-action Q-values.
+OUTPUTS = {"mappo": "logits", "ippo": "logits", "qmix": "action_value"}
+#: The default budgets: the PPO baselines' env steps (500 x 64 x 32, rounded to BenchMARL's
+#: 6,000-step iterations) and a wall clock.
+MAX_ENV_STEPS, MAX_MINUTES = 1_020_000, 30.0
+#: ExperimentConfig fields we fix (module docstring).
+FIXED = {"loggers": ["csv"], "evaluation": False, "render": False, "create_json": False,
+         "checkpoint_interval": 0, "checkpoint_at_end": False, "sampling_device": "cpu",
+         "train_device": "cpu", "buffer_device": "cpu"}
+
+
+def require() -> None:
+    """ImportError naming the extra unless BenchMARL and torchrl import."""
+    try:
+        import benchmarl  # noqa: F401
+        import torchrl  # noqa: F401
+    except ImportError as exc:
+        raise ImportError(f"octobench.integrations.benchmarl needs BenchMARL and torchrl: {EXTRA} "
+                          f"(import failed: {exc})") from exc
+
+
+def make_task(env_id: str, **overrides: Any):
+    """BenchMARL's task (a ``TaskClass``) of any registered hierarchical id."""
+    require()
+    from octobench.integrations import benchmarl_task
+
+    return benchmarl_task.make_task(env_id, **overrides)
+
+
+def task_enum():
+    """BenchMARL's ``Task`` enum of the hierarchical ids registered now."""
+    require()
+    from octobench.integrations import benchmarl_task
+
+    return benchmarl_task.task_enum()
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TrainConfig:
+    """One BenchMARL training run."""
+
+    algorithm: str
+    """``mappo``, ``ippo`` or ``qmix``."""
+    env_id: str
+    """A registered hierarchical id."""
+    seed: int = 0
+    max_env_steps: int = MAX_ENV_STEPS
+    """Env-step budget, rounded down to whole iterations (at least one)."""
+    max_minutes: float | None = MAX_MINUTES
+    """Wall-clock budget from the start of setup; None: none."""
+    env: Mapping[str, Any] = field(default_factory=dict)
+    """``octobench.make`` overrides (ForagingConfig fields, ``max_cycles``); the checkpoint
+    records them (its ``stats``)."""
+    experiment: Mapping[str, Any] = field(default_factory=dict)
+    """Further ExperimentConfig fields (e.g. ``on_policy_collected_frames_per_batch``), over
+    BenchMARL's defaults and our fixed ones."""
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ALGORITHMS:
+            raise ValueError(f"TrainConfig.algorithm = {self.algorithm!r} is invalid: expected one "
+                             f"of {list(ALGORITHMS)}")
+        if octobench.envs.spec(self.env_id).control != "hierarchical":
+            raise ValueError(f"TrainConfig.env_id = {self.env_id!r} is invalid: BenchMARL acts on "
+                             f"hierarchical ids (Discrete(2) actions)")
+        for name in ("seed", "max_env_steps"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= (0 if name == "seed" else 1)):
+                raise ValueError(f"TrainConfig.{name} = {value!r} is invalid: expected an integer "
+                                 f">= {0 if name == 'seed' else 1}")
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise ValueError(f"TrainConfig.max_minutes = {self.max_minutes!r} is invalid: expected "
+                             f"None or > 0")
+
+
+def _configs(config: TrainConfig, folder: Path):
+    from benchmarl.algorithms import IppoConfig, MappoConfig, QmixConfig
+    from benchmarl.experiment import ExperimentConfig
+    from benchmarl.models import MlpConfig
+
+    algorithm = {"mappo": MappoConfig, "ippo": IppoConfig, "qmix": QmixConfig}[config.algorithm]
+    algorithm = algorithm.get_from_yaml()
+    experiment = ExperimentConfig.get_from_yaml()
+    unknown = sorted(set(config.experiment) - {f.name for f in dataclasses.fields(experiment)})
+    if unknown:
+        raise ValueError(f"TrainConfig.experiment has unknown ExperimentConfig fields {unknown}")
+    for name, value in {**FIXED, **config.experiment, "save_folder": str(folder)}.items():
+        setattr(experiment, name, value)
+    per_iteration = experiment.collected_frames_per_batch(algorithm.on_policy())
+    experiment.max_n_frames = None
+    experiment.max_n_iters = max(1, config.max_env_steps // per_iteration)
+    return algorithm, experiment, MlpConfig.get_from_yaml(), MlpConfig.get_from_yaml()
+
+
+@dataclass(frozen=True)
+class Trained:
+    stats: dict
+    """``train.json``'s content."""
+    experiment: Any
+    """BenchMARL's (closed) Experiment; ``experiment.policy`` is the trained policy."""
+
+
+def train(config: TrainConfig, out_dir: Path) -> Trained:
+    """Train into ``out_dir`` (module docstring)."""
+    require()
+    import torch
+    from benchmarl.experiment import Experiment
+
+    from octobench.integrations.benchmarl_task import BudgetCallback, BudgetReached
+
+    out_dir = Path(out_dir)
+    folder = out_dir / "benchmarl"
+    shutil.rmtree(folder, ignore_errors=True)  # one run per directory
+    folder.mkdir(parents=True)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    try:
+        algorithm, experiment_config, model, critic = _configs(config, folder)
+        budget = BudgetCallback(start, config.max_minutes)
+        experiment = Experiment(task=make_task(config.env_id, **config.env), algorithm_config=algorithm,
+                                model_config=model, critic_model_config=critic, seed=config.seed,
+                                config=experiment_config, callbacks=[budget])
+        setup_s = time.perf_counter() - start
+        stopped_by = "max_env_steps"
+        try:
+            experiment.run()
+        except BudgetReached:
+            stopped_by = "max_minutes"
+            experiment.close()
+        wall = time.perf_counter() - start
+        stats = {"algorithm": config.algorithm, "env_id": config.env_id, "seed": config.seed,
+                 "stopped_by": stopped_by, "env_steps": int(experiment.total_frames),
+                 "iterations": len(budget.rows), "wall_s": wall, "setup_s": setup_s,
+                 "env_steps_per_s": experiment.total_frames / max(wall - setup_s, 1e-9),
+                 "max_env_steps": config.max_env_steps, "max_minutes": config.max_minutes,
+                 "env_overrides": dict(config.env),
+                 "torch_threads": 1, "command": command(config)}
+        export_policy(experiment, out_dir / "checkpoint.pt", algorithm=config.algorithm,
+                      env_id=config.env_id, seed=config.seed, stats=stats)
+    finally:
+        torch.set_num_threads(threads)
+    atomic_write_text(out_dir / "curve.csv", _curve(experiment.folder_name, budget.rows))
+    stats["config"] = {"experiment": _plain(experiment_config.__dict__),
+                       "algorithm": _plain(algorithm.__dict__), "model": _plain(model.__dict__),
+                       "critic_model": _plain(critic.__dict__)}
+    stats["versions"] = _versions()
+    atomic_write_text(out_dir / "train.json", json.dumps(stats, indent=2) + "\n")
+    return Trained(stats, experiment)
+
+
+def command(config: TrainConfig) -> str:
+    """The command line of a run (``experiment`` fields, which it cannot carry, appended)."""
+    minutes = 0 if config.max_minutes is None else config.max_minutes
+    extra = "".join(f" ({what} overrides {dict(given)})" for what, given in
+                    (("octobench.make", config.env), ("ExperimentConfig", config.experiment)) if given)
+    return (f"python -m octobench.integrations.benchmarl --algorithm {config.algorithm} --task "
+            f"{config.env_id} --seed {config.seed} --max-env-steps {config.max_env_steps} "
+            f"--max-minutes {minutes:g}{extra}")
+
+
+def _plain(values: Mapping[str, Any]) -> dict:
+    """A config's fields as JSON (classes by their qualified name)."""
+    def one(v: Any) -> Any:
+        if isinstance(v, type):
+            return f"{v.__module__}.{v.__qualname__}"
+        return v if isinstance(v, (int, float, str, bool, type(None))) else \
+            [one(x) for x in v] if isinstance(v, (list, tuple)) else str(v)
+    return {k: one(v) for k, v in values.items() if not k.startswith("_")}
+
+
+def _versions() -> dict[str, str]:
+    import importlib.metadata
+
+    return {name: importlib.metadata.version(name) for name in ("benchmarl", "torchrl", "tensordict",
+                                                              "torch", "octobench")}
+
+
+#: BenchMARL's CSV scalars also written under octobench's curve names (bench_commands.binned_curves).
+CURVE_ALIASES = {"collection_reward_episode_reward_mean": "mean_reward",
+                 "collection_octobench_food_collected_pct": "food_collected_pct",
+                 "collection_octobench_net_energy": "net_energy"}
+
+
+def _curve(experiment_folder: Path, rows: list[dict]) -> str:
+    """``curve.csv``: every BenchMARL CSV scalar (``<folder>/<name>/scalars/*.csv``, lines
+    ``iteration,value``) and our per-iteration env steps and wall time, long format."""
+    import pandas as pd
+
+    env_steps = {r["step"]: r["env_steps"] for r in rows}
+    frames = [pd.DataFrame([{"step": r["step"], "metric": m, "value": r[m]} for r in rows
+                            for m in ("wall_s", "iteration_s")], columns=["step", "metric", "value"])]
+    for path in sorted(Path(experiment_folder).glob("*/scalars/*.csv")):
+        for name in (path.stem, CURVE_ALIASES.get(path.stem)):
+            if name is not None:
+                frame = pd.read_csv(path, header=None, names=["step", "value"])
+                frames.append(frame.assign(metric=name)[["step", "metric", "value"]])
+    curve = pd.concat(frames, ignore_index=True)
+    curve = curve[curve["step"].isin(env_steps)]  # an iteration cut short by the budget logs no row
+    curve.insert(1, "env_steps", curve["step"].map(env_steps).astype(int))
+    return curve.sort_values(["step", "metric"], kind="stable").to_csv(index=False)
+
+
+def export_policy(experiment: Any, path: Path, *, algorithm: str, env_id: str, seed: int,
+                  stats: Mapping[str, Any]) -> Path:
+    """Write the experiment's actor as a plain-torch checkpoint (no BenchMARL needed to load):
+    one ``nn.Sequential`` state dict (``0.weight``, ``0.bias``, ``2.weight``, ...: Linear layers,
+    the activation between them) per distinct network, one if the arms share parameters, else
+    one per arm, with the layer sizes, the activation's ``torch.nn`` class name, the output
+    (``logits`` or ``action_value``: the greedy action is the argmax) and the run's identity."""
+    import torch
+    from benchmarl.models import Mlp
+
+    models = [m for m in experiment.policy.modules() if isinstance(m, Mlp)]
+    if len(models) != 1:
+        raise ValueError(f"expected one MLP actor in the policy, found {len(models)}")
+    config = experiment.model_config
+    if config.layer_class is not torch.nn.Linear or config.norm_class is not None \
+            or config.activation_kwargs:
+        raise ValueError("export_policy supports plain MLPs (Linear layers, no norm layers, an "
+                         "activation without arguments)")
+    multi = models[0].mlp
+    linear = [m for m in multi.get_stateful_net(copy=True).modules() if isinstance(m, torch.nn.Linear)]
+    nets = 1 if multi.share_params else multi.n_agents
+    state_dicts = []
+    for a in range(nets):
+        state = {}
+        for j, layer in enumerate(linear):
+            weight, bias = layer.weight.detach(), layer.bias.detach()
+            state[f"{2 * j}.weight"] = (weight if multi.share_params else weight[a]).clone()
+            state[f"{2 * j}.bias"] = (bias if multi.share_params else bias[a]).clone()
+        state_dicts.append(state)
+    sizes = [linear[0].in_features, *(layer.out_features for layer in linear)]
+    payload = {"format_version": FORMAT_VERSION, "kind": CHECKPOINT_KIND, "algorithm": algorithm,
+               "env_id": env_id, "seed": seed, "env_steps": int(stats["env_steps"]),
+               "output": OUTPUTS[algorithm], "layer_sizes": sizes,
+               "activation": config.activation_class.__name__, "share_params": multi.share_params,
+               "n_agents": multi.n_agents, "actor_state_dicts": state_dicts, "stats": dict(stats)}
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def ship(out_dir: Path, algorithm: str, env_id: str, seed: int) -> Path:
+    """Copy a run's checkpoint, ``train.json`` and ``curve.csv`` to the baseline
+    ``benchmarl-<algorithm>``'s ``seed_<s>.pt``, ``.json`` and ``.curves.csv``."""
+    from octobench.bench.baselines import baseline
+
+    target = baseline(f"benchmarl-{algorithm}").checkpoint_path(env_id, seed)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(target, (out_dir / "checkpoint.pt").read_bytes())
+    atomic_write_text(target.with_suffix(".json"), (out_dir / "train.json").read_text())
+    atomic_write_text(target.with_name(f"seed_{seed}.curves.csv"), (out_dir / "curve.csv").read_text())
+    return target
+
+
+def _env_id(task: str) -> str:
+    env_id = task if task.startswith("octobench/") else f"octobench/{task}"
+    octobench.envs.spec(env_id)  # KeyError naming the registered ids
+    return env_id
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m octobench.integrations.benchmarl",
+                                     description="Train a BenchMARL algorithm on an octobench id.")
+    parser.add_argument("--algorithm", required=True, choices=ALGORITHMS)
+    parser.add_argument("--task", required=True, help="an id, with or without 'octobench/'")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--max-env-steps", type=int, default=MAX_ENV_STEPS)
+    parser.add_argument("--max-minutes", type=float, default=MAX_MINUTES,
+                        help="wall-clock budget (0: none)")
+    parser.add_argument("--out", type=Path, help="default results/benchmarl/<algorithm>-<env>-seed<s>")
+    parser.add_argument("--ship", action="store_true",
+                        help="copy the result into the benchmarl-<algorithm> baseline's checkpoints")
+    args = parser.parse_args(argv)
+    env_id = _env_id(args.task)
+    config = TrainConfig(algorithm=args.algorithm, env_id=env_id, seed=args.seed,
+                         max_env_steps=args.max_env_steps, max_minutes=args.max_minutes or None)
+    out = args.out or Path("results/benchmarl") / f"{args.algorithm}-{env_id.split('/')[-1]}-seed{args.seed}"
+    stats = train(config, out).stats
+    print(f"{args.algorithm} on {env_id} seed {args.seed}: {stats['env_steps']} env steps in "
+          f"{stats['iterations']} iterations, {stats['wall_s']:.0f} s, stopped by "
+          f"{stats['stopped_by']}; wrote {out}")
+    if args.ship:
+        print(f"shipped {ship(out, args.algorithm, env_id, args.seed)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,145 @@
+"""BenchMARL on octobench (``octobench.integrations.benchmarl``) and the baselines that load its
+exported actors with plain torch (``baselines/benchmarl_policy.py``).
+
+One real MAPPO iteration (60 env steps; and one of QMIX, one network per arm) trains, exports,
+loads through the registry's builder and is evaluated by octobench; the loaded actor must give
+BenchMARL's own logits (Q-values) and deterministic actions.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+import octobench
+import octobench.envs
+from baselines.benchmarl_policy import BenchmarlPolicy
+from octobench.bench.baselines import baseline
+from octobench.envs import EnvInfo, EnvSpec
+
+pytest.importorskip("benchmarl", reason="BenchMARL is not installed (benchmarl extra)")
+pytestmark = [pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested:UserWarning"),
+              pytest.mark.filterwarnings("ignore::DeprecationWarning"),
+              pytest.mark.filterwarnings("ignore:No episode terminated:UserWarning")]
+
+from octobench.integrations import benchmarl as bm  # noqa: E402
+
+ENV_ID = "octobench/forage-2arm-v0"
+#: One tiny iteration: 2 envs x 30 steps, one minibatch pass (QMIX: one optimizer step); episodes
+#: of 20 steps end in it.
+TINY = {"on_policy_collected_frames_per_batch": 60, "on_policy_n_envs_per_worker": 2,
+        "on_policy_n_minibatch_iters": 1, "on_policy_minibatch_size": 60,
+        "off_policy_collected_frames_per_batch": 60, "off_policy_n_envs_per_worker": 2,
+        "off_policy_n_optimizer_steps": 1, "off_policy_train_batch_size": 60}
+EXTRA = "pip install 'octobench[benchmarl]'"
+
+
+class Recorder:
+    """Passes ``act`` through and keeps every observation batch and its actions."""
+
+    def __init__(self, policy) -> None:
+        self.policy, self.calls = policy, []
+
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        actions = self.policy.act(observations)
+        self.calls.append((observations.copy(), actions))
+        return actions
+
+
+@pytest.mark.parametrize(("algorithm", "shared"), [("mappo", True), ("qmix", False)])
+def test_one_iteration_exports_an_actor_that_octobench_evaluates(tmp_path, algorithm, shared):
+    """MAPPO with BenchMARL's defaults (one actor for all arms) and QMIX with one network per arm."""
+    from tensordict import TensorDict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    config = bm.TrainConfig(algorithm=algorithm, env_id=ENV_ID, seed=0, max_env_steps=60,
+                            max_minutes=None, env={"max_cycles": 20},
+                            experiment={**TINY, "share_policy_params": shared})
+    trained = bm.train(config, tmp_path)
+    stats = json.loads((tmp_path / "train.json").read_text())
+    assert stats["stopped_by"] == "max_env_steps" and stats["env_steps"] == 60
+    assert stats["iterations"] == 1 and stats["config"]["model"]["num_cells"] == [256, 256]
+    curve = (tmp_path / "curve.csv").read_text().splitlines()
+    assert curve[0] == "step,env_steps,metric,value"
+    logged = {line.split(",")[2] for line in curve[1:] if line.startswith("0,60,")}
+    assert {"mean_reward", "food_collected_pct", "net_energy", "wall_s"} <= logged
+
+    name = f"benchmarl-{algorithm}"
+    policy = baseline(name).build(EnvInfo.of(ENV_ID), tmp_path / "checkpoint.pt", 0)
+    assert len(policy.nets) == (1 if shared else 2)
+    recorder = Recorder(policy)
+    records = octobench.evaluate(recorder, ENV_ID, episodes=2, name=name)
+    assert set(records["episode_seed"]) == {0, 1} and len(recorder.calls) > 1
+    observations = np.concatenate([obs for obs, _ in recorder.calls])
+    actions = np.concatenate([a for _, a in recorder.calls])
+    assert actions.dtype == np.int64 and actions.shape == observations.shape[:2]
+    assert set(np.unique(actions)) <= {0, 1}
+
+    # BenchMARL's own deterministic policy on the same observations: the same logits (Q-values)
+    # and argmax actions (what the registered QMIX acts; MAPPO samples from those logits).
+    td = TensorDict({"arm": TensorDict({"observation": torch.from_numpy(observations)},
+                                       batch_size=observations.shape[:2])},
+                    batch_size=observations.shape[:1])
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        out = trained.experiment.policy(td)
+    output = "logits" if algorithm == "mappo" else "action_value"
+    torch.testing.assert_close(policy.outputs(observations), out["arm", output], rtol=0, atol=1e-6)
+    greedy = BenchmarlPolicy(tmp_path / "checkpoint.pt", ENV_ID, deterministic=True)
+    np.testing.assert_array_equal(greedy.act(observations), out["arm", "action"].numpy())
+    assert policy.deterministic == (algorithm == "qmix")
+    if algorithm == "qmix":
+        np.testing.assert_array_equal(actions, out["arm", "action"].numpy())
+
+
+def test_tasks_cover_every_hierarchical_id_also_one_registered_later(monkeypatch):
+    later = "octobench/forage-8arm-v0"
+    monkeypatch.setitem(octobench.envs.REGISTRY, later, EnvSpec(
+        later, "4arm", config_overrides={"arm_directions_deg": tuple(range(0, 360, 45))}))
+    names = {member.name for member in bm.task_enum()}
+    assert {"FORAGE_1ARM_V0", "FORAGE_2ARM_V0", "FORAGE_4ARM_V0", "FORAGE_8ARM_V0"} <= names
+    assert "FORAGE_1ARM_E2E_V0" not in names
+    task = bm.task_enum().FORAGE_8ARM_V0.get_task()
+    make_env = task.get_env_fun(num_envs=2, continuous_actions=False, seed=3, device="cpu")
+    first, second = make_env(), make_env()
+    assert task.group_map(first) == {"arm": [f"arm_{i}" for i in range(8)]}
+    assert "state" in task.state_spec(first).keys() and task.max_steps(first) > 0
+    # each copy draws its own episodes
+    assert not torch.equal(first.reset()["arm", "observation"], second.reset()["arm", "observation"])
+    with pytest.raises(ValueError, match="not a hierarchical id"):
+        bm.make_task("octobench/forage-1arm-e2e-v0")
+
+
+def test_a_missing_extra_names_it(monkeypatch):
+    monkeypatch.setitem(sys.modules, "benchmarl", None)  # import benchmarl raises ImportError
+    with pytest.raises(ImportError, match=EXTRA.replace("[", r"\[").replace("]", r"\]")):
+        bm.make_task(ENV_ID)
+    with pytest.raises(ImportError, match="octobench\\[benchmarl\\]"):
+        bm.main(["--algorithm", "mappo", "--task", "forage-2arm-v0", "--out", "unused"])
+
+
+def test_a_corrupt_checkpoint_is_named(tmp_path):
+    path = tmp_path / "seed_0.pt"
+    path.write_bytes(b"not a torch file")
+    spec = baseline("benchmarl-qmix")
+    with pytest.raises(ValueError, match=f"{path}.*corrupt"):
+        spec.build(EnvInfo.of(ENV_ID), path, 0)
+    torch.save({"format_version": 1, "kind": "something-else"}, path)
+    with pytest.raises(ValueError, match=f"{path}.*BenchMARL policy checkpoint"):
+        spec.build(EnvInfo.of(ENV_ID), path, 0)
+
+
+def test_supports_only_ids_whose_checkpoint_env_has_shipped_checkpoints(tmp_path):
+    from baselines import benchmarl_policy
+
+    def supports(env_id: str) -> bool:
+        return benchmarl_policy.supports("benchmarl-ippo", tmp_path, EnvInfo.of(env_id))
+
+    assert not supports(ENV_ID)
+    (tmp_path / "benchmarl-ippo" / "forage-2arm-v0").mkdir(parents=True)
+    (tmp_path / "benchmarl-ippo" / "forage-2arm-v0" / "seed_0.pt").write_bytes(b"")
+    assert supports(ENV_ID) and supports("octobench/forage-2arm-dynamic-v0")
+    assert not supports("octobench/forage-4arm-v0") and not supports("octobench/forage-1arm-e2e-v0")
