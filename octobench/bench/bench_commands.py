@@ -21,6 +21,7 @@ from octobench.bench.baselines import baseline, env_name, registered, train_comm
 from octobench.bench.executors import Executor
 from octobench.bench.leaderboard import compare_rows, leaderboard_rows, update_leaderboard
 from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, long_format
+from octobench.bench.normalised import add_normalised, normalisation_note
 from octobench.bench.results import EpisodeStore, export_marl_eval, read_manifest
 from octobench.bench.runner import BenchConfig, eval_unit, evaluate, run_bench
 from octobench.envs import EnvInfo
@@ -39,12 +40,15 @@ def _run_dir(run_id: str, root: Path = RESULTS) -> Path:
 
 
 def format_tables(df: pd.DataFrame) -> str:
-    """Per env id: the episode table (median [IQR]) and, for trained policies, the seed table."""
+    """Per env id: the episode table (median [IQR]) and, for trained policies, the seed table;
+    with the oracle-normalised scores where the id has a reference (:mod:`~octobench.bench.normalised`)."""
+    df = add_normalised(df)
     summary = tables.episode_summary(df)
     seeds = tables.seed_summary(df)
     out = []
     for env_id in sorted(df["env_id"].unique()):
         out.append(f"\n## {env_id}\n")
+        out.append(f"normalised by: {normalisation_note([str(env_id)])}\n")
         out.append(tables.format_table(summary, env_id))
         if summary[summary["env_id"] == env_id]["metric"].isin(OBSTACLE_METRIC_NAMES).any():
             out.append("\narm-obstacle encounters per episode (motor steps that touched an "
@@ -54,7 +58,7 @@ def format_tables(df: pd.DataFrame) -> str:
             out.append(tables.markdown_table(tables.obstacle_totals(df, env_id)))
         rows = seeds[seeds["env_id"] == env_id] if len(seeds) else seeds
         if len(rows):
-            rows = rows[rows["metric"].isin(["food_collected_pct", "net_energy"])]
+            rows = rows[rows["metric"].isin(tables.SEED_TABLE_METRICS)]
             out.append("\nover training seeds (mean and IQM of per-seed means, 95% bootstrap CI):\n")
             out.append(tables.markdown_table(rows.round(3)))
     return "\n".join(out)
@@ -184,7 +188,7 @@ def training_curves(trainings: list[dict], run_dir: Path) -> pd.DataFrame:
 
 def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path = LEADERBOARDS) -> str:
     run_dir = _run_dir(run_id, root)
-    rows = leaderboard_rows(EpisodeStore(run_dir).frame(), read_manifest(run_dir))
+    rows = leaderboard_rows(add_normalised(EpisodeStore(run_dir).frame()), read_manifest(run_dir))
     paths = update_leaderboard(directory, rows)
     return "\n".join(f"wrote {p} and {p.with_suffix('.md')}" for p in paths)
 
@@ -199,7 +203,7 @@ def leaderboard_compare(run_id: str, root: Path = RESULTS, directory: Path = LEA
         return (f"run {run_id} holds no outside policy (its policies: {sorted(set(df['policy']))}, "
                 f"all registered baselines); put one in with `octobench eval module:factory ID "
                 f"--run-id {run_id}` or `octobench bench --policies module:factory --run-id ...`")
-    rows = leaderboard_rows(df[df["policy"].isin(outside)], read_manifest(run_dir))
+    rows = leaderboard_rows(add_normalised(df[df["policy"].isin(outside)]), read_manifest(run_dir))
     return compare_rows(rows, directory, run_id)
 
 

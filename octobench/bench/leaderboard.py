@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from octobench.bench.metrics import LONG_COLUMNS, shown_in
+from octobench.bench.normalised import normalisation_note
 from octobench.bench.tables import episode_summary, format_iqr, markdown_table, seed_summary
 from octobench.files import atomic_write_text
 
@@ -152,6 +153,9 @@ def render_markdown(board: pd.DataFrame, env_id: str) -> str:
     return (f"# Leaderboard: {env_id}\n\n"
             f"Ranked by {RANK_BY} (higher is better). Median [q25, q75] over all evaluation episodes; "
             "IQM [95% stratified-bootstrap CI] over training seeds of per-seed means. "
+            "food_vs_oracle_pct: % of the episode's oracle food bound; net_energy_normalised: "
+            "random = 0, oracle = 1 (docs/protocol.md 8.1). Normalised by: "
+            f"{normalisation_note([env_id])}. "
             f"Generated from `{leaderboard_file('.', env_id).name}`; provenance in "
             "`results/<run_id>/manifest.json`.\n\n"
             f"{markdown_table(table)}\n")

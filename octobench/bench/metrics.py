@@ -70,6 +70,9 @@ class Metric:
             ``obstacle``, the obstacle envs only), and only in records made since it was added:
             optional, each on its own (older records, the references of ``octobench check`` and
             the committed runs lack it; :data:`DYNAMIC_METRICS`).
+        derived: not in the records: computed from them and the oracle references by
+            :func:`octobench.bench.normalised.add_normalised` for the tables and leaderboards
+            (``formula`` is not used; :data:`DERIVED_METRICS`).
     """
 
     name: str
@@ -81,29 +84,40 @@ class Metric:
     tolerance: tuple[float, float] | None = None
     obstacle: bool = False
     dynamic: bool = False
+    derived: bool = False
+
+
+def _derived(e: EpisodeStats) -> float:
+    raise TypeError("a derived metric has no formula over one episode's stats (Metric.derived)")
 
 
 METRICS_DECLARED: tuple[Metric, ...] = (
     Metric("net_energy", "gamma x food collected - muscle energy spent (energy units)", True,
            lambda e: net_energy(e.food_collected, e.muscle_energy, e.gamma),
-           {"table": 1, "leaderboard": 1, "seeds": 1, "box": 0}, "net energy", FLOAT),
+           {"table": 2, "leaderboard": 2, "seeds": 2, "box": 0}, "net energy", FLOAT),
     Metric("food_collected", "food items collected in the episode (count)", True,
            lambda e: int(e.food_collected)),
     Metric("food_collected_pct", "food items collected, % of the items in the scenario", True,
            lambda e: 100.0 * e.food_collected / e.n_food,
            {"table": 0, "leaderboard": 0, "seeds": 0, "box": 3}, "% food collected", EXACT),
+    Metric("food_vs_oracle_pct", "food items collected, % of the episode's oracle food bound "
+           "(docs/protocol.md 8.1)", True, _derived, {"table": 1, "leaderboard": 1, "seeds": 1},
+           "% of the oracle's food", derived=True),
+    Metric("net_energy_normalised", "net energy on the id's scale random = 0, oracle = 1 "
+           "(docs/protocol.md 8.1)", True, _derived, {"table": 3, "leaderboard": 3, "seeds": 3},
+           "normalised net energy", derived=True),
     Metric("steps", "decision steps until the episode ended", False, lambda e: int(e.steps),
            tolerance=EXACT),
     Metric("steps_per_food", "steps / food collected; NaN when nothing was collected", False,
-           lambda e: _per_food(e.steps, e), {"table": 2, "leaderboard": 2, "box": 1},
+           lambda e: _per_food(e.steps, e), {"table": 4, "leaderboard": 4, "box": 1},
            "steps per food", EXACT),
     Metric("crawl_steps", "decision steps in which some arm crawled", False,
            lambda e: int(e.crawl_steps), tolerance=EXACT),
     Metric("crawl_steps_per_food", "crawl steps / food collected; NaN when nothing was collected",
-           False, lambda e: _per_food(e.crawl_steps, e), {"table": 3, "leaderboard": 3, "box": 2},
+           False, lambda e: _per_food(e.crawl_steps, e), {"table": 5, "leaderboard": 5, "box": 2},
            "crawl steps per food"),
     Metric("muscle_energy", "muscle energy spent over the episode (energy units)", False,
-           lambda e: float(e.muscle_energy), {"leaderboard": 4}, tolerance=FLOAT),
+           lambda e: float(e.muscle_energy), {"leaderboard": 6}, tolerance=FLOAT),
     Metric("return", "undiscounted sum of team rewards", True, lambda e: float(e.ret),
            tolerance=FLOAT),
     Metric("wall_time_s", "wall-clock time of the episode (s)", False,
@@ -122,7 +136,9 @@ METRICS_DECLARED: tuple[Metric, ...] = (
            lambda e: int(e.stuck_final_shape), obstacle=True, dynamic=True),
 )
 METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED
-                                    if not (m.obstacle or m.dynamic))
+                                    if not (m.obstacle or m.dynamic or m.derived))
+#: Metrics computed from the records for the tables and leaderboards (:attr:`Metric.derived`).
+DERIVED_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS_DECLARED if m.derived)
 #: Metrics every record of an obstacle env holds (docs/model.md 6); a record holds all or none.
 OBSTACLE_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED
                                              if m.obstacle and not m.dynamic)
@@ -195,9 +211,9 @@ def episode_metrics(
                          float(ret), float(wall_time_s), int(n_food), float(gamma),
                          *(int(n) for n in obstacles if n is not None),
                          **{k: int(v) for k, v in dynamic_counts.items()})
-    declared = [m for m in METRICS_DECLARED if not (m.obstacle or m.dynamic)
-                or (m in OBSTACLE_METRICS and obstacles[0] is not None)
-                or m.name in dynamic_counts]
+    declared = [*METRICS, *(m for m in METRICS_DECLARED
+                            if (m in OBSTACLE_METRICS and obstacles[0] is not None)
+                            or m.name in dynamic_counts)]
     return {m.name: m.formula(stats) for m in declared}
 
 
@@ -238,7 +254,7 @@ def _metric_order(column: pd.Series) -> pd.Series:
     if column.name != "metric":
         return column
     order = {name: i for i, name in enumerate((*METRIC_NAMES, *OBSTACLE_METRIC_NAMES,
-                                               *DYNAMIC_METRIC_NAMES))}
+                                               *DYNAMIC_METRIC_NAMES, *DERIVED_METRIC_NAMES))}
     return column.map(lambda m: order.get(m, len(order)))
 
 

@@ -16,6 +16,8 @@ from octobench.bench.metrics import LONG_COLUMNS, METRICS_DECLARED, OBSTACLE_MET
 from octobench.bench.stats import iqm, mean, stratified_bootstrap_ci
 
 TABLE_METRICS: tuple[str, ...] = shown_in("table")
+#: The metrics of the tables over training seeds (the leaderboards' IQM columns).
+SEED_TABLE_METRICS: tuple[str, ...] = shown_in("seeds")
 #: The distinct stuck reaches of :func:`obstacle_totals`: the optional metrics of obstacle envs.
 STUCK_METRICS: tuple[str, ...] = tuple(m.name for m in METRICS_DECLARED if m.obstacle and m.dynamic)
 EPISODE_SUMMARY_COLUMNS: tuple[str, ...] = (
@@ -131,11 +133,14 @@ def _numeric_cell(text: str) -> bool:
 
 def format_table(summary: pd.DataFrame, env_id: str, metrics: Sequence[str] = TABLE_METRICS,
                  digits: int = 4) -> str:
-    """One row per policy of `env_id` from an `episode_summary`, each metric as 'median [q25, q75]'."""
+    """One row per policy of `env_id` from an `episode_summary`, each metric as 'median [q25, q75]';
+    a metric no policy has there (the normalised scores of an id without an oracle reference) is
+    left out."""
     sub = summary[summary["env_id"] == env_id]
     if sub.empty:
         known = sorted(summary["env_id"].unique())
         raise ValueError(f"summary has no rows for env_id {env_id!r} (has {known})")
+    metrics = [m for m in metrics if (sub["metric"] == m).any()]
     policies = list(dict.fromkeys(sub["policy"]))
     table = pd.DataFrame({"policy": policies})
     for metric in metrics:

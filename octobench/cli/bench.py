@@ -1,6 +1,7 @@
-"""``octobench bench``, ``train``, ``eval``, ``table``, ``plot``, ``leaderboard update|compare``
-and ``check``: the benchmark (octobench.bench) from the command line. Each handler turns its
-arguments into one typed call and prints what it returns; a user error exits with its message."""
+"""``octobench bench``, ``train``, ``eval``, ``table``, ``plot``, ``leaderboard update|compare``,
+``oracle build|show`` and ``check``: the benchmark (octobench.bench) from the command line. Each
+handler turns its arguments into one typed call and prints what it returns; a user error exits
+with its message."""
 
 from __future__ import annotations
 
@@ -120,6 +121,19 @@ def _leaderboard(args: argparse.Namespace) -> None:
         print((leaderboard_compare if args.action == "compare" else leaderboard_update)(args.run))
 
 
+def _oracle(args: argparse.Namespace) -> None:
+    from octobench.bench.normalised import reference
+    from octobench.bench.oracle import reference_summary, write_reference
+
+    with _user_errors():
+        if args.action == "build":
+            print("\n".join(write_reference(env_id, args.episodes) for env_id in args.env))
+            return
+        for env_id in args.env:
+            table = reference(env_id)
+            print(f"{env_id}: no oracle reference" if table is None else reference_summary(table))
+
+
 def _check(args: argparse.Namespace) -> None:
     from octobench.bench.check import check, parse_overrides
 
@@ -200,6 +214,12 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("action", choices=["update", "compare"])
     sub.add_argument("run", metavar="RUN")
     sub.set_defaults(handler=_leaderboard)
+    sub = commands.add_parser("oracle", help="build: the oracle reference of static ids "
+                              "(octobench/data/oracle/); show: the reference an id uses")
+    sub.add_argument("action", choices=["build", "show"])
+    sub.add_argument("--env", nargs="+", required=True, metavar="ID")
+    sub.add_argument("--episodes", type=int, default=100, help="build: episode seeds 0..N-1")
+    sub.set_defaults(handler=_oracle)
     sub = commands.add_parser("check", help="re-evaluate shipped baselines against the references")
     sub.add_argument("--update", action="store_true", help="rewrite the reference values")
     sub.add_argument("--only", nargs="+", metavar="UNIT",

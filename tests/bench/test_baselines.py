@@ -21,7 +21,8 @@ from octobench.bench.outside import resolve
 
 ONE = "octobench/forage-1arm-v0"
 OCTOBENCH_BASELINES = ["random", "greedy", "q-policy", "ppo-central", "ppo-decentral", "e2e",
-                       "ppo-central-obstacles", "ppo-decentral-obstacles"]
+                       "ppo-central-obstacles", "ppo-decentral-obstacles", "benchmarl-mappo",
+                       "benchmarl-ippo", "benchmarl-qmix"]
 
 
 class CrawlPolicy:

@@ -97,14 +97,20 @@ def test_long_format_of_nothing_is_empty_with_columns():
 def test_every_view_derives_its_metrics_from_the_declarations():
     from octobench.bench import check, metrics, plots, tables
 
-    # the lists the views had before they were derived (their outputs must not change)
-    assert tables.TABLE_METRICS == ("food_collected_pct", "net_energy", "steps_per_food",
+    # the lists the views had before they were derived, with the oracle-normalised scores each
+    # beside its raw metric (issue 17)
+    assert tables.TABLE_METRICS == ("food_collected_pct", "food_vs_oracle_pct", "net_energy",
+                                    "net_energy_normalised", "steps_per_food",
                                     "crawl_steps_per_food")
     assert plots.BOX_METRICS == ("net_energy", "steps_per_food", "crawl_steps_per_food",
                                  "food_collected_pct")
-    assert metrics.shown_in("leaderboard") == ("food_collected_pct", "net_energy", "steps_per_food",
-                                               "crawl_steps_per_food", "muscle_energy")
-    assert metrics.shown_in("seeds") == ("food_collected_pct", "net_energy")
+    assert metrics.shown_in("leaderboard") == (
+        "food_collected_pct", "food_vs_oracle_pct", "net_energy", "net_energy_normalised",
+        "steps_per_food", "crawl_steps_per_food", "muscle_energy")
+    assert metrics.shown_in("seeds") == ("food_collected_pct", "food_vs_oracle_pct", "net_energy",
+                                         "net_energy_normalised")
+    # derived metrics are never record keys
+    assert not set(metrics.DERIVED_METRIC_NAMES) & set(metrics.RECORD_KEYS)
     assert set(check.CHECKED) == {m.name for m in metrics.METRICS if m.tolerance is not None}
     assert {m.name for m in metrics.METRICS_DECLARED if m.tolerance is not None} <= set(check.TOLERANCES)
     with pytest.raises(ValueError, match="view 'poster'"):
