@@ -61,6 +61,7 @@ from pathlib import Path
 from typing import Any
 
 import octobench.envs
+from octobench.bench.results import git_info
 from octobench.files import atomic_write_bytes, atomic_write_text
 
 EXTRA = "pip install 'octobench[benchmarl]'"
@@ -213,6 +214,7 @@ def train(config: TrainConfig, out_dir: Path) -> Trained:
                        "algorithm": _plain(algorithm.__dict__), "model": _plain(model.__dict__),
                        "critic_model": _plain(critic.__dict__)}
     stats["versions"] = _versions()
+    stats["git"] = git_info()  # the commit the run trained at, and whether the tree was dirty
     atomic_write_text(out_dir / "train.json", json.dumps(stats, indent=2) + "\n")
     return Trained(stats, experiment)
 
