@@ -70,12 +70,15 @@ SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
                                                     "team_reward": True},
 }
 # The obstacle-trained track (baselines.registry.OBSTACLE_TRACK) and 8 arms train with their kind's
-# 4-arm settings, the sparse 2-arm tier with its 2-arm settings (none tuned for them).
+# 4-arm settings, the sparse 2-arm tier with its 2-arm settings; ppo-decentral there also on the
+# team reward, which its own share trains to idle (docs/experiments.md, "A tier with headroom").
 for _kind in ("ppo-central", "ppo-decentral"):
     for _env_id, _like in (("octobench/forage-4arm-obstacles-static-v1", "octobench/forage-4arm-v0"),
                            ("octobench/forage-8arm-v0", "octobench/forage-4arm-v0"),
                            ("octobench/forage-2arm-sparse-v0", "octobench/forage-2arm-v0")):
         SCENARIO_SETTINGS[(_kind, _env_id)] = SCENARIO_SETTINGS[(_kind, _like)]
+SCENARIO_SETTINGS[("ppo-decentral", "octobench/forage-2arm-sparse-v0")] = {
+    **SCENARIO_SETTINGS[("ppo-decentral", "octobench/forage-2arm-v0")], "team_reward": True}
 
 
 @dataclass(frozen=True)
