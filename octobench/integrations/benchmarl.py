@@ -177,6 +177,7 @@ def train(config: TrainConfig, out_dir: Path) -> Trained:
 
     from octobench.integrations.benchmarl_task import BudgetCallback, BudgetReached
 
+    git = git_info()  # the commit the run trains at, and whether the tree is dirty, before it writes
     out_dir = Path(out_dir)
     folder = out_dir / "benchmarl"
     shutil.rmtree(folder, ignore_errors=True)  # one run per directory
@@ -214,7 +215,7 @@ def train(config: TrainConfig, out_dir: Path) -> Trained:
                        "algorithm": _plain(algorithm.__dict__), "model": _plain(model.__dict__),
                        "critic_model": _plain(critic.__dict__)}
     stats["versions"] = _versions()
-    stats["git"] = git_info()  # the commit the run trained at, and whether the tree was dirty
+    stats["git"] = git
     atomic_write_text(out_dir / "train.json", json.dumps(stats, indent=2) + "\n")
     return Trained(stats, experiment)
 
