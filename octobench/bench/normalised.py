@@ -21,6 +21,7 @@ get no normalised values.
 from __future__ import annotations
 
 import functools
+import importlib.resources
 from pathlib import Path
 
 import numpy as np
@@ -28,12 +29,20 @@ import pandas as pd
 
 import octobench.envs
 from octobench.bench.metrics import DERIVED_METRIC_NAMES, KEY_COLUMNS, LONG_COLUMNS, sort_long
-from octobench.bench.oracle import REFERENCE_COLUMNS, reference_path
 
 #: The config fields that decide an episode's food and how it is scored.
 FOOD_FIELDS = ("arm_directions_deg", "n_food", "food_layout", "band_length", "arena", "start",
                "max_steps", "gamma", "crawl_energy", "capture_radius", "plane_tolerance", "arm")
 NORMALISED_METRICS = DERIVED_METRIC_NAMES
+#: The columns of a shipped reference (``octobench oracle build``, :mod:`octobench.bench.oracle`).
+REFERENCE_COLUMNS = ("env_id", "episode_seed", "method", "exact", "food_bound", "coverable",
+                     "oracle_food", "oracle_net_energy", "random_net_energy")
+
+
+def reference_path(env_id: str) -> Path:
+    """Where the shipped reference table of ``env_id`` lives (it may not exist)."""
+    root = importlib.resources.files("octobench") / "data" / "oracle"
+    return Path(str(root / f"{env_id.replace('/', '__')}.csv"))
 
 
 def _food_key(env_id: str) -> tuple:

@@ -10,7 +10,6 @@ net-energy scale. The table is shipped as ``octobench/data/oracle/<id>.csv`` (co
 
 from __future__ import annotations
 
-import importlib.resources
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +17,7 @@ import pandas as pd
 from tqdm import tqdm
 
 import octobench.envs
+from octobench.bench.normalised import REFERENCE_COLUMNS, reference_path
 from octobench.bench.runner import evaluate_policy
 from octobench.files import atomic_write_text
 from octobench.tasks import net_energy
@@ -25,14 +25,6 @@ from octobench.tasks.oracle import OBJECTIVES, OraclePlan, plan
 
 #: The protocol's evaluation episodes (``octobench bench``'s default seeds 0-99).
 EPISODES = 100
-REFERENCE_COLUMNS = ("env_id", "episode_seed", "method", "exact", "food_bound", "coverable",
-                     "oracle_food", "oracle_net_energy", "random_net_energy")
-
-
-def reference_path(env_id: str) -> Path:
-    """Where the shipped reference table of ``env_id`` lives (it may not exist)."""
-    root = importlib.resources.files("octobench") / "data" / "oracle"
-    return Path(str(root / f"{env_id.replace('/', '__')}.csv"))
 
 
 def execute(env_id: str, seeds: list[int], plans: list[OraclePlan]) -> tuple[np.ndarray, np.ndarray]:

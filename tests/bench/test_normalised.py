@@ -9,8 +9,8 @@ import pytest
 
 from octobench.bench import normalised
 from octobench.bench.metrics import LONG_COLUMNS
-from octobench.bench.normalised import add_normalised, reference, reference_id
-from octobench.bench.oracle import oracle_episodes, reference_path
+from octobench.bench.normalised import add_normalised, reference, reference_id, reference_path
+from octobench.bench.oracle import oracle_episodes
 from octobench.bench.results import EpisodeStore
 
 REPO = Path(__file__).resolve().parents[2]
