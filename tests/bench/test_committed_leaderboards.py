@@ -14,7 +14,8 @@ BOARDS = sorted((ROOT / "leaderboards").glob("*.csv"))
 
 def test_the_benchmark_ids_have_leaderboards():
     names = {p.stem for p in BOARDS}
-    for env in ("forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0", "forage-1arm-e2e-v0"):
+    for env in ("forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0", "forage-1arm-e2e-v0",
+                "forage-8arm-v0", "forage-2arm-sparse-v0"):
         assert f"octobench__{env}" in names
 
 
