@@ -72,7 +72,7 @@ class Metric:
             the committed runs lack it; :data:`DYNAMIC_METRICS`).
         derived: not in the records: computed from them and the oracle references by
             :func:`octobench.bench.normalised.add_normalised` for the tables and leaderboards
-            (``formula`` is not used; :data:`DERIVED_METRICS`).
+            (``formula`` is not used; :data:`DERIVED_METRIC_NAMES`).
     """
 
     name: str

@@ -131,7 +131,7 @@ def _register_defaults() -> None:
         register(EnvSpec(f"octobench/forage-{arms}-v0", arms,
                          description=f"{arms[0]} arm(s), static physics (docs/protocol.md 5.2)"))
     register(EnvSpec("octobench/forage-2arm-sparse-v0", "2arm-sparse",
-                     description="2 arms, the same 20 items in the hexagon scaled by 2, static "
+                     description="2 arms, 20 items in the hexagon scaled by 2, static "
                                  "physics (docs/experiments.md, \"A tier with headroom\")"))
     for arms in ("1arm", "2arm", "4arm"):
         register(EnvSpec(f"octobench/forage-{arms}-dynamic-v0", arms,

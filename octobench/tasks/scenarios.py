@@ -58,7 +58,7 @@ def forage_2arm(**overrides: object) -> ForagingConfig:
 
 
 def forage_2arm_sparse(**overrides: object) -> ForagingConfig:
-    """:func:`forage_2arm` in the hexagon scaled by 2 (4 times the area, the same 20 items): the
+    """:func:`forage_2arm` in the hexagon scaled by 2 (4 times the area, still 20 items): the
     harder tier chosen by measurement (docs/experiments.md, "A tier with headroom")."""
     return forage_2arm(**{"arena": tuple((2.0 * x, 2.0 * z) for x, z in HEXAGON), **overrides})
 

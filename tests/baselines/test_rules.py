@@ -262,8 +262,11 @@ def test_compatible_four_arms_excludes_q_policy_and_e2e():
 
 
 def test_compatible_one_and_two_arms_include_q_policy():
-    for env_id in (ONE, TWO):
-        assert set(compatible(env_id)) == {"random", "greedy", "q-policy", "ppo-central", "ppo-decentral"}
+    rules_and_ppo = {"random", "greedy", "q-policy", "ppo-central", "ppo-decentral"}
+    assert set(compatible(ONE)) == rules_and_ppo
+    # 2 arms also has shipped BenchMARL checkpoints (those baselines support ids that have them)
+    assert set(compatible(TWO)) == rules_and_ppo | {"benchmarl-mappo", "benchmarl-ippo",
+                                                    "benchmarl-qmix"}
 
 
 def test_compatible_e2e_is_random_and_e2e_only():
@@ -286,5 +289,8 @@ def test_registry_builds_the_rule_policies(infos):
         baseline("ppo-central").build(infos[ONE], None, 0)
     trained = ["ppo-central", "ppo-decentral", "e2e", "ppo-central-obstacles",
                "ppo-decentral-obstacles"]
-    assert [n for n, s in registered().items() if s.trains] == trained
+    # the BenchMARL baselines are evaluated from checkpoints, trained outside `octobench train`
+    # (python -m octobench.integrations.benchmarl)
+    benchmarl = ["benchmarl-mappo", "benchmarl-ippo", "benchmarl-qmix"]
+    assert [n for n, s in registered().items() if s.trains] == trained + benchmarl
     assert [n for n, s in registered().items() if s.train is not None] == trained

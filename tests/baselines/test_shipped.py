@@ -1,4 +1,5 @@
-"""The shipped PPO checkpoints: loadable, described, and rebuilt by the command they record."""
+"""The shipped checkpoints (PPO and BenchMARL): loadable, described, and rebuilt by the command
+they record."""
 
 import dataclasses
 import json
@@ -11,9 +12,18 @@ from baselines.ppo import PPOConfig, PPOPolicy, load_checkpoint, train
 from baselines.registry import OBSTACLE_TRACK
 from octobench.bench.baselines import baseline, registered, train_command
 
-SHIPPED = [(name, path.parent.name, int(path.stem.split("_")[1]))
-           for name, spec in registered().items() if spec.trains
-           for path in sorted((CHECKPOINTS / name).glob("*/seed_*.pt"))]
+
+def _shipped(trained_here: bool) -> list[tuple[str, str, int]]:
+    """(name, env, seed) of the shipped checkpoints of the baselines `octobench train` trains
+    (PPO) or, with False, of those trained outside it (BenchMARL)."""
+    return [(name, path.parent.name, int(path.stem.split("_")[1]))
+            for name, spec in registered().items()
+            if spec.trains and (spec.train is not None) == trained_here
+            for path in sorted((CHECKPOINTS / name).glob("*/seed_*.pt"))]
+
+
+SHIPPED = _shipped(True)
+SHIPPED_BENCHMARL = _shipped(False)
 
 
 def checkpoint_path(name: str, env_id: str, seed: int):
@@ -29,8 +39,9 @@ def test_the_trained_baselines_ship_into_the_package_checkpoints():
 
 
 def test_every_trained_baseline_ships_three_seeds_per_supported_env():
-    expected = {"ppo-central": ["forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0"],
-                "ppo-decentral": ["forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0"],
+    static = ["forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0", "forage-8arm-v0",
+              "forage-2arm-sparse-v0"]
+    expected = {"ppo-central": static, "ppo-decentral": static,
                 "e2e": ["forage-1arm-e2e-v0"],
                 **dict.fromkeys(OBSTACLE_TRACK, ["forage-4arm-obstacles-static-v1"])}
     for name, envs in expected.items():
@@ -58,6 +69,26 @@ def test_a_shipped_checkpoint_records_the_command_that_rebuilds_it(name, env, se
     assert info["env_steps"] == config.iterations * config.num_envs * config.num_steps_per_env
     assert path.with_name(f"seed_{seed}.curves.csv").is_file()
     PPOPolicy(path, env_id)  # loads against its env
+
+
+@pytest.mark.parametrize(("name", "env", "seed"), SHIPPED_BENCHMARL)
+def test_a_shipped_benchmarl_checkpoint_records_its_command_budget_and_curve(name, env, seed):
+    from baselines.benchmarl_policy import BenchmarlPolicy
+
+    env_id = f"octobench/{env}"
+    path = checkpoint_path(name, env_id, seed)
+    info = json.loads(path.with_suffix(".json").read_text())
+    algorithm = name.removeprefix("benchmarl-")
+    assert info["command"].startswith(f"python -m octobench.integrations.benchmarl --algorithm "
+                                      f"{algorithm} --task {env_id} --seed {seed} ")
+    assert (info["algorithm"], info["env_id"], info["seed"]) == (algorithm, env_id, seed)
+    # stopped by the env-step budget (then it was reached) or by the clock (then it was not)
+    assert info["stopped_by"] in ("max_env_steps", "max_minutes")
+    assert (info["env_steps"] >= info["max_env_steps"]) == (info["stopped_by"] == "max_env_steps")
+    # the commit it trained at (recorded since 99c1ef3; the first MAPPO run predates it)
+    assert info["git"]["commit"] if "git" in info else (name, env) == ("benchmarl-mappo", "forage-2arm-v0")
+    assert path.with_name(f"seed_{seed}.curves.csv").is_file()
+    assert BenchmarlPolicy(path, env_id).algorithm == algorithm  # loads against its env
 
 
 @pytest.mark.slow
