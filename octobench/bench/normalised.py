@@ -113,11 +113,11 @@ def normalisation_note(env_ids: list[str]) -> str:
     """Which reference each id uses, for the tables and leaderboards."""
     parts = []
     for env_id in env_ids:
-        ref = reference_id(env_id)
-        table = None if ref is None else _table(reference_path(ref))
+        table = reference(env_id)
         if table is None:
             parts.append(f"{env_id}: no oracle reference")
             continue
+        ref = table["env_id"].iloc[0]
         method = "exact DP" if table["method"].iloc[0] == "dp" else "best-known tour planner"
         parts.append(f"{env_id}: oracle of {ref} ({method}, exact on {int(table['exact'].sum())}/"
                      f"{len(table)} episodes; random net energy {table['random_net_energy'].mean():.2f}, "
