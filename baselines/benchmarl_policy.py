@@ -1,5 +1,6 @@
 """benchmarl-mappo, benchmarl-ippo, benchmarl-qmix: BenchMARL's actors, trained by
-``python -m octobench.integrations.benchmarl`` and loaded here with plain torch (no BenchMARL).
+``python -m octobench.integrations.benchmarl`` (or ``octobench train``/``sweep``, through
+:func:`train`) and loaded here with plain torch (no BenchMARL).
 
 The checkpoint (``octobench.integrations.benchmarl.export_policy``, format 1, kind
 ``octobench-benchmarl``) holds one ``nn.Sequential`` state dict per distinct actor network (one
@@ -130,3 +131,11 @@ def supports(name: str, checkpoints: Path, info: EnvInfo) -> bool:
         return False
     directory = Path(checkpoints) / name / env_name(octobench.envs.spec(info.env_id).checkpoint_env)
     return directory.is_dir() and any(directory.glob("seed_*.pt"))
+
+
+def train(algorithm: str, **kwargs):
+    """The registry's ``train``: ``octobench.integrations.benchmarl.train_baseline`` (imported
+    when called: it needs the extra ``octobench[benchmarl]``)."""
+    from octobench.integrations.benchmarl import train_baseline
+
+    return train_baseline(algorithm, **kwargs)

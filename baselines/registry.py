@@ -56,12 +56,14 @@ def _ppo_with_obstacles(name: str, description: str) -> BaselineSpec:
 
 
 def _benchmarl(algorithm: str, description: str) -> BaselineSpec:
-    """A BenchMARL algorithm's actor (trained by ``python -m octobench.integrations.benchmarl
-    --algorithm ALGORITHM --task ID --ship``; no ``train``: baselines import only the public API)."""
+    """A BenchMARL algorithm's actor, trained by ``octobench train``/``sweep`` or by ``python -m
+    octobench.integrations.benchmarl --algorithm ALGORITHM --task ID --ship``; it trains on any
+    hierarchical id and acts on those with shipped checkpoints."""
     name = f"benchmarl-{algorithm}"
     return BaselineSpec(name=name, description=description,
                         supports=partial(benchmarl_policy.supports, name, CHECKPOINTS),
-                        build=benchmarl_policy.build, checkpoints=CHECKPOINTS)
+                        build=benchmarl_policy.build, checkpoints=CHECKPOINTS,
+                        train=partial(benchmarl_policy.train, algorithm), trains_on=_hierarchical)
 
 
 def baseline_specs() -> tuple[BaselineSpec, ...]:

@@ -95,6 +95,10 @@ class BaselineSpec:
     """A trained baseline's checkpoint root (None: untrained, evaluated once with train seed -1)."""
     train: Trainer | None = None
     """What ``octobench train`` runs (needs ``checkpoints``, where ``--ship`` puts the result)."""
+    trains_on: Callable[[EnvInfo], bool] | None = None
+    """The ids ``train`` accepts, where that differs from ``supports`` (None: ``supports``):
+    the BenchMARL baselines train on any hierarchical id but act only where checkpoints are
+    shipped."""
     trained_on: Mapping[str, str] | None = None
     """Evaluation id -> the id whose checkpoints are evaluated there, for a baseline trained
     somewhere other than the id's ``EnvSpec.policies_from`` (the obstacle-trained PPO track);
@@ -113,6 +117,10 @@ class BaselineSpec:
         if self.train is not None and self.checkpoints is None:
             raise ValueError(f"BaselineSpec {self.name!r} has train but no checkpoints: the root "
                              f"`octobench train --ship` writes to and evaluation reads from")
+
+    def can_train_on(self, info: EnvInfo) -> bool:
+        """Whether ``train`` accepts the env ``info`` describes (:attr:`trains_on`)."""
+        return self.train is not None and (self.trains_on or self.supports)(info)
 
     @property
     def trains(self) -> bool:

@@ -236,8 +236,8 @@ def train_run(policy: str, env_id: str, seed: int, iterations: int | None, out: 
     if spec.train is None:
         trainable = sorted(name for name, s in registered().items() if s.train is not None)
         raise ValueError(f"{policy} does not train; baselines that train: {trainable}")
-    if not spec.supports(EnvInfo.of(env_id)):
-        raise ValueError(f"{policy} does not support {env_id}; see `octobench envs` and the "
+    if not spec.can_train_on(EnvInfo.of(env_id)):
+        raise ValueError(f"{policy} does not train on {env_id}; see `octobench envs` and the "
                          f"baselines registry")
     extra = {"overrides": dict(overrides)} if overrides else {}
     result = spec.train(env_id=env_id, seed=seed, iterations=iterations, out_dir=out,

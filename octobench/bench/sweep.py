@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import hashlib
 import itertools
 import json
 import re
@@ -40,6 +41,8 @@ from octobench.bench.runner import EPISODE_SEED_BASE, Unit, as_json, check_resum
 from octobench.envs import EnvInfo
 
 CHECKPOINTS_DIR = "checkpoints"
+#: The longest settings folder name of a training (:attr:`Training.folder`).
+MAX_FOLDER_NAME = 96
 
 
 def parse_seeds(items: list[str]) -> tuple[int, ...]:
@@ -124,8 +127,13 @@ class Training:
 
     @property
     def folder(self) -> Path:
-        """Its directory inside the run directory."""
+        """Its directory inside the run directory: named by its settings, cut to
+        :data:`MAX_FOLDER_NAME` characters with a hash of the whole label if they are longer
+        (a file name holds at most 255 bytes)."""
         settings = re.sub(r"[^A-Za-z0-9.=,_-]+", "_", self.label) or "default"
+        if len(settings) > MAX_FOLDER_NAME:
+            digest = hashlib.sha256(self.label.encode()).hexdigest()[:12]
+            settings = f"{settings[:MAX_FOLDER_NAME - 13]}-{digest}"
         return Path(CHECKPOINTS_DIR, self.policy, env_name(self.env_id), settings, f"seed_{self.seed}")
 
     def directory(self, run_dir: Path) -> Path:
@@ -162,12 +170,12 @@ class SweepConfig:
             raise ValueError(f"sweep grid {self.grid} has a setting without values")
 
     def trainings(self) -> list[Training]:
-        """Every supported (policy, env id, settings, seed), in that order."""
+        """Every trainable (policy, env id, settings, seed), in that order."""
         combos = [tuple(zip(self.grid, values, strict=True))
                   for values in itertools.product(*self.grid.values())]
         return [Training(policy, env_id, seed, settings)
                 for policy in self.policies for env_id in self.envs
-                if baseline(policy).supports(EnvInfo.of(env_id))
+                if baseline(policy).can_train_on(EnvInfo.of(env_id))
                 for settings in combos for seed in self.seeds]
 
     @property

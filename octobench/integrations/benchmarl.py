@@ -11,13 +11,15 @@ comes first::
         [--max-env-steps 1020000] [--max-minutes 30] [--out DIR] [--ship]
 
 ``DIR`` (default ``results/benchmarl/<algorithm>-<env>-seed<s>``) gets ``checkpoint.pt`` (the
-trained actor in plain torch, :func:`export_policy`), ``curve.csv`` (long format: ``step`` =
+trained actor in plain torch, :func:`export_policy`), ``curves.csv`` (long format: ``step`` =
 iteration, ``env_steps``, ``metric``, ``value``; every scalar BenchMARL logs to CSV under its file
 name, plus ``mean_reward``, ``food_collected_pct`` and ``net_energy`` as octobench's curves name
 them), ``train.json`` (``stopped_by``: ``max_env_steps`` or ``max_minutes``, ``env_steps``,
 ``wall_s``, the configs) and BenchMARL's own folder ``benchmarl/``. ``--ship`` copies the three
 into the baseline ``benchmarl-<algorithm>``'s checkpoints (``seed_<s>.pt``, ``.json``,
 ``.curves.csv``; ``BaselineSpec.checkpoint_path``), found through bench's baseline registry.
+The same run is the registry's ``train`` of those baselines (:func:`train_baseline`), so
+``octobench train`` and ``octobench sweep`` (on the Ray executor too) train them.
 
 Configs: BenchMARL's YAML defaults (``ExperimentConfig.get_from_yaml()``, the algorithm's
 ``*Config.get_from_yaml()``, ``MlpConfig.get_from_yaml()`` = ``layers/mlp``: 256x256 Tanh, for the
@@ -142,19 +144,38 @@ class TrainConfig:
                              f"None or > 0")
 
 
-def _configs(config: TrainConfig, folder: Path):
+def _algorithm_config(algorithm: str):
     from benchmarl.algorithms import IppoConfig, MappoConfig, QmixConfig
-    from benchmarl.experiment import ExperimentConfig
-    from benchmarl.models import MlpConfig
 
-    algorithm = {"mappo": MappoConfig, "ippo": IppoConfig, "qmix": QmixConfig}[config.algorithm]
-    algorithm = algorithm.get_from_yaml()
+    return {"mappo": MappoConfig, "ippo": IppoConfig, "qmix": QmixConfig}[algorithm].get_from_yaml()
+
+
+def _experiment_config(fields: Mapping[str, Any]):
+    """BenchMARL's default ExperimentConfig with ``fields`` set (ValueError naming unknown ones)."""
+    from benchmarl.experiment import ExperimentConfig
+
     experiment = ExperimentConfig.get_from_yaml()
-    unknown = sorted(set(config.experiment) - {f.name for f in dataclasses.fields(experiment)})
+    unknown = sorted(set(fields) - {f.name for f in dataclasses.fields(experiment)})
     if unknown:
         raise ValueError(f"TrainConfig.experiment has unknown ExperimentConfig fields {unknown}")
-    for name, value in {**FIXED, **config.experiment, "save_folder": str(folder)}.items():
+    for name, value in fields.items():
         setattr(experiment, name, value)
+    return experiment
+
+
+def iteration_env_steps(algorithm: str, experiment: Mapping[str, Any] | None = None) -> int:
+    """Env steps one iteration collects: BenchMARL's default (6,000), or with ``experiment``'s
+    ExperimentConfig fields."""
+    require()
+    return _experiment_config(experiment or {}).collected_frames_per_batch(
+        _algorithm_config(algorithm).on_policy())
+
+
+def _configs(config: TrainConfig, folder: Path):
+    from benchmarl.models import MlpConfig
+
+    algorithm = _algorithm_config(config.algorithm)
+    experiment = _experiment_config({**FIXED, **config.experiment, "save_folder": str(folder)})
     per_iteration = experiment.collected_frames_per_batch(algorithm.on_policy())
     experiment.max_n_frames = None
     experiment.max_n_iters = max(1, config.max_env_steps // per_iteration)
@@ -169,8 +190,9 @@ class Trained:
     """BenchMARL's (closed) Experiment; ``experiment.policy`` is the trained policy."""
 
 
-def train(config: TrainConfig, out_dir: Path) -> Trained:
-    """Train into ``out_dir`` (module docstring)."""
+def train(config: TrainConfig, out_dir: Path, write_stats: bool = True) -> Trained:
+    """Train into ``out_dir`` (module docstring); ``write_stats`` False: no ``train.json`` (the
+    caller writes its own, as ``octobench train`` does)."""
     require()
     import torch
     from benchmarl.experiment import Experiment
@@ -210,14 +232,49 @@ def train(config: TrainConfig, out_dir: Path) -> Trained:
                       env_id=config.env_id, seed=config.seed, stats=stats)
     finally:
         torch.set_num_threads(threads)
-    atomic_write_text(out_dir / "curve.csv", _curve(experiment.folder_name, budget.rows))
+    atomic_write_text(out_dir / "curves.csv", _curve(experiment.folder_name, budget.rows))
     stats["config"] = {"experiment": _plain(experiment_config.__dict__),
                        "algorithm": _plain(algorithm.__dict__), "model": _plain(model.__dict__),
                        "critic_model": _plain(critic.__dict__)}
     stats["versions"] = _versions()
     stats["git"] = git
-    atomic_write_text(out_dir / "train.json", json.dumps(stats, indent=2) + "\n")
+    if write_stats:
+        atomic_write_text(out_dir / "train.json", json.dumps(stats, indent=2) + "\n")
     return Trained(stats, experiment)
+
+
+#: The ``overrides`` (``octobench train/sweep --set``) :func:`train_baseline` takes: TrainConfig's.
+SETTINGS = ("max_minutes", "env", "experiment")
+
+
+def train_baseline(algorithm: str, *, env_id: str, seed: int, iterations: int | None,
+                   out_dir: Path, progress: bool = False,
+                   overrides: Mapping[str, Any] | None = None):
+    """The registry's ``train`` of ``benchmarl-<algorithm>`` (``octobench train``, and each
+    training of ``octobench sweep``, on any executor): :func:`train` with ``iterations``
+    iterations as the env-step budget (None: :data:`MAX_ENV_STEPS`) and ``overrides`` among
+    :data:`SETTINGS` (``max_minutes`` 0: no clock). BenchMARL draws its own progress bar."""
+    from octobench.bench.baselines import TrainResult
+
+    settings = dict(overrides or {})
+    unknown = sorted(set(settings) - set(SETTINGS))
+    if unknown:
+        raise ValueError(f"training settings {unknown} are invalid for benchmarl-{algorithm}: "
+                         f"expected {list(SETTINGS)}")
+    if "max_minutes" in settings:
+        settings["max_minutes"] = settings["max_minutes"] or None
+    per_iteration = iteration_env_steps(algorithm, settings.get("experiment"))
+    max_env_steps = MAX_ENV_STEPS if iterations is None else iterations * per_iteration
+    config = TrainConfig(algorithm=algorithm, env_id=env_id, seed=seed,
+                         max_env_steps=max_env_steps, **settings)
+    # train.json is train_run's, written once training is done (a sweep's mark of a finished run)
+    stats = dict(train(config, Path(out_dir), write_stats=False).stats)
+    full_config = stats.pop("config")
+    stats["benchmarl_command"] = stats.pop("command")  # train.json's command: `octobench train`'s
+    return TrainResult(checkpoint=Path(out_dir) / "checkpoint.pt",
+                       iterations=max(1, max_env_steps // per_iteration),
+                       env_steps=stats["env_steps"], wall_s=stats["wall_s"], stats=stats,
+                       config=full_config)
 
 
 def command(config: TrainConfig) -> str:
@@ -254,7 +311,7 @@ CURVE_ALIASES = {"collection_reward_episode_reward_mean": "mean_reward",
 
 
 def _curve(experiment_folder: Path, rows: list[dict]) -> str:
-    """``curve.csv``: every BenchMARL CSV scalar (``<folder>/<name>/scalars/*.csv``, lines
+    """``curves.csv``: every BenchMARL CSV scalar (``<folder>/<name>/scalars/*.csv``, lines
     ``iteration,value``) and our per-iteration env steps and wall time, long format."""
     import pandas as pd
 
@@ -313,7 +370,7 @@ def export_policy(experiment: Any, path: Path, *, algorithm: str, env_id: str, s
 
 
 def ship(out_dir: Path, algorithm: str, env_id: str, seed: int) -> Path:
-    """Copy a run's checkpoint, ``train.json`` and ``curve.csv`` to the baseline
+    """Copy a run's checkpoint, ``train.json`` and ``curves.csv`` to the baseline
     ``benchmarl-<algorithm>``'s ``seed_<s>.pt``, ``.json`` and ``.curves.csv``."""
     from octobench.bench.baselines import baseline
 
@@ -321,7 +378,7 @@ def ship(out_dir: Path, algorithm: str, env_id: str, seed: int) -> Path:
     target.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(target, (out_dir / "checkpoint.pt").read_bytes())
     atomic_write_text(target.with_suffix(".json"), (out_dir / "train.json").read_text())
-    atomic_write_text(target.with_name(f"seed_{seed}.curves.csv"), (out_dir / "curve.csv").read_text())
+    atomic_write_text(target.with_name(f"seed_{seed}.curves.csv"), (out_dir / "curves.csv").read_text())
     return target
 
 

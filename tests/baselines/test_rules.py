@@ -289,8 +289,7 @@ def test_registry_builds_the_rule_policies(infos):
         baseline("ppo-central").build(infos[ONE], None, 0)
     trained = ["ppo-central", "ppo-decentral", "e2e", "ppo-central-obstacles",
                "ppo-decentral-obstacles"]
-    # the BenchMARL baselines are evaluated from checkpoints, trained outside `octobench train`
-    # (python -m octobench.integrations.benchmarl)
+    # the BenchMARL baselines train too (`octobench train`, or python -m octobench.integrations.benchmarl)
     benchmarl = ["benchmarl-mappo", "benchmarl-ippo", "benchmarl-qmix"]
     assert [n for n, s in registered().items() if s.trains] == trained + benchmarl
-    assert [n for n, s in registered().items() if s.train is not None] == trained
+    assert [n for n, s in registered().items() if s.train is not None] == trained + benchmarl

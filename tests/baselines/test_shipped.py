@@ -13,17 +13,17 @@ from baselines.registry import OBSTACLE_TRACK
 from octobench.bench.baselines import baseline, registered, train_command
 
 
-def _shipped(trained_here: bool) -> list[tuple[str, str, int]]:
-    """(name, env, seed) of the shipped checkpoints of the baselines `octobench train` trains
-    (PPO) or, with False, of those trained outside it (BenchMARL)."""
+def _shipped(benchmarl: bool) -> list[tuple[str, str, int]]:
+    """(name, env, seed) of the shipped checkpoints of the PPO baselines or, with True, of the
+    BenchMARL ones."""
     return [(name, path.parent.name, int(path.stem.split("_")[1]))
             for name, spec in registered().items()
-            if spec.trains and (spec.train is not None) == trained_here
+            if spec.trains and name.startswith("benchmarl-") == benchmarl
             for path in sorted((CHECKPOINTS / name).glob("*/seed_*.pt"))]
 
 
-SHIPPED = _shipped(True)
-SHIPPED_BENCHMARL = _shipped(False)
+SHIPPED = _shipped(False)
+SHIPPED_BENCHMARL = _shipped(True)
 
 
 def checkpoint_path(name: str, env_id: str, seed: int):
@@ -79,8 +79,12 @@ def test_a_shipped_benchmarl_checkpoint_records_its_command_budget_and_curve(nam
     path = checkpoint_path(name, env_id, seed)
     info = json.loads(path.with_suffix(".json").read_text())
     algorithm = name.removeprefix("benchmarl-")
-    assert info["command"].startswith(f"python -m octobench.integrations.benchmarl --algorithm "
-                                      f"{algorithm} --task {env_id} --seed {seed} ")
+    # trained by its own command or by `octobench train`/`sweep` (which record both)
+    own = f"python -m octobench.integrations.benchmarl --algorithm {algorithm} --task {env_id} " \
+          f"--seed {seed} "
+    assert info.get("benchmarl_command", info["command"]).startswith(own)
+    if "benchmarl_command" in info:
+        assert info["command"].startswith(f"octobench train {name} {env_id} --seed {seed} --iterations ")
     assert (info["algorithm"], info["env_id"], info["seed"]) == (algorithm, env_id, seed)
     # stopped by the env-step budget (then it was reached) or by the clock (then it was not)
     assert info["stopped_by"] in ("max_env_steps", "max_minutes")

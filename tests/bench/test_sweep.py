@@ -98,3 +98,13 @@ def test_arguments_are_checked():
     with pytest.raises(ValueError, match="run it without --set"):
         sweep(SweepConfig(policies=("ppo-central",), envs=(ONE,), grid={"gamma": [0.9]}),
               ship=True)
+
+
+def test_a_long_settings_label_gets_a_short_distinct_folder():
+    plain = Training("ppo-central", ONE, 0, (("learning_rate", 0.001),))
+    assert plain.folder.parts[-2] == "learning_rate=0.001"
+    many = tuple((f"setting_{k}", "x" * 40) for k in range(8))
+    long, other = Training("ppo-central", ONE, 0, many), Training("ppo-central", ONE, 0, many[:-1])
+    names = long.folder.parts[-2], other.folder.parts[-2]
+    assert all(len(name) <= 96 for name in names) and names[0] != names[1]
+    assert names[0].startswith("setting_0=")

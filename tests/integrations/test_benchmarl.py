@@ -63,7 +63,7 @@ def test_one_iteration_exports_an_actor_that_octobench_evaluates(tmp_path, algor
     stats = json.loads((tmp_path / "train.json").read_text())
     assert stats["stopped_by"] == "max_env_steps" and stats["env_steps"] == 60
     assert stats["iterations"] == 1 and stats["config"]["model"]["num_cells"] == [256, 256]
-    curve = (tmp_path / "curve.csv").read_text().splitlines()
+    curve = (tmp_path / "curves.csv").read_text().splitlines()
     assert curve[0] == "step,env_steps,metric,value"
     logged = {line.split(",")[2] for line in curve[1:] if line.startswith("0,60,")}
     assert {"mean_reward", "food_collected_pct", "net_energy", "wall_s"} <= logged
@@ -143,3 +143,43 @@ def test_supports_only_ids_whose_checkpoint_env_has_shipped_checkpoints(tmp_path
     (tmp_path / "benchmarl-ippo" / "forage-2arm-v0" / "seed_0.pt").write_bytes(b"")
     assert supports(ENV_ID) and supports("octobench/forage-2arm-dynamic-v0")
     assert not supports("octobench/forage-4arm-v0") and not supports("octobench/forage-1arm-e2e-v0")
+
+
+def test_octobench_sweep_trains_benchmarl_and_evaluates_what_it_trained(tmp_path):
+    """`octobench sweep` drives BenchMARL through the registry's ``train`` (the path of a Ray
+    sweep, one unit a task): one MAPPO iteration of BenchMARL's defaults (6,000 env steps), its
+    train.json naming both commands, and the benchmark's episodes evaluated from the sweep's own
+    checkpoint."""
+    from octobench.bench.sweep import SweepConfig, sweep
+
+    config = SweepConfig(policies=("benchmarl-mappo",), envs=(ENV_ID,), seeds=(4,), iterations=1,
+                         episodes=2)
+    sweep(config, run_id="s", root=tmp_path, progress=False)
+    [info_path] = (tmp_path / "s" / "checkpoints" / "benchmarl-mappo").glob("*/*/seed_4/train.json")
+    info = json.loads(info_path.read_text())
+    assert info["command"] == f"octobench train benchmarl-mappo {ENV_ID} --seed 4 --iterations 1 --ship"
+    assert info["benchmarl_command"] == (f"python -m octobench.integrations.benchmarl --algorithm "
+                                         f"mappo --task {ENV_ID} --seed 4 --max-env-steps 6000 "
+                                         f"--max-minutes 30")
+    assert (info["env_steps"], info["stopped_by"], info["checkpoint"]) == (6000, "max_env_steps",
+                                                                           "checkpoint.pt")
+    assert (info_path.parent / "curves.csv").is_file()
+    records = json.loads((tmp_path / "s" / "manifest.json").read_text())
+    assert records["failed"] == [] and len(records["trainings"]) == 1
+    from octobench.bench.results import EpisodeStore
+
+    frame = EpisodeStore(tmp_path / "s").frame()
+    assert set(frame["train_seed"]) == {4} and set(frame["episode_seed"]) == {0, 1}
+    assert set(frame["policy"]) == {"benchmarl-mappo"}
+
+
+def test_benchmarl_trains_on_any_hierarchical_id_and_names_bad_settings(tmp_path):
+    spec = baseline("benchmarl-ippo")
+    eight = EnvInfo.of("octobench/forage-8arm-v0")  # no shipped BenchMARL checkpoints
+    assert spec.can_train_on(eight) and not spec.supports(eight)
+    assert not spec.can_train_on(EnvInfo.of("octobench/forage-1arm-e2e-v0"))
+    assert bm.iteration_env_steps("ippo") == 6000 and bm.iteration_env_steps("qmix", TINY) == 60
+    with pytest.raises(ValueError, match=r"\['lr'\] are invalid for benchmarl-ippo.*max_minutes"):
+        spec.train(env_id=ENV_ID, seed=0, iterations=1, out_dir=tmp_path, progress=False,
+                   overrides={"lr": 0.1})
+    assert not any(tmp_path.iterdir())  # nothing written
