@@ -197,7 +197,7 @@ def test_train_serves_any_trainable_baseline_and_ships_it(fake_trained, tmp_path
 
 
 @pytest.mark.parametrize(("args", "match"), [(["greedy", ONE], "greedy does not train"),
-                                             (["e2e", ONE], f"e2e does not support {ONE}")])
+                                             (["e2e", ONE], f"e2e does not train on {ONE}")])
 def test_train_of_what_cannot_train_exits_naming_it(args, match):
     with pytest.raises(SystemExit, match=match):
         cli.main(["train", *args, "--iterations", "1"])

@@ -89,8 +89,7 @@ def test_a_shipped_benchmarl_checkpoint_records_its_command_budget_and_curve(nam
     # stopped by the env-step budget (then it was reached) or by the clock (then it was not)
     assert info["stopped_by"] in ("max_env_steps", "max_minutes")
     assert (info["env_steps"] >= info["max_env_steps"]) == (info["stopped_by"] == "max_env_steps")
-    # the commit it trained at (recorded since 99c1ef3; the first MAPPO run predates it)
-    assert info["git"]["commit"] if "git" in info else (name, env) == ("benchmarl-mappo", "forage-2arm-v0")
+    assert info["git"]["commit"]  # the commit it trained at
     assert path.with_name(f"seed_{seed}.curves.csv").is_file()
     assert BenchmarlPolicy(path, env_id).algorithm == algorithm  # loads against its env
 
