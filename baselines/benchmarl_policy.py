@@ -13,9 +13,9 @@ seed), QMIX greedily (the argmax of its Q-values, its policy without the trainin
 ``deterministic=True`` gives the argmax for all (BenchMARL's own evaluation action; ties go to
 the lower action). Why, as for the PPO baselines (baselines/ppo.py): an empty reach leaves the
 state unchanged, so a deterministic policy that reaches with nothing in reach repeats itself to
-the end of the episode. Measured on the shipped 10-minute MAPPO run (forage-2arm-v0, seed 0, the
-benchmark's 100 episodes): food collected median 5% [0, 10] with the argmax, 65% [54, 75]
-sampled (ppo-decentral: 65%), net energy 2.6 against 21.9.
+the end of the episode. Measured on the first, 10-minute MAPPO run (forage-2arm-v0, seed 0,
+since retrained; the benchmark's 100 episodes): food collected median 5% [0, 10] with the
+argmax, 65% [54, 75] sampled (ppo-decentral: 65%), net energy 2.6 against 21.9.
 """
 
 from __future__ import annotations

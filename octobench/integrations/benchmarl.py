@@ -35,7 +35,7 @@ otherwise, or the issue left room):
   after the iteration whose successor, at the last iteration's pace, would end past it; BenchMARL
   has no hook for that, so a callback raises ``BudgetReached`` (a BaseException, so that
   BenchMARL's "Experiment failed" handler lets it through) and the run is closed here. A slower
-  last iteration overruns (the shipped 10-minute run: 600.3 s). QMIX's epsilon still anneals over
+  last iteration overruns (the first, 10-minute MAPPO run: 600.3 s). QMIX's epsilon still anneals over
   a third of the env-step budget.
 - **Rewards are the env's own per-arm rewards** (they sum to the team reward). MAPPO's shared
   critic reads ``state()`` and regresses all arms' returns; QMIX trains on their mean (BenchMARL's
