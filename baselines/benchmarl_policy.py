@@ -29,6 +29,7 @@ import octobench.envs
 from octobench.bench.baselines import env_name
 from octobench.envs import EnvInfo
 from octobench.files import load_versioned
+from octobench.fixed_order import FixedOrderMLP, sample_categorical
 
 ALGORITHMS = ("mappo", "ippo", "qmix")
 #: The algorithms whose actor is a distribution the baseline samples from (the others: argmax).
@@ -93,28 +94,28 @@ class BenchmarlPolicy:
             except RuntimeError as exc:
                 raise ValueError(f"{checkpoint}: the actor weights do not fit the layer sizes "
                                  f"{payload['layer_sizes']}: {exc}") from exc
-            self.nets.append(net.eval())
+            self.nets.append(FixedOrderMLP.from_torch(net))
         self.deterministic = self.algorithm not in SAMPLED if deterministic is None else deterministic
         self.generator = torch.Generator().manual_seed(seed)
 
-    @torch.no_grad()
-    def outputs(self, observations: np.ndarray) -> torch.Tensor:
-        """(B, I, obs) -> (B, I, 2): the logits (MAPPO, IPPO) or Q-values (QMIX)."""
-        obs = torch.as_tensor(np.asarray(observations, dtype=np.float32))
+    def outputs(self, observations: np.ndarray) -> np.ndarray:
+        """(B, I, obs) -> (B, I, 2) float32: the logits (MAPPO, IPPO) or Q-values (QMIX), through
+        the fixed-order evaluator (the same bits on any CPU and for any batch)."""
+        obs = np.asarray(observations, dtype=np.float32)
         if obs.ndim != 3 or obs.shape[1] != self.n_agents:
             raise ValueError(f"observations of shape {tuple(obs.shape)}: expected (B, "
                              f"{self.n_agents}, obs)")
+        b, i = obs.shape[:2]
         if self.share_params:
-            return self.nets[0](obs)
-        return torch.stack([net(obs[:, i]) for i, net in enumerate(self.nets)], dim=1)
+            return self.nets[0](obs.reshape(b * i, -1)).reshape(b, i, -1)
+        return np.stack([net(obs[:, k]) for k, net in enumerate(self.nets)], axis=1)
 
     def act(self, observations: np.ndarray) -> np.ndarray:
         outputs = self.outputs(observations)
         if self.deterministic:
-            return outputs.argmax(dim=-1).numpy().astype(np.int64)
-        cdf = torch.softmax(outputs, dim=-1).cumsum(dim=-1)  # inverse-CDF sample per (episode, arm)
-        u = torch.rand(cdf.shape[:-1], generator=self.generator)
-        return (u[..., None] > cdf[..., :-1]).sum(dim=-1).numpy().astype(np.int64)
+            return outputs.argmax(axis=-1).astype(np.int64)
+        u = torch.rand(outputs.shape[:-1], generator=self.generator).numpy()  # one per (episode, arm)
+        return sample_categorical(outputs, u)
 
 
 def build(info: EnvInfo, checkpoint: Path | None, seed: int) -> BenchmarlPolicy:

@@ -48,6 +48,7 @@ import octobench.envs
 from octobench.bench.baselines import TrainResult as BaselineTrainResult
 from octobench.envs import EnvInfo, RslRlVecEnv
 from octobench.files import atomic_write_bytes, load_versioned
+from octobench.fixed_order import FixedOrderMLP, sample_categorical, standard_normal
 
 FORMAT_VERSION = 1
 TRAIN_SEED_BASE = 1_000_003
@@ -358,30 +359,59 @@ class PPOPolicy:
             raise ValueError(f"{checkpoint}: the actor weights do not fit the network its "
                              f"config describes: {exc}") from exc
         self.actor.eval()
+        self._mlp, self._normalize, self._std = fixed_order_actor(self.actor, checkpoint)
         if not self.config.discrete:
             space = octobench.envs.make(self.env_id).action_space("arm_0")
             self._low, self._high = space.low, space.high
         self.deterministic = deterministic
         self.generator = torch.Generator().manual_seed(seed)
+        self.noise = np.random.default_rng(seed)
 
-    @torch.no_grad()
     def act(self, observations: np.ndarray) -> np.ndarray:
+        """The actor through the fixed-order evaluator (the same bits on any CPU and for any
+        batch; docs/protocol.md, "Same numbers everywhere"); categorical heads sample with
+        ``torch.rand`` uniforms, Gaussian actions add :func:`standard_normal` noise."""
         obs = np.asarray(observations, dtype=np.float32)
         b, i = obs.shape[:2]
         rows = obs.reshape(b * i, -1) if self.config.rows == "per_arm" else obs.reshape(b, -1)
-        td = TensorDict({"policy": torch.from_numpy(rows)}, batch_size=[len(rows)])
-        raw = self.actor.mlp(self.actor.get_latent(td))
-        dist = self.actor.distribution
-        if self.deterministic:
-            out = dist.deterministic_output(raw)
-        elif self.config.discrete:  # (rows, categories, heads) logits -> inverse-CDF sample
-            cdf = torch.softmax(raw.transpose(-1, -2), dim=-1).cumsum(dim=-1)
-            u = torch.rand(cdf.shape[:-1], generator=self.generator)
-            out = (u[..., None] > cdf[..., :-1]).sum(dim=-1)
-        else:
-            dist.update(raw)
-            out = raw + dist.std * torch.randn(raw.shape, generator=self.generator)
-        out = out.numpy()
-        if self.config.discrete:
+        raw = self._mlp(self._normalize(rows))
+        if self.config.discrete:  # (rows, categories, heads) logits, one head per arm
+            logits = raw.reshape(len(rows), 2, -1).transpose(0, 2, 1)
+            if self.deterministic:
+                out = logits.argmax(axis=-1)
+            else:
+                out = sample_categorical(logits, torch.rand(logits.shape[:-1],
+                                                            generator=self.generator).numpy())
             return out.reshape(b, i).astype(np.int64)
+        out = raw if self.deterministic else raw + self._std * standard_normal(
+            self.noise, raw.shape).astype(np.float32)
         return np.clip(out.reshape(b, i, -1), self._low, self._high)  # as the training adapter
+
+
+def fixed_order_actor(actor, checkpoint: Path):
+    """(mlp, normalize, std) of an rsl-rl actor: its layers as a :class:`FixedOrderMLP`, its
+    observation normaliser as float32 numpy, and the Gaussian's std (None when categorical)."""
+    layers = [m for m in actor.mlp if not isinstance(m, torch.nn.Unflatten)]
+    try:
+        mlp = FixedOrderMLP.from_torch(layers)
+    except ValueError as exc:
+        raise ValueError(f"{checkpoint}: the actor cannot be evaluated: {exc}") from exc
+    norm = actor.obs_normalizer
+    if isinstance(norm, torch.nn.Identity):
+        def normalize(x):
+            return x
+    else:  # rsl-rl's EmpiricalNormalization: (x - mean) / (std + eps), float32
+        mean, std = norm._mean.numpy().astype(np.float32), norm._std.numpy().astype(np.float32)
+        denominator = std + np.float32(norm.eps)
+
+        def normalize(x):
+            return (x - mean) / denominator
+    dist = actor.distribution
+    std = None
+    if hasattr(dist, "std_type"):
+        if dist.std_type != "scalar":
+            raise ValueError(f"{checkpoint}: std_type {dist.std_type!r} is not supported: "
+                             f"expected 'scalar'")
+        low, high = dist.std_range
+        std = dist.std_param.detach().clamp(low, high).numpy().astype(np.float32)
+    return mlp, normalize, std

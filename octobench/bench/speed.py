@@ -27,7 +27,7 @@ from octobench.bench.baselines import act_on_dict, baseline, registered
 from octobench.bench.executors import RayExecutor, one_thread, threads
 from octobench.bench.results import EpisodeStore
 from octobench.bench.runner import EPISODE_SEED_BASE, BenchConfig, evaluate, run_bench, units
-from octobench.control.primitives import Reacher, row_stable
+from octobench.control.primitives import Reacher
 from octobench.envs import EnvInfo
 from octobench.envs.core import shipped_controller, shipped_workspace
 from octobench.sim import ArmConfig
@@ -133,17 +133,25 @@ def batched_dynamic(num_envs: int = 64, steps: int | None = None, n_threads: int
         return batched_static(env_id, num_envs, steps, seed)["env_steps_per_s"]
 
 
+def torch_query(controller, targets: np.ndarray, alpha0: np.ndarray) -> np.ndarray:
+    """The NN-ES query through torch's matmul (float32, unpadded): the route the fixed-order
+    kernel replaced, timed beside it."""
+    with torch.no_grad():
+        return controller.solve_torch(torch.from_numpy(np.asarray(targets, np.float32)),
+                                      torch.from_numpy(np.asarray(alpha0, np.float32))
+                                      ).numpy().astype(np.float64)
+
+
 def nnes_single_query(blocks: int = 9, calls: int = 2000, seed: int = 0) -> dict:
     """Microseconds per single NN-ES query (median over ``blocks`` blocks of ``calls``): the
-    reach primitive's compiled query (``control/inference.py``) and, interleaved so both see the
-    same load, the padded torch call it reproduces bit for bit."""
+    reach primitive's kernel (``control/inference.py``) and, interleaved so both see the same
+    load, torch's matmul route (:func:`torch_query`)."""
     query = Reacher(shipped_controller(ArmConfig())).query
     rng = np.random.default_rng(seed)
     targets = rng.uniform([0.2, -0.5], [1.0, 0.5], (1, 2))
     alpha0 = rng.uniform(0.0, 0.3, (1, 3, query.controller.basis.n_points))
     routes = {"nnes_single_query_us": lambda: query(targets, alpha0),
-              "nnes_single_query_us_torch": lambda: row_stable(query.controller.solve_torch,
-                                                               targets, alpha0)}
+              "nnes_single_query_us_torch": lambda: torch_query(query.controller, targets, alpha0)}
     times: dict[str, list[float]] = {key: [] for key in routes}
     for _ in range(blocks):
         for key, route in routes.items():
@@ -152,6 +160,39 @@ def nnes_single_query(blocks: int = 9, calls: int = 2000, seed: int = 0) -> dict
                 route()
             times[key].append(1e6 * (time.perf_counter() - start) / calls)
     return {key: float(np.median(value)) for key, value in times.items()}
+
+
+#: Rows per call at which :func:`nnes_rows` times the kernel and torch.
+NNES_ROWS = (1, 8, 64, 1024, 4096)
+
+
+def nnes_rows(sizes: tuple[int, ...] = NNES_ROWS, rows_per_size: int = 40_000, blocks: int = 5,
+              seed: int = 0) -> dict:
+    """NN-ES rows per second at each call size: the kernel and torch's matmul route
+    (:func:`torch_query`) interleaved, median over ``blocks``, on the threads the caller set;
+    ``kernel_over_torch`` is their ratio."""
+    query = Reacher(shipped_controller(ArmConfig())).query
+    rng = np.random.default_rng(seed)
+    kernel, reference = {}, {}
+    for n in sizes:
+        targets = rng.uniform([0.2, -0.5], [1.0, 0.5], (n, 2))
+        alpha0 = rng.uniform(0.0, 0.3, (n, 3, query.controller.basis.n_points))
+        calls = max(1, rows_per_size // n)
+        routes = {"kernel": lambda q=targets, a=alpha0: query(q, a),
+                  "torch": lambda q=targets, a=alpha0: torch_query(query.controller, q, a)}
+        times: dict[str, list[float]] = {key: [] for key in routes}
+        for route in routes.values():
+            route()  # warm-up
+        for _ in range(blocks):
+            for key, route in routes.items():
+                start = time.perf_counter()
+                for _ in range(calls):
+                    route()
+                times[key].append((time.perf_counter() - start) / (calls * n))
+        kernel[str(n)] = 1.0 / float(np.median(times["kernel"]))
+        reference[str(n)] = 1.0 / float(np.median(times["torch"]))
+    return {"rows_per_s": kernel, "torch_rows_per_s": reference,
+            "kernel_over_torch": {n: kernel[n] / reference[n] for n in kernel}}
 
 
 def dynamic_reaches(n_targets: int, seed: int = 0) -> dict:
@@ -207,6 +248,8 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
                                   10_000 if quick else 400_000)
         reaches = dynamic_reaches(3 if quick else 20)
         nnes = nnes_single_query(3 if quick else 9, 200 if quick else 2000)
+        rows = nnes_rows(NNES_ROWS[:3] if quick else NNES_ROWS, 2_000 if quick else 40_000,
+                         2 if quick else 5)
         episode = {} if quick else {
             **dynamic_episode(),
             **dynamic_episode(env_id=REFLEX_ENV_ID, name="obstacle_reflex"),
@@ -233,6 +276,7 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
                                   if "4096" in scaling["agent_steps_per_s"] else None),
         **reaches,
         **nnes,
+        "nnes_rows": rows,
         "batched_dynamic_env_steps_per_s": batched_dynamic(8 if quick else 64, 2 if quick else None),
         "batched_dynamic_env_steps_per_s_first_20": None if quick else batched_dynamic(64, 20),
         "batched_dynamic_threads": "torch 1, numba 2",

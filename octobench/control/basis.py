@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from octobench.fixed_order import matmul64
+
 #: Number of basis functions (docs/model.md 3.3).
 N_COMPONENTS = 11
 #: Floor of the per-point standard deviation (points where every profile agrees).
@@ -46,14 +48,14 @@ class ActivationBasis:
     def n_points(self) -> int:
         return self.components.shape[1]
 
-    # ---- numpy ----------------------------------------------------------------------------------
+    # ---- numpy (products in fixed order: the end-to-end env's observations are made of these) --
     def encode(self, alpha: np.ndarray) -> np.ndarray:
         """Activations (..., 3, P) -> standardised coefficients (..., 3 K)."""
         alpha = np.asarray(alpha, dtype=np.float64)
         if alpha.shape[-2:] != (3, self.n_points):
             raise ValueError(f"alpha has shape {alpha.shape}; expected (..., 3, {self.n_points})")
         z = (alpha - self.point_mean) / self.point_std
-        coeff = z @ self.components.T
+        coeff = matmul64(z, self.components.T)
         return ((coeff - self.coeff_mean) / self.coeff_std).reshape(*alpha.shape[:-2], -1)
 
     def decode(self, coefficients: np.ndarray, clip: bool = True) -> np.ndarray:
@@ -62,7 +64,7 @@ class ActivationBasis:
         if c.shape[-1] != 3 * self.n_components:
             raise ValueError(f"coefficients have shape {c.shape}; expected (..., {3 * self.n_components})")
         c = c.reshape(*c.shape[:-1], 3, self.n_components) * self.coeff_std + self.coeff_mean
-        alpha = (c @ self.components) * self.point_std + self.point_mean
+        alpha = matmul64(c, self.components) * self.point_std + self.point_mean
         return np.clip(alpha, 0.0, 1.0) if clip else alpha
 
     # ---- torch (differentiable; used in NN-ES training and inference) ----------------------------

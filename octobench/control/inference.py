@@ -1,178 +1,187 @@
-"""NN-ES queries for the reach primitive in one compiled call (docs/model.md 3.3, 3.4, 4.1).
+"""NN-ES queries for the reach primitive (docs/model.md 3.3, 3.4, 4.1), defined by octobench's own
+fixed-order kernel.
 
-:class:`PaddedQuery` answers what ``row_stable(controller.solve_torch, targets, alpha0)`` answers
-(float32, padded to :data:`MIN_QUERY_ROWS` rows, float64 out), bit for bit, without torch's
-dispatch: one numba call on the real rows only, instead of some twenty torch operations on eight
-rows and the numpy <-> torch conversions around them.
-
-**Decision (exactness).** From 6 rows on, torch's CPU matmul (MKL's sgemm) computes every output
-as one chain of fused multiply-adds over the inner index in increasing order, from zero, and then
-adds the bias (layers) or nothing (the basis products); that is why a row's result does not depend
-on the rows beside it. :func:`_forward` computes each product the same way (``llvm.fma.f32``, one
-chain per output, inner index in order), and everything else (the float32 casts, the two
-standardisations, ReLU, the clip) is elementwise and exactly rounded in IEEE float32 either way,
-written with the same separate roundings. Measured: 0 of 4,000 random queries (50,000 rows, 1-39
-per call, straight, smooth and chained starts) differ in any bit. The chain is the BLAS kernel's
-choice, not a guarantee, so every :class:`PaddedQuery` first compares itself with the torch call
-(:func:`self_check`) and answers through torch if one bit differs (another CPU or BLAS). Rows of
-1-5 that torch computes unpadded take another path in MKL; they never reach this route.
+:class:`NNESQuery` is the definition of an NN-ES answer: encode the current activation on the
+basis, 35 -> 128 -> 128 -> 128 -> 33 with ReLU, decode, clip, in float32 (float64 out), every
+product one fused multiply-add chain per output, inner index in order, from zero, then the bias
+(:mod:`octobench.fixed_order`). The torch network is what training fits; it is never consulted
+at inference. A row's answer does not depend on the other rows of the call, on the thread count
+or on the CPU (docs/protocol.md, "Same numbers everywhere"). On the CPU that made the v0 records,
+MKL's sgemm summed in this same order, so the kernel reproduces them.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import torch
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
+from numba import njit, prange
 
+from octobench.control.basis import ActivationBasis
 from octobench.control.nnes import NNESController
-
-#: Queries are padded to at least this many rows: torch's CPU matmul rounds rows of 1-5
-#: differently from rows of a larger batch (2e-7), which would make an episode's outcome depend
-#: on which other episodes share its batch. From 6 rows on a row's result is independent of the
-#: batch (``tests/control/test_primitives.py`` checks it).
-MIN_QUERY_ROWS = 8
-#: Larger queries go to torch, which is faster from about 30 rows on (the same bits either way).
-COMPILED_MAX_ROWS = 32
-#: Rows of random queries :func:`self_check` compares with the torch call.
-SELF_CHECK_ROWS = 64
+from octobench.fixed_order import BLOCK_ROWS, PARALLEL_MIN_ROWS, chain_block
 
 
-def row_stable(fn, *arrays: np.ndarray) -> np.ndarray:
-    """``fn(*tensors)`` on float32 copies of ``arrays`` (same first axis), zero-padded to
-    :data:`MIN_QUERY_ROWS` rows, as float64 numpy without the padding."""
-    n = len(arrays[0])
-    pad = max(0, MIN_QUERY_ROWS - n)
-    tensors = [torch.from_numpy(np.concatenate([np.asarray(x, dtype=np.float32),
-                                                np.zeros((pad, *x.shape[1:]), np.float32)]))
-               for x in arrays]
-    with torch.no_grad():
-        return fn(*tensors).numpy()[:n].astype(np.float64)
-
-
-class PaddedQuery:
+class NNESQuery:
     """``query(targets_L0, alpha0)``: (n, 2) targets in L0 and (n, 3, P) current activations ->
-    (n, 3, P) float64 activations, bit for bit ``row_stable(controller.solve_torch, ...)``.
+    (n, 3, P) float64 activations in [0, 1].
 
     Holds float32 copies of the controller's weights, taken when it is built."""
 
     def __init__(self, controller: NNESController) -> None:
         self.controller = controller
-        decoder = controller._decoder
-        components = decoder.components.numpy()
-        self._basis = (decoder.point_mean.numpy(), decoder.point_std.numpy(),
-                       np.ascontiguousarray(components.T), components,
-                       decoder.coeff_mean.numpy(), decoder.coeff_std.numpy())
+        self._basis = float32_basis(controller.basis)
         layers = [m for m in controller.network.net if isinstance(m, torch.nn.Linear)]
         self._weights = tuple(np.ascontiguousarray(m.weight.detach().numpy().T) for m in layers)
         self._biases = tuple(m.bias.detach().numpy().copy() for m in layers)
         self._shape = (3, controller.basis.n_points)
-        #: Whether the compiled route reproduces the torch call here (else torch answers).
-        self.compiled = self_check(self)
 
     def __call__(self, targets_L0: np.ndarray, alpha0: np.ndarray) -> np.ndarray:
-        if not self.compiled or len(targets_L0) > COMPILED_MAX_ROWS:
-            return row_stable(self.controller.solve_torch, targets_L0, alpha0)
-        return self.compiled_call(targets_L0, alpha0)
-
-    def compiled_call(self, targets_L0: np.ndarray, alpha0: np.ndarray) -> np.ndarray:
-        """The compiled route itself, without the fallback."""
         q = np.ascontiguousarray(targets_L0, dtype=np.float64)
         a = np.ascontiguousarray(alpha0, dtype=np.float64)
         out = np.empty((len(q), *self._shape))
-        _forward(q, a, *self._basis, self._weights, self._biases, out)
+        run = _forward_parallel if len(q) >= PARALLEL_MIN_ROWS else _forward_serial
+        run(q, a, *self._basis, self._weights, self._biases, out)
         return out
 
 
-def self_check(query: PaddedQuery, seed: int = 0) -> bool:
-    """Whether the compiled route equals the padded torch call in every bit on
-    :data:`SELF_CHECK_ROWS` rows of random queries (1 to 12 rows a call, straight and random
-    starts)."""
-    rng = np.random.default_rng(seed)
-    done = 0
-    while done < SELF_CHECK_ROWS:
-        n = int(rng.integers(1, 13))
-        targets = rng.uniform(-1.0, 1.3, (n, 2))
-        alpha0 = rng.uniform(0.0, 1.0, (n, *query._shape)) * (rng.random((n, 1, 1)) < 0.7)
-        want = row_stable(query.controller.solve_torch, targets, alpha0)
-        if not np.array_equal(query.compiled_call(targets, alpha0).view(np.int64),
-                              want.view(np.int64)):
-            return False
-        done += n
-    return True
+class CoefficientDecoder:
+    """``decode(coefficients)``: (n, 3K) standardised basis coefficients -> (n, 3, P) float64
+    activations in [0, 1], NN-ES's decode in float32 with the fixed-order kernel (docs/model.md
+    3.3). The end-to-end env's action decode."""
+
+    def __init__(self, basis: ActivationBasis) -> None:
+        self._basis = float32_basis(basis)
+        self._shape = (3, basis.n_points)
+
+    def __call__(self, coefficients: np.ndarray) -> np.ndarray:
+        c = np.ascontiguousarray(coefficients, dtype=np.float32)
+        out = np.empty((len(c), *self._shape))
+        _, _, _, components, coeff_mean, coeff_std = self._basis
+        if c.ndim != 2 or c.shape[1] != 3 * len(coeff_mean):
+            raise ValueError(f"coefficients of shape {c.shape}: expected (n, {3 * len(coeff_mean)})")
+        _decode_serial(c, *self._basis, out)
+        return out
 
 
-@intrinsic
-def fma32(typingctx, a, b, c):
-    """a b + c in float32, rounded once (``llvm.fma.f32``)."""
-    f32 = types.float32
-    if not (a == f32 and b == f32 and c == f32):
-        return None
-
-    def codegen(context, builder, signature, args):
-        float_type = ir.FloatType()
-        fn = builder.module.declare_intrinsic(
-            "llvm.fma", [float_type], ir.FunctionType(float_type, [float_type] * 3))
-        return builder.call(fn, args)
-
-    return f32(f32, f32, f32), codegen
+def float32_basis(basis: ActivationBasis) -> tuple[np.ndarray, ...]:
+    """The basis as the kernels read it, in float32: point mean and std, components transposed
+    (P, K) and as they are (K, P), coefficient mean and std."""
+    def f32(a):
+        return np.ascontiguousarray(a, dtype=np.float32)
+    return (f32(basis.point_mean), f32(basis.point_std), f32(basis.components.T),
+            f32(basis.components), f32(basis.coeff_mean), f32(basis.coeff_std))
 
 
 @njit(cache=True)
-def _chain(x, matrix, out):
-    """out[j] = sum_i x[i] matrix[i, j] as one fused multiply-add chain per j, i in order."""
-    out[:] = 0.0
-    for i in range(matrix.shape[0]):
-        xi = x[i]
-        for j in range(matrix.shape[1]):
-            out[j] = fma32(matrix[i, j], xi, out[j])
+def _decode_serial(c, point_mean, point_std, components_t, components, coeff_mean, coeff_std, out):
+    n_coeff, n_points = components.shape
+    block = np.empty((BLOCK_ROWS, 3 * n_coeff), np.float32)
+    coeff = np.empty((BLOCK_ROWS, n_coeff), np.float32)
+    alpha = np.empty((BLOCK_ROWS, n_points), np.float32)
+    for start in range(0, c.shape[0], BLOCK_ROWS):
+        rows = min(BLOCK_ROWS, c.shape[0] - start)
+        for r in range(rows):
+            for k in range(3 * n_coeff):
+                block[r, k] = c[start + r, k]
+        for m in range(3):
+            decode_rows(block, start, rows, m, coeff_std, coeff_mean, components, point_std,
+                        point_mean, coeff, alpha, out)
 
 
 @njit(cache=True)
-def _forward(targets, alpha0, point_mean, point_std, components_t, components, coeff_mean,
-             coeff_std, weights_t, biases, out):
-    """solve_torch row by row: encode, 35 -> 128 -> 128 -> 128 -> 33 with ReLU, decode, clip.
-    ``components_t`` (P, K) and ``weights_t`` (in, out) are the transposed matrices."""
-    n_points = point_mean.shape[0]
+def decode_rows(c, start, rows, m, coeff_std, coeff_mean, components, point_std, point_mean,
+                coeff, alpha, out):
+    """Muscle ``m`` of rows ``start..start+rows`` of ``out`` from the standardised coefficients
+    ``c[r, m K : (m + 1) K]`` (block-local rows): de-standardise, project, de-standardise per
+    point, clip to [0, 1] (docs/model.md 3.3), float32."""
     n_coeff = coeff_mean.shape[0]
     zero, one = np.float32(0.0), np.float32(1.0)
-    z = np.empty(n_points, dtype=np.float32)
-    coeff = np.empty(n_coeff, dtype=np.float32)
-    alpha = np.empty(n_points, dtype=np.float32)
-    width = 0
+    for r in range(rows):
+        for k in range(n_coeff):
+            scaled = c[r, m * n_coeff + k] * coeff_std[k]
+            coeff[r, k] = scaled + coeff_mean[k]
+    chain_block(coeff, components, alpha, rows)
+    for r in range(rows):
+        for p in range(point_mean.shape[0]):
+            scaled = alpha[r, p] * point_std[p]
+            value = scaled + point_mean[p]
+            if value < zero:
+                value = zero
+            elif value > one:
+                value = one
+            out[start + r, m, p] = value
+
+
+@njit(cache=True)
+def _forward_block(targets, alpha0, start, rows, point_mean, point_std, components_t, components,
+                   coeff_mean, coeff_std, weights_t, biases, out, h0, h1, z, coeff, alpha):
+    """Rows ``start..start+rows`` (at most :data:`BLOCK_ROWS`) of the query; ``h0``, ``h1``, ``z``,
+    ``coeff`` and ``alpha`` are (BLOCK_ROWS, width) scratch (C-contiguous, so the chains run in
+    SIMD lanes over outputs)."""
+    n_points = point_mean.shape[0]
+    n_coeff = coeff_mean.shape[0]
+    zero = np.float32(0.0)
+    x = h0
+    for r in range(rows):
+        x[r, 0] = np.float32(targets[start + r, 0])
+        x[r, 1] = np.float32(targets[start + r, 1])
+    for m in range(3):  # encode: per point, project, per coefficient
+        for r in range(rows):
+            for p in range(n_points):
+                z[r, p] = (np.float32(alpha0[start + r, m, p]) - point_mean[p]) / point_std[p]
+        chain_block(z, components_t, coeff, rows)
+        for r in range(rows):
+            for k in range(n_coeff):
+                x[r, 2 + m * n_coeff + k] = (coeff[r, k] - coeff_mean[k]) / coeff_std[k]
+    for i in range(len(weights_t)):  # the network: x W^T, then the bias; ReLU between
+        w = weights_t[i]
+        y = h1 if i % 2 == 0 else h0
+        chain_block(x, w, y, rows)
+        b = biases[i]
+        hidden = i < len(weights_t) - 1
+        for r in range(rows):
+            for j in range(w.shape[1]):
+                value = y[r, j] + b[j]
+                if hidden and value < zero:
+                    value = zero
+                y[r, j] = value
+        x = y
+    for m in range(3):  # decode
+        decode_rows(x, start, rows, m, coeff_std, coeff_mean, components, point_std, point_mean,
+                    coeff, alpha, out)
+
+
+@njit(cache=True)
+def _scratch(weights_t, n_points, n_coeff):
+    width = 2 + 3 * n_coeff
     for w in weights_t:
         width = max(width, w.shape[1])
-    h = np.empty((2, width), dtype=np.float32)
-    for r in range(targets.shape[0]):
-        x = h[0, : 2 + 3 * n_coeff]
-        x[0] = np.float32(targets[r, 0])
-        x[1] = np.float32(targets[r, 1])
-        for m in range(3):  # encode: per point, project, per coefficient
-            for p in range(n_points):
-                z[p] = (np.float32(alpha0[r, m, p]) - point_mean[p]) / point_std[p]
-            _chain(z, components_t, coeff)
-            for k in range(n_coeff):
-                x[2 + m * n_coeff + k] = (coeff[k] - coeff_mean[k]) / coeff_std[k]
-        for i in range(len(weights_t)):  # the network: x W^T, then the bias; ReLU between
-            w = weights_t[i]
-            y = h[(i + 1) % 2, : w.shape[1]]
-            _chain(x, w, y)
-            for j in range(y.shape[0]):
-                y[j] = y[j] + biases[i][j]
-                if i < len(weights_t) - 1 and y[j] < zero:
-                    y[j] = zero
-            x = y
-        for m in range(3):  # decode: per coefficient, project back, per point, clip
-            for k in range(n_coeff):
-                scaled = x[m * n_coeff + k] * coeff_std[k]
-                coeff[k] = scaled + coeff_mean[k]
-            _chain(coeff, components, alpha)
-            for p in range(n_points):
-                scaled = alpha[p] * point_std[p]
-                value = scaled + point_mean[p]
-                if value < zero:
-                    value = zero
-                elif value > one:
-                    value = one
-                out[r, m, p] = value
+    return (np.empty((BLOCK_ROWS, width), np.float32), np.empty((BLOCK_ROWS, width), np.float32),
+            np.empty((BLOCK_ROWS, n_points), np.float32),
+            np.empty((BLOCK_ROWS, n_coeff), np.float32),
+            np.empty((BLOCK_ROWS, n_points), np.float32))
+
+
+@njit(cache=True)
+def _forward_serial(targets, alpha0, point_mean, point_std, components_t, components, coeff_mean,
+                    coeff_std, weights_t, biases, out):
+    """The query on one thread, :data:`BLOCK_ROWS` rows at a time."""
+    h0, h1, z, coeff, alpha = _scratch(weights_t, point_mean.shape[0], coeff_mean.shape[0])
+    n = targets.shape[0]
+    for start in range(0, n, BLOCK_ROWS):
+        _forward_block(targets, alpha0, start, min(BLOCK_ROWS, n - start), point_mean, point_std,
+                       components_t, components, coeff_mean, coeff_std, weights_t, biases, out,
+                       h0, h1, z, coeff, alpha)
+
+
+@njit(cache=True, parallel=True)
+def _forward_parallel(targets, alpha0, point_mean, point_std, components_t, components,
+                      coeff_mean, coeff_std, weights_t, biases, out):
+    """The query with blocks of rows on numba's threads (the same bits as on one)."""
+    n = targets.shape[0]
+    for block in prange((n + BLOCK_ROWS - 1) // BLOCK_ROWS):
+        h0, h1, z, coeff, alpha = _scratch(weights_t, point_mean.shape[0], coeff_mean.shape[0])
+        start = block * BLOCK_ROWS
+        _forward_block(targets, alpha0, start, min(BLOCK_ROWS, n - start), point_mean, point_std,
+                       components_t, components, coeff_mean, coeff_std, weights_t, biases, out,
+                       h0, h1, z, coeff, alpha)

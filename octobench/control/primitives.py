@@ -2,7 +2,7 @@
 over many arms, in static and dynamic physics.
 
 Greedy order: from the current activation, NN-ES computes the activation for every remaining
-target (:class:`~octobench.control.inference.PaddedQuery`, bit for bit the padded torch call); the
+target (:class:`~octobench.control.inference.NNESQuery`, octobench's fixed-order kernel); the
 arm takes the one whose activation *increase* costs least (paper eq. Ereach, (1/L0) integral
 sum_m max(alpha - alpha_prev, 0)^2 ds, relaxing is free), makes it current and repeats until
 every target in W was attempted. Each arm starts straight (alpha = 0).
@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from octobench.control.cost import activation_energy_weights, activation_increase
-from octobench.control.inference import MIN_QUERY_ROWS, PaddedQuery, row_stable
+from octobench.control.inference import NNESQuery
 from octobench.control.nnes import NNESController
 from octobench.control.sections import shape_overlaps_any
 from octobench.sim import (
@@ -42,8 +42,8 @@ from octobench.sim import (
 )
 from octobench.sim.settle import SettleProgress
 
-__all__ = ["DYNAMIC_MEMO_SIZE", "DYNAMIC_SAMPLE_S", "DYNAMIC_SLICE_SAMPLES", "MIN_QUERY_ROWS",
-           "ReachContact", "ReachOutcome", "Reacher", "row_stable"]
+__all__ = ["DYNAMIC_MEMO_SIZE", "DYNAMIC_SAMPLE_S", "DYNAMIC_SLICE_SAMPLES", "ReachContact",
+           "ReachOutcome", "Reacher"]
 
 #: Dynamic physics: how often the simulated tip is checked against the targets (s).
 DYNAMIC_SAMPLE_S = 0.005
@@ -111,7 +111,7 @@ class Reacher:
 
     def __init__(self, controller: NNESController, arm: ArmConfig | None = None) -> None:
         self.controller = controller
-        self.query = PaddedQuery(controller)
+        self.query = NNESQuery(controller)
         self.arm = arm or controller.arm
         self.params = rod_parameters(self.arm)
         self.weights = activation_energy_weights(self.params)

@@ -268,7 +268,7 @@ class ForagingBatch:
     def _static_reach(self, candidates: ReachCandidates) -> BatchOutcome:
         """``reacher.static`` on the arms with something to reach; the others get the outcome of
         an empty reach (``_idle``). Bit for bit the call on every arm: a row's outcome does not
-        depend on the rows beside it (:data:`octobench.control.primitives.MIN_QUERY_ROWS`)."""
+        depend on the rows beside it (:class:`octobench.control.inference.NNESQuery`)."""
         valid = candidates.valid
         if not valid.size:  # nothing to reach for any arm (M = 0): no call at all
             n = len(valid)

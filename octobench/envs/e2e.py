@@ -15,11 +15,10 @@ followed by the 3K standardised coefficients of the current activation.
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from octobench.control import NNESController, Workspace
 from octobench.control.cost import activation_increase
-from octobench.control.primitives import row_stable
+from octobench.control.inference import CoefficientDecoder
 from octobench.envs.core import ForagingBatch
 from octobench.envs.spaces import E2E_COEFFICIENT_BOUND, box, coefficient_bounds, stack_box
 from octobench.sim import static_map
@@ -37,7 +36,7 @@ class EndToEndBatch(ForagingBatch):
                              f"end-to-end env: expected 'static'")
         super().__init__(config, num_envs, controller, workspace)
         self.basis = self.reacher.controller.basis
-        self._decoder = self.basis.torch_decoder(torch.float32)
+        self._decoder = CoefficientDecoder(self.basis)
         n_coeff = 3 * self.basis.n_components
         self.activation = np.zeros((num_envs, config.n_arms, 3, config.arm.n_voronoi))
         lo, hi = coefficient_bounds(self.basis)
@@ -75,7 +74,7 @@ class EndToEndBatch(ForagingBatch):
         behaviour = np.where(a[..., -1] > 0, CRAWL, REACH)
         candidates = self.task.reach_candidates(behaviour == REACH, within_workspace=False)
         env, arm = candidates.env, candidates.arm
-        new = row_stable(self._decoder.decode, a[env, arm, :-1])
+        new = self._decoder(a[env, arm, :-1])
         old = self.activation[env, arm]
         energy = activation_increase(new, old, self.reacher.weights)
         shape = static_map(self.reacher.params, new).centreline / self.config.arm.length \

@@ -6,6 +6,7 @@ import numpy as np
 from gymnasium import spaces
 
 from octobench.control import ActivationBasis, Workspace
+from octobench.fixed_order import matmul64
 from octobench.tasks import ForagingConfig, ObservationLayout
 from octobench.tasks.geometry import polygon_bounds
 
@@ -31,7 +32,7 @@ def observation_bounds(config: ForagingConfig, attention: Workspace) -> tuple[np
 def coefficient_bounds(basis: ActivationBasis) -> tuple[np.ndarray, np.ndarray]:
     """(3K,) exact bounds of the standardised coefficients of activations in [0, 1]^(3 x P)."""
     w = basis.components / basis.point_std                      # (K, P)
-    offset = basis.components @ (basis.point_mean / basis.point_std)
+    offset = matmul64((basis.point_mean / basis.point_std)[None], basis.components.T)[0]
     lo = (np.minimum(w, 0).sum(axis=1) - offset - basis.coeff_mean) / basis.coeff_std
     hi = (np.maximum(w, 0).sum(axis=1) - offset - basis.coeff_mean) / basis.coeff_std
     return np.tile(lo, 3), np.tile(hi, 3)

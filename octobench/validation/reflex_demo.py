@@ -19,7 +19,7 @@ from matplotlib.patches import Circle
 
 from octobench.animation import SUFFIXES, write_frames
 from octobench.control.artifacts import default_controller
-from octobench.control.primitives import row_stable
+from octobench.control.inference import NNESQuery
 from octobench.sim import ArmBatch, ArmConfig
 
 TARGET = (0.5, 0.5)
@@ -38,8 +38,7 @@ def render_reflex_demo(out: Path, duration_s: float = 5.0, frame_s: float = 0.05
         raise ValueError(f"out = {str(out)!r} has suffix {out.suffix!r}: expected one of {SUFFIXES}")
     arm = ArmConfig()
     length = arm.length
-    alpha = row_stable(default_controller(arm).solve_torch, np.array([TARGET]),
-                       np.zeros((1, 3, arm.n_voronoi)))
+    alpha = NNESQuery(default_controller(arm))(np.array([TARGET]), np.zeros((1, 3, arm.n_voronoi)))
     batch = ArmBatch(arm, 2)
     batch.set_obstacles(np.array([[1.0, OBSTACLE[0] * length, OBSTACLE[1] * length,
                                    OBSTACLE[2] * length, 0.0]]))

@@ -6,9 +6,9 @@ import pytest
 
 from octobench.control import default_controller, default_workspace
 from octobench.control.cost import activation_energy_weights
-from octobench.control.primitives import MIN_QUERY_ROWS, Reacher, row_stable
+from octobench.control.inference import NNESQuery
+from octobench.control.primitives import Reacher
 from octobench.sim import SimulationDivergedError, rod_parameters, static_map
-from octobench.sim.profiles import smooth_random_activations
 from octobench.tasks import forage_1arm
 
 S = forage_1arm().crawl_step
@@ -31,8 +31,8 @@ def weights(controller):
 
 
 def solve(controller, targets, alpha0):
-    """NN-ES through the padded, batch-independent path the reacher uses."""
-    return row_stable(controller.solve_torch, np.atleast_2d(targets), np.asarray(alpha0).reshape(-1, 3, 99))
+    """NN-ES through the fixed-order kernel the reacher uses."""
+    return NNESQuery(controller)(np.atleast_2d(targets), np.asarray(alpha0).reshape(-1, 3, 99))
 
 
 def increase_cost(new, old, weights):
@@ -41,23 +41,6 @@ def increase_cost(new, old, weights):
 
 def static_tip(controller, alpha):
     return static_map(rod_parameters(controller.arm), alpha).tip / controller.arm.length
-
-
-# ---- row_stable --------------------------------------------------------------------------------
-def test_a_query_alone_equals_the_same_query_in_a_batch_bit_for_bit(controller):
-    rng = np.random.default_rng(0)
-    targets = default_workspace().sample_uniform(rng, 300)
-    alpha0 = smooth_random_activations(rng, 300, 99)
-    alpha0[::3] = 0.0
-    batch = row_stable(controller.solve_torch, targets, alpha0)
-    assert batch.shape == (300, 3, 99) and batch.dtype == np.float64
-    for k in (0, 1, 2, 150, 299):
-        alone = row_stable(controller.solve_torch, targets[k:k + 1], alpha0[k:k + 1])
-        assert alone.shape == (1, 3, 99)
-        np.testing.assert_array_equal(alone[0], batch[k])
-    for n in range(2, MIN_QUERY_ROWS + 2):
-        np.testing.assert_array_equal(row_stable(controller.solve_torch, targets[:n], alpha0[:n]),
-                                      batch[:n])
 
 
 # ---- static ------------------------------------------------------------------------------------
