@@ -45,6 +45,7 @@ from tensordict import TensorDict
 from tqdm import tqdm
 
 import octobench.envs
+from octobench import numeric_mode
 from octobench.bench.baselines import TrainResult as BaselineTrainResult
 from octobench.envs import EnvInfo, RslRlVecEnv
 from octobench.files import atomic_write_bytes, load_versioned
@@ -218,10 +219,13 @@ class TrainResult:
 def train(config: PPOConfig, out_dir: Path, progress: bool = True) -> TrainResult:
     """Train, write ``out_dir/checkpoint.pt`` (atomically) and TensorBoard logs under
     ``out_dir/tensorboard``. Runs on one torch thread, so it is deterministic from
-    ``config.seed``. A policy that cannot act in ``config.env_id`` raises ValueError first."""
+    ``config.seed`` on this machine; in a process started in the pinned numeric mode
+    (``octobench train``; docs/protocol.md, "What rebuilds bit for bit") on any x86-64 CPU. The
+    stats record the mode and the CPU. A policy that cannot act in ``config.env_id`` raises
+    ValueError first."""
     check_supported(config)
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)
+    torch.set_num_threads(numeric_mode.TORCH_THREADS)
     try:
         return _train(config, Path(out_dir), progress)
     finally:
@@ -254,7 +258,8 @@ def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
         extra.unlink()
     wall = time.perf_counter() - start
     env_steps = total * config.num_envs
-    stats = {"wall_s": wall, "env_steps": env_steps, "iterations": config.iterations}
+    stats = {"wall_s": wall, "env_steps": env_steps, "iterations": config.iterations,
+             "numeric_mode": numeric_mode.describe()}
     path = out_dir / "checkpoint.pt"
     save_checkpoint(path, config, runner.alg.actor, env, stats)
     return TrainResult(path, wall, env_steps, stats)

@@ -15,6 +15,9 @@ Decisions (issue 15):
   ``num_cpus`` (None: every CPU); ``"auto"`` or ``HOST:PORT`` joins a running one (``ray start``).
 - Ctrl-C (KeyboardInterrupt) in the driver cancels the tasks still pending; what finished before
   is already stored, so ``--resume`` does not redo it.
+- Ray workers run in the driver's numeric mode: a driver started in the pinned mode
+  (:mod:`octobench.numeric_mode`, what ``octobench train`` and ``sweep`` run in) starts its tasks'
+  workers with the mode's environment (``runtime_env``), on a private cluster or a joined one.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
+
+from octobench import numeric_mode
 
 EXECUTORS = ("local", "ray")
 #: Ray retries of a task whose worker process died (not of a task that raised).
@@ -131,12 +136,16 @@ class RayExecutor:
                 ray.init(address="local", num_cpus=num_cpus, **options)
             else:
                 ray.init(address=address, **options)
+        #: The environment the tasks' workers start with: the pinned mode's if the driver runs in it.
+        self.worker_env = numeric_mode.worker_env() if numeric_mode.is_pinned() else {}
+        runtime = {"runtime_env": {"env_vars": self.worker_env}} if self.worker_env else {}
         self._remote = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES,
-                                  retry_exceptions=False)(call)
+                                  retry_exceptions=False, **runtime)(call)
 
     def describe(self) -> dict:
         return {"executor": "ray", "address": self.address,
-                "cluster_cpus": self._ray.cluster_resources().get("CPU")}
+                "cluster_cpus": self._ray.cluster_resources().get("CPU"),
+                "worker_env": self.worker_env}
 
     def map(self, fn: Callable[..., Any], items: Sequence[Any], args: Callable[[Any], tuple]
             ) -> Iterator[tuple[Any, Outcome]]:

@@ -44,6 +44,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from octobench import numeric_mode
 from octobench.cli import bench, control, envs, reflex, sim
 from octobench.cli.common import parse_overrides
 
@@ -58,8 +59,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Commands that train, and so run in the pinned numeric mode (docs/protocol.md, "What rebuilds
+#: bit for bit"): the process re-executes itself under it before it loads torch.
+PINNED_COMMANDS = ("train", "sweep")
+
+
 def main(argv: list[str] | None = None) -> None:
     args = build_parser().parse_args(argv)
+    if argv is None and args.command in PINNED_COMMANDS:  # a call with argv runs in its caller
+        numeric_mode.ensure()
     args.handler(args)
 
 

@@ -3,14 +3,19 @@ they record."""
 
 import dataclasses
 import json
+import shlex
+import subprocess
+import sys
 
 import pytest
 import torch
 
+import octobench
 from baselines.checkpoints import CHECKPOINTS
-from baselines.ppo import PPOConfig, PPOPolicy, load_checkpoint, train
+from baselines.ppo import PPOConfig, PPOPolicy, load_checkpoint
 from baselines.registry import OBSTACLE_TRACK
 from octobench.bench.baselines import baseline, registered, train_command
+from octobench.numeric_mode import why_not_reproducible
 
 
 def _shipped(benchmarl: bool) -> list[tuple[str, str, int]]:
@@ -94,12 +99,54 @@ def test_a_shipped_benchmarl_checkpoint_records_its_command_budget_and_curve(nam
     assert BenchmarlPolicy(path, env_id).algorithm == algorithm  # loads against its env
 
 
+E2E = "octobench/forage-1arm-e2e-v0"
+
+
+@pytest.fixture(scope="module")
+def retrained_e2e(tmp_path_factory) -> dict:
+    """e2e seed 0 retrained by the command its shipped json records, in a process of its own:
+    so in the pinned numeric mode ``octobench train`` starts in (under whatever code-path
+    variables this test runs with). Its ``train.json``, with ``out``: the run directory."""
+    info = json.loads(checkpoint_path("e2e", E2E, 0).with_suffix(".json").read_text())
+    words = shlex.split(info["command"])
+    assert words[0] == "octobench"
+    out = tmp_path_factory.mktemp("e2e-seed-0")
+    argv = [w for w in words[1:] if w != "--ship"] + ["--out", str(out)]
+    subprocess.run([sys.executable, "-c", "from octobench.cli import main; main()", *argv],
+                   check=True, cwd=out, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return {**json.loads((out / "train.json").read_text()), "out": out}
+
+
 @pytest.mark.slow
-def test_retraining_reproduces_a_shipped_checkpoint_bit_for_bit(tmp_path):
-    env_id = "octobench/forage-1arm-e2e-v0"
-    shipped = load_checkpoint(checkpoint_path("e2e", env_id, 0))
-    result = train(PPOConfig.for_env("e2e", env_id, seed=0, iterations=shipped["stats"]["iterations"]),
-                   tmp_path, progress=False)
-    again = load_checkpoint(result.checkpoint)["actor_state_dict"]
-    for key, value in shipped["actor_state_dict"].items():
+def test_retraining_reproduces_a_shipped_checkpoint_bit_for_bit(retrained_e2e):
+    path = checkpoint_path("e2e", E2E, 0)
+    recorded = json.loads(path.with_suffix(".json").read_text()).get("numeric_mode")
+    reason = why_not_reproducible(recorded, retrained_e2e["numeric_mode"])
+    if reason is not None:
+        pytest.skip(f"not bit for bit here: {reason} (docs/protocol.md, What rebuilds bit for bit)")
+    shipped = load_checkpoint(path)["actor_state_dict"]
+    again = load_checkpoint(retrained_e2e["out"] / retrained_e2e["checkpoint"])["actor_state_dict"]
+    assert shipped.keys() == again.keys()
+    for key, value in shipped.items():
         assert torch.equal(value, again[key]), key
+
+
+#: Episodes each checkpoint of :func:`test_a_retrained_seed_lies_within_the_shipped_seeds_spread`
+#: is evaluated on, and the metric it compares.
+SPREAD_EPISODES = 20
+SPREAD_METRIC = "food_collected_pct"
+
+
+@pytest.mark.slow
+def test_a_retrained_seed_lies_within_the_shipped_seeds_spread(retrained_e2e):
+    """The weaker promise, which holds where the bits may not: the retrained seed's mean lies
+    within the shipped seeds' range, widened on each side by the range itself."""
+    def mean(checkpoint, seed: int) -> float:
+        frame = octobench.evaluate("e2e", E2E, SPREAD_EPISODES, checkpoint=str(checkpoint), seed=seed)
+        return float(frame.loc[frame["metric"] == SPREAD_METRIC, "value"].mean())
+
+    shipped = [mean(checkpoint_path("e2e", E2E, s), s) for s in baseline("e2e").shipped_seeds(E2E)]
+    again = mean(retrained_e2e["out"] / retrained_e2e["checkpoint"], 0)
+    low, high = min(shipped), max(shipped)
+    width = high - low
+    assert low - width <= again <= high + width, (again, shipped)
