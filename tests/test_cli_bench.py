@@ -65,7 +65,7 @@ def test_plot_writes_pngs(run, tmp_path, capsys):
 
 
 def test_leaderboard_update_writes_valid_files(run, tmp_path, capsys):
-    cli.main(["leaderboard", "update", "r1"])
+    cli.main(["leaderboard", "update", "r1", "--leaderboards", "leaderboards"])
     out = capsys.readouterr().out
     csv = leaderboard_file(tmp_path / "leaderboards", ONE)
     assert csv.name == "octobench__forage-1arm-v0.csv"
@@ -76,7 +76,7 @@ def test_leaderboard_update_writes_valid_files(run, tmp_path, capsys):
     assert set(board["run_id"]) == {"r1"} and set(board["episodes"]) == {3}
     assert "greedy" in csv.with_suffix(".md").read_text()
     # updating again replaces the rows rather than repeating them
-    cli.main(["leaderboard", "update", "r1"])
+    cli.main(["leaderboard", "update", "r1", "--leaderboards", "leaderboards"])
     assert len(validate_leaderboard(csv)) == 2
 
 
@@ -209,3 +209,63 @@ def test_train_of_ppo_writes_the_command_that_rebuilds_it(tmp_path, capsys):
     assert info["command"] == f"octobench train e2e {E2E} --seed 1 --iterations 1 --ship"
     assert info["config"]["policy"] == "e2e" and info["env_steps"] == 64 * 32
     assert (tmp_path / "e2e" / "checkpoint.pt").is_file() and (tmp_path / "e2e" / "curves.csv").is_file()
+
+
+# ---- run ids are names; the results directory is --results DIR -----------------------------------
+
+@pytest.mark.parametrize("run_id", ["../x", "/tmp/x", "a/b", "..", ".hidden", "a..b", ""])
+@pytest.mark.parametrize("command", [
+    ["bench", "--envs", ONE, "--policies", "greedy", "--episodes", "1"],
+    ["eval", "greedy", ONE, "--episodes", "1"],
+    ["sweep", "--policies", "ppo-central", "--envs", ONE, "--iterations", "1"],
+])
+def test_a_run_id_with_a_path_in_it_is_refused_before_anything_is_written(command, run_id, tmp_path,
+                                                                         capsys):
+    with pytest.raises(SystemExit) as err:
+        cli.main([*command, "--run-id", run_id])
+    assert err.value.code == 2
+    message = capsys.readouterr().err
+    assert "argument --run-id" in message and repr(run_id) in message
+    assert "letters, digits" in message and "--results DIR" in message
+    assert list(tmp_path.iterdir()) == [] and not (tmp_path.parent / "x").exists()
+
+
+def test_the_functions_refuse_a_path_too(tmp_path):
+    from octobench.bench.bench_commands import bench, eval_policy
+    from octobench.bench.runner import BenchConfig
+
+    with pytest.raises(ValueError, match=r"--run-id '\.\./x' is not a run name"):
+        bench(BenchConfig(envs=(ONE,), policies=("greedy",), episodes=1), run_id="../x")
+    with pytest.raises(ValueError, match="is not a run name"):
+        eval_policy("greedy", ONE, None, 1, 0, run_id="/abs")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_results_dir_chooses_where_runs_go_and_are_read(tmp_path, capsys):
+    out = tmp_path / "elsewhere"
+    cli.main([*BENCH[:-2], "--run-id", "r2", "--results", str(out)])
+    assert (out / "r2" / "manifest.json").is_file() and not (tmp_path / "results").exists()
+    capsys.readouterr()
+    cli.main(["table", "r2", "--results", str(out)])
+    assert "| greedy" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as err:
+        cli.main(["table", "r2"])                            # not in ./results
+    assert "no run 'r2'" in str(err.value.code) and "--results DIR" in str(err.value.code)
+
+
+def test_help_says_where_results_go(capsys):
+    for command in ("bench", "sweep", "eval", "leaderboard"):
+        with pytest.raises(SystemExit):
+            cli.main([command, "--help"])
+        assert "results/ in the working directory" in " ".join(capsys.readouterr().out.split())
+
+
+def test_leaderboard_update_outside_a_checkout_needs_a_directory(run, monkeypatch, tmp_path):
+    from octobench.bench import bench_commands
+
+    monkeypatch.setattr(bench_commands, "checkout_root", lambda: None)
+    with pytest.raises(SystemExit) as err:
+        cli.main(["leaderboard", "update", "r1"])
+    assert "--leaderboards DIR" in str(err.value.code)
+    cli.main(["leaderboard", "update", "r1", "--leaderboards", str(tmp_path / "mine")])
+    assert leaderboard_file(tmp_path / "mine", ONE).is_file()

@@ -1,6 +1,12 @@
 """The benchmark's commands: ``bench``, ``train``, ``eval``, ``table``, ``plot``,
-``leaderboard update``, ``leaderboard compare`` and ``check`` (issue 5; docs/protocol.md 7-8). Each
+``leaderboard update``, ``leaderboard compare`` and ``check`` (docs/protocol.md 7-8). Each
 returns what it printed, so the tests read the same text a user sees.
+
+New runs go to ``root/<run id>`` (``--results DIR``, by default ``./results`` in the working
+directory; a run id is a name, :func:`~octobench.bench.results.check_run_id`). What the project
+ships (the committed leaderboards, the oracle tables) is found through the package, from any
+directory and for an editable install or a wheel
+(:func:`~octobench.bench.leaderboard.committed_leaderboards`).
 
 Outside policies (``module:factory``) get into a run directory through the runner's resumable
 store like the baselines: ``octobench bench --policies module:factory ... --run-id RUN``, or
@@ -12,6 +18,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import os
 from pathlib import Path
 
 import pandas as pd
@@ -19,24 +26,38 @@ import pandas as pd
 from octobench.bench import plots, tables
 from octobench.bench.baselines import baseline, env_name, registered, train_command
 from octobench.bench.executors import Executor
-from octobench.bench.leaderboard import compare_rows, leaderboard_rows, update_leaderboard
+from octobench.bench.leaderboard import (
+    committed_leaderboards,
+    compare_rows,
+    leaderboard_rows,
+    update_leaderboard,
+)
 from octobench.bench.metrics import OBSTACLE_METRIC_NAMES, long_format
 from octobench.bench.normalised import add_normalised, normalisation_note
-from octobench.bench.results import EpisodeStore, export_marl_eval, read_manifest
+from octobench.bench.results import (
+    EpisodeStore,
+    check_run_id,
+    checkout_root,
+    export_marl_eval,
+    read_manifest,
+)
 from octobench.bench.runner import BenchConfig, eval_unit, evaluate, run_bench
 from octobench.envs import EnvInfo
 from octobench.files import atomic_write_bytes, atomic_write_text
 
+#: Where new runs go unless ``--results DIR`` says otherwise: ``results/`` in the working directory.
 RESULTS = Path("results")
-LEADERBOARDS = Path("leaderboards")
 
 
-def _run_dir(run_id: str, root: Path = RESULTS) -> Path:
-    for path in (Path(run_id), root / run_id):
-        if (path / "manifest.json").is_file():
-            return path
-    raise FileNotFoundError(f"no run {run_id!r}: neither {run_id} nor {root / run_id} holds a "
-                            f"manifest.json (run `octobench bench --run-id {run_id}` first)")
+def _run_dir(run: str, root: Path = RESULTS) -> Path:
+    """A run named ``run`` in ``root``, or, for a ``run`` with a path separator, that directory."""
+    is_path = "/" in run or os.sep in run
+    path = Path(run) if is_path else root / check_run_id(run, "RUN")
+    if (path / "manifest.json").is_file():
+        return path
+    where = f"{path} holds no manifest.json" if is_path else \
+        f"no {path / 'manifest.json'} (the results directory is {root}; --results DIR chooses another)"
+    raise FileNotFoundError(f"no run {run!r}: {where}; run `octobench bench --run-id NAME` first")
 
 
 def format_tables(df: pd.DataFrame) -> str:
@@ -130,7 +151,8 @@ def bench(config: BenchConfig, run_id: str | None = None, resume: bool = False,
           root: Path = RESULTS, progress: bool = True, executor: Executor | None = None) -> str:
     """``octobench bench``: the run into ``root/run_id`` on ``executor`` (None: local), then its
     tables and plots. :class:`RunFailedError` when a unit raised."""
-    run_id = run_id or datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_id = check_run_id(run_id) if run_id is not None else \
+        datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = root / run_id
     store, manifest, skipped = run_bench(config, run_dir, resume=resume, progress=progress,
                                          executor=executor)
@@ -186,16 +208,26 @@ def training_curves(trainings: list[dict], run_dir: Path) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
-def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path = LEADERBOARDS) -> str:
+def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path | None = None) -> str:
+    """Merge a run's rows into the leaderboards in ``directory``; None: the committed ones, which
+    only a source checkout may rewrite (a wheel's copies are not the repository's files)."""
+    if directory is None:
+        if checkout_root() is None:
+            raise ValueError(f"leaderboard update would rewrite the leaderboards installed with "
+                             f"the package ({committed_leaderboards()}), not a checkout's; give "
+                             f"the directory to write: --leaderboards DIR")
+        directory = committed_leaderboards()
     run_dir = _run_dir(run_id, root)
     rows = leaderboard_rows(add_normalised(EpisodeStore(run_dir).frame()), read_manifest(run_dir))
     paths = update_leaderboard(directory, rows)
     return "\n".join(f"wrote {p} and {p.with_suffix('.md')}" for p in paths)
 
 
-def leaderboard_compare(run_id: str, root: Path = RESULTS, directory: Path = LEADERBOARDS) -> str:
-    """The outside rows of a run (policies that are not registered baselines) beside the
-    committed leaderboard's rows, per env id: the same medians, IQMs and intervals."""
+def leaderboard_compare(run_id: str, root: Path = RESULTS, directory: Path | None = None) -> str:
+    """The outside rows of a run (policies that are not registered baselines) beside the rows of
+    the leaderboards in ``directory`` (None: the committed ones), per env id: the same medians,
+    IQMs and intervals."""
+    directory = committed_leaderboards() if directory is None else directory
     run_dir = _run_dir(run_id, root)
     df = EpisodeStore(run_dir).frame()
     outside = sorted(set(df["policy"]) - set(registered()))
@@ -213,6 +245,8 @@ def eval_policy(policy: str, env_id: str, checkpoint: str | None, episodes: int,
     its records go into ``root/run_id`` as ``bench --envs ID --policies POLICY`` would put them."""
     if resume and run_id is None:
         raise ValueError("eval --resume continues a run: give its --run-id")
+    if run_id is not None:
+        check_run_id(run_id)
     unit = eval_unit(policy, env_id, checkpoint, seed)
     if run_id is not None:
         config = BenchConfig(envs=(env_id,), policies=(policy,), episodes=episodes,

@@ -6,6 +6,7 @@ One row per (env_id, policy). Every row names the run it came from (`run_id`, wh
 
 from __future__ import annotations
 
+import importlib.resources
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -43,6 +44,14 @@ RANK_BY = "net_energy_median"  # leaderboard order: best first (higher is better
 
 class LeaderboardSchemaError(ValueError):
     """A leaderboard file does not have the fixed schema; the message names the file and the column."""
+
+
+def committed_leaderboards() -> Path:
+    """The committed leaderboards and check references (the top-level ``leaderboards/``)
+    through the package: ``octobench/data/leaderboards`` links to it, and a wheel holds copies
+    of its ``.csv`` files and ``reference.json`` (pyproject.toml package-data), so an editable
+    install and a wheel read the same files from any working directory."""
+    return Path(str(importlib.resources.files("octobench") / "data" / "leaderboards"))
 
 
 def leaderboard_file(directory: str | os.PathLike[str], env_id: str) -> Path:

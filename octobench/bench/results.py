@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import importlib.metadata
+import importlib.resources
 import json
 import os
 import platform
@@ -31,6 +32,8 @@ PACKAGES: tuple[str, ...] = ("octobench", "numpy", "numba", "torch", "pettingzoo
 MANIFEST_NAME = "manifest.json"
 EPISODES_DIR = "episodes"
 REPO_ROOT = Path(__file__).resolve().parents[2]
+#: A run id is a folder name inside the results directory (``--results DIR``), never a path.
+RUN_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 UnitKey = tuple[str, str, int]
 EpisodeKey = tuple[str, str, int, int]
 
@@ -51,6 +54,29 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, (set, frozenset, tuple)):
         return list(obj)
     raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+def check_run_id(run_id: str, argument: str = "--run-id") -> str:
+    """``run_id`` if it is a name (:data:`RUN_ID`, no ``..``); ValueError naming ``argument``,
+    the value and what is allowed otherwise."""
+    if not isinstance(run_id, str) or not RUN_ID.fullmatch(run_id) or ".." in run_id:
+        raise ValueError(f"{argument} {run_id!r} is not a run name: use letters, digits, '.', '_' "
+                         f"and '-', starting with a letter or digit (no path separator, no '..'); "
+                         f"the results directory is chosen by --results DIR")
+    return run_id
+
+
+def checkout_root() -> Path | None:
+    """The source checkout octobench runs from (editable install), or None (a wheel install)."""
+    found = (REPO_ROOT / "pyproject.toml").is_file() and (REPO_ROOT / "leaderboards").is_dir()
+    return REPO_ROOT if found else None
+
+
+def committed_results() -> Path:
+    """The committed runs' manifests (``results/<run_id>/manifest.json``) through the package:
+    ``octobench/data/results`` links to the top-level ``results/``, and a wheel holds copies of
+    the manifests (pyproject.toml package-data)."""
+    return Path(str(importlib.resources.files("octobench") / "data" / "results"))
 
 
 def git_info(repo_dir: str | os.PathLike[str] = REPO_ROOT) -> dict[str, Any]:

@@ -56,7 +56,7 @@ def _bench(args: argparse.Namespace) -> None:
         config = BenchConfig(episodes=args.episodes, **kwargs)
         with _executor(args) as executor:
             print(bench_commands.bench(config, run_id=args.run_id, resume=args.resume,
-                                       executor=executor))
+                                       root=Path(args.results), executor=executor))
 
 
 def _sweep(args: argparse.Namespace) -> None:
@@ -68,7 +68,30 @@ def _sweep(args: argparse.Namespace) -> None:
                              iterations=args.iterations, episodes=args.episodes)
         with _executor(args) as executor:
             print(sweep(config, run_id=args.run_id, resume=args.resume, ship=args.ship,
-                        executor=executor))
+                        root=Path(args.results), executor=executor))
+
+
+def _run_name(text: str) -> str:
+    """``--run-id``: a name inside the results directory, never a path."""
+    from octobench.bench.results import check_run_id
+
+    try:
+        return check_run_id(text, "run id")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _add_run_arguments(sub: argparse.ArgumentParser, default: str = "a timestamp") -> None:
+    """``--run-id NAME`` and ``--results DIR`` of the commands that write a run."""
+    sub.add_argument("--run-id", default=None, type=_run_name, metavar="NAME",
+                     help=f"the run's folder name in the results directory (default: {default}); "
+                     "letters, digits, '.', '_', '-'")
+    _add_results_argument(sub)
+
+
+def _add_results_argument(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("--results", default="results", metavar="DIR", help="the results directory, "
+                     "where runs are written and read (default: results/ in the working directory)")
 
 
 def _add_executor_arguments(sub: argparse.ArgumentParser) -> None:
@@ -96,7 +119,7 @@ def _eval(args: argparse.Namespace) -> None:
 
     with _user_errors():
         print(eval_policy(args.policy, args.env_id, args.checkpoint, args.episodes, args.seed,
-                          run_id=args.run_id, resume=args.resume))
+                          run_id=args.run_id, resume=args.resume, root=Path(args.results)))
 
 
 def _table(args: argparse.Namespace) -> None:
@@ -104,21 +127,23 @@ def _table(args: argparse.Namespace) -> None:
     from octobench.bench.bench_commands import table
 
     with _user_errors():
-        print((aggregate_report if args.aggregate else table)(args.run))
+        print((aggregate_report if args.aggregate else table)(args.run, root=Path(args.results)))
 
 
 def _plot(args: argparse.Namespace) -> None:
     from octobench.bench.bench_commands import plot
 
     with _user_errors():
-        print(plot(args.run))
+        print(plot(args.run, root=Path(args.results)))
 
 
 def _leaderboard(args: argparse.Namespace) -> None:
     from octobench.bench.bench_commands import leaderboard_compare, leaderboard_update
 
     with _user_errors():
-        print((leaderboard_compare if args.action == "compare" else leaderboard_update)(args.run))
+        command = leaderboard_compare if args.action == "compare" else leaderboard_update
+        directory = Path(args.leaderboards) if args.leaderboards else None
+        print(command(args.run, root=Path(args.results), directory=directory))
 
 
 def _oracle(args: argparse.Namespace) -> None:
@@ -151,7 +176,7 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
                      "(module:factory) (default: every registered baseline, where compatible)")
     sub.add_argument("--episodes", type=int, default=100, help="episodes per (env, policy, seed)")
     sub.add_argument("--seeds", nargs="+", type=int, help="training seeds (default: all shipped)")
-    sub.add_argument("--run-id", default=None, help="results/<run-id> (default: a timestamp)")
+    _add_run_arguments(sub)
     sub.add_argument("--resume", action="store_true", help="continue an interrupted run "
                      "(whichever executor started it)")
     _add_executor_arguments(sub)
@@ -168,7 +193,7 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--iterations", type=int, default=None,
                      help="training budget (default: the baseline's)")
     sub.add_argument("--episodes", type=int, default=100, help="evaluation episodes per checkpoint")
-    sub.add_argument("--run-id", default=None, help="results/<run-id> (default: a timestamp)")
+    _add_run_arguments(sub, "sweep-<timestamp>")
     sub.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
     sub.add_argument("--ship", action="store_true", help="copy the checkpoints into the shipped "
                      "ones (only without --set)")
@@ -181,7 +206,8 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--seed", type=int, default=0)
     sub.add_argument("--iterations", type=int, default=None,
                      help="the training budget (default: the baseline's; PPO: 500 iterations)")
-    sub.add_argument("--out", default=None, help="run directory (default: results/train/...)")
+    sub.add_argument("--out", default=None, help="run directory (default: results/train/... in "
+                     "the working directory)")
     sub.add_argument("--ship", action="store_true", help="copy into the shipped checkpoints")
     sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                      help="a training setting (PPO: a PPOConfig field); VALUE is JSON ([64,64] "
@@ -195,14 +221,18 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
                      "outside policy's factory is given it)")
     sub.add_argument("--episodes", type=int, default=100)
     sub.add_argument("--seed", type=int, default=0, help="training seed of the checkpoint")
-    sub.add_argument("--run-id", default=None, help="also store the records in results/<run-id> "
-                     "(as `bench --envs ID --policies POLICY` would)")
+    sub.add_argument("--run-id", default=None, type=_run_name, metavar="NAME",
+                     help="also store the records as the run NAME in the results directory (as "
+                     "`bench --envs ID --policies POLICY` would)")
+    _add_results_argument(sub)
     sub.add_argument("--resume", action="store_true", help="with --run-id: continue that run")
     sub.set_defaults(handler=_eval)
     for name, help_text in (("table", "print the tables of a run"),
                             ("plot", "write the box plots and learning curves of a run")):
         sub = commands.add_parser(name, help=help_text)
-        sub.add_argument("run", metavar="RUN", help="results/<RUN> or a run directory")
+        sub.add_argument("run", metavar="RUN", help="a run's name in the results directory, or a "
+                         "run directory (a path with a '/')")
+        _add_results_argument(sub)
         if name == "table":
             sub.add_argument("--aggregate", action="store_true", help="instead of the per-id "
                              "tables: IQM, probability of improvement and performance profiles of "
@@ -212,7 +242,12 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("leaderboard", help="update: leaderboards/<env>.csv and .md from a "
                               "run; compare: a run's outside policies beside them")
     sub.add_argument("action", choices=["update", "compare"])
-    sub.add_argument("run", metavar="RUN")
+    sub.add_argument("run", metavar="RUN", help="a run's name in the results directory, or a run "
+                     "directory (a path with a '/')")
+    _add_results_argument(sub)
+    sub.add_argument("--leaderboards", default=None, metavar="DIR", help="the leaderboards to "
+                     "update or compare with (default: the committed ones, found through the "
+                     "package from any directory; update rewrites them only in a source checkout)")
     sub.set_defaults(handler=_leaderboard)
     sub = commands.add_parser("oracle", help="build: the oracle reference of static ids "
                               "(octobench/data/oracle/); show: the reference an id uses")
@@ -220,10 +255,21 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--env", nargs="+", required=True, metavar="ID")
     sub.add_argument("--episodes", type=int, default=100, help="build: episode seeds 0..N-1")
     sub.set_defaults(handler=_oracle)
-    sub = commands.add_parser("check", help="re-evaluate shipped baselines against the references")
-    sub.add_argument("--update", action="store_true", help="rewrite the reference values")
+    sub = commands.add_parser("check", help="re-evaluate shipped baselines (or your --policies) "
+                              "and compare every metric with the references, exactly")
+    sub.add_argument("--update", action="store_true", help="rewrite the reference values (the "
+                     "committed ones only in a source checkout; else give --reference)")
+    sub.add_argument("--reference", default=None, metavar="PATH", help="the reference file "
+                     "(default: the committed leaderboards/reference.json, found through the "
+                     "package from any directory); required with --policies")
+    sub.add_argument("--policies", nargs="+", metavar="MODULE:FACTORY", help="check these "
+                     "policies instead of the shipped baselines: pin an outside policy's metrics "
+                     "in a reference file of your own")
+    sub.add_argument("--envs", nargs="+", metavar="ID", help="with --policies: the env ids "
+                     "(default: the static benchmark ids the policy supports)")
     sub.add_argument("--only", nargs="+", metavar="UNIT",
                      help="units whose key env|policy|seed matches (glob or substring)")
     sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                     help="mutate a ForagingConfig field (arm.FIELD: ArmConfig) for this run")
+                     help="mutate a ForagingConfig field (arm.FIELD: ArmConfig; "
+                     "nnes.PARAM[i,j]=SHIFT: add SHIFT to an NN-ES weight) for this run")
     sub.set_defaults(handler=_check)

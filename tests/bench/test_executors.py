@@ -82,7 +82,8 @@ def test_a_unit_that_raises_is_reported_and_the_others_complete(cluster, tmp_pat
     run = tmp_path / "run"
     with pytest.raises(SystemExit) as exit_info:
         cli.main(["bench", "--envs", ENVS[0], "--policies", "greedy", f"{FAULTS}:exploding",
-                  "--episodes", "3", "--run-id", str(run), "--executor", executor])
+                  "--episodes", "3", "--run-id", "run", "--results", str(tmp_path),
+                  "--executor", executor])
     assert exit_info.value.code == 1
     out = capsys.readouterr().out
     assert f"FAILED: {ENVS[0]}|{FAULTS}:exploding|-1: RuntimeError: this policy explodes" in out

@@ -60,7 +60,8 @@ def test_two_nodes_and_a_killed_worker_give_the_local_records(tmp_path):
         killer = threading.Thread(target=kill_when_blocked, args=(marker, killed), daemon=True)
         killer.start()
         done = subprocess.run([str(BIN / "octobench"), "bench", "--envs", ENV_ID, "--policies",
-                               *POLICIES, "--episodes", "5", "--run-id", str(run), "--executor",
+                               *POLICIES, "--episodes", "5", "--run-id", "run", "--results",
+                               str(tmp_path), "--executor",
                                "ray", "--address", address], env=env, cwd=tmp_path,
                               capture_output=True, text=True, timeout=300)
         killer.join()

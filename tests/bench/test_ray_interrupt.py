@@ -28,7 +28,8 @@ def test_ctrl_c_on_the_driver_then_resume_redoes_nothing(tmp_path):
     the local executor) computes only what is missing."""
     marker, run = tmp_path / "pid", tmp_path / "run"
     command = [str(Path(sys.executable).parent / "octobench"), "bench", "--envs", ENV_ID, "--policies",
-               "greedy", "random", f"{FAULTS}:blocks_once", "--episodes", "5", "--run-id", str(run)]
+               "greedy", "random", f"{FAULTS}:blocks_once", "--episodes", "5", "--run-id", "run",
+               "--results", str(tmp_path)]
     env = {**os.environ, "PYTHONPATH": str(REPO), "OCTOBENCH_TEST_MARKER": str(marker)}
     # SIGINT as a terminal delivers it: a shell's background job (CI) ignores SIGINT, and the
     # ignoring would pass on to the CLI, which then never sees Ctrl-C
