@@ -1,64 +1,20 @@
-"""``octobench check``: CI regression on metrics.
+"""``octobench check``: CI regression on metrics (docs/protocol.md 8.2).
 
-Re-evaluates the deterministic baselines (random with its seeded generator, greedy, q-policy)
-and every shipped checkpoint on fixed episodes and compares the per-unit means with
-``leaderboards/reference.json``. Every metric outside its tolerance is named and the command
-exits non-zero. ``--update`` rewrites the references (commit them with the change that moved
-them, and say why).
-
-Units (``check_units``): every compatible (policy, training seed) of the static benchmark ids on
-episode seeds 0..CHECK_EPISODES-1 (the random end-to-end unit on ``EPISODES``), and
-``EXTRA_UNITS``: greedy on a few episodes of the dynamic and obstacle ids, the only units that
-run the simulator, the contact and the reflex.
-
-Metrics (``CHECKED``, means over the unit's episodes): food collected (%), steps, crawl steps,
-steps per food, muscle energy, net energy, the team return and every arm's own return
-(``return_arm_<i>``; only the returns see Phi), in the obstacle ids the encounters and those
-overcome, and ``tip_distance`` (``runner.evaluate_detailed``): where each arm's tip ends each
-step, the one value that moves with the arm's physics (muscle forces, simulator, reflex) when no
-capture changes.
-
-Tolerances (``TOLERANCES``, each reason also beside its entry), from measurements of every unit's
-per-episode values on this project's machine (``tests/bench/test_check.py::
-test_float_paths_of_other_machines_stay_within_tolerance`` repeats them):
-
-- Two processes, torch and numba on 1 thread instead of 2, torch's own kernels at AVX2 instead
-  of AVX-512 (``ATEN_CPU_CAPABILITY``), numpy's loops and OpenBLAS without AVX-512, and numba's
-  code generated for an AVX2 CPU (``NUMBA_CPU_NAME=haswell``; no fastmath, so no fused
-  multiply-adds): all bit for bit identical.
-- MKL's sgemm on its AVX2 path (``MKL_ENABLE_INSTRUCTIONS=AVX2``, what an AVX2-only or an AMD
-  CPU runs) rounds the float32 NN-ES and PPO outputs differently: the float sums moved by up to
-  1.5e-7 on a unit's mean (energy units, or L0 for ``tip_distance``; 5e-8 relative per
-  episode), in 34 of the 35 units. No count moved: no capture, crawl, encounter or episode
-  length changed in any of the 888 episodes.
-
-So integer counts (and the ratios and percentages made of them) are exact: once the captures
-are decided they follow from deterministic rules, and no capture was within float noise of the
-radius. The float sums pass within 1e-5 absolute or 1e-7 relative (the larger): 70 times the
-largest float-path difference measured, and at least 2,000 times below what the smallest
-mutations of ``tests/bench/test_check.py`` do to the metric that shows them best (over all
-units: Phi + 1% moves a return by up to 1.6, gamma + 0.2% by 0.4, the capture radius - 2% by
-0.02, the LM force + 1% a tip distance by 0.31, the reflex increase - 10% by 0.07). A capture
-that does flip on some machine fails the check on a count: a real change of the result,
-reported, not absorbed (review it, then ``--update``).
-
-``check`` also names each package whose installed version differs from the manifest of the run
-behind the leaderboard rows of the checked units (``run_id`` of ``leaderboards/<env>.csv`` ->
-``results/<run_id>/manifest.json``), as a warning that does not fail the check.
-
-Mutation runs: ``check(only=..., overrides=...)`` (CLI ``--only`` and ``--set``) re-evaluates the
-matching units with ForagingConfig fields overridden (``arm.<field>`` for ArmConfig fields,
-simulated under the shipped NN-ES and workspace of the default arm) against the unchanged
-references; ``tests/bench/test_check.py`` shows this way that each constant is watched.
+Re-evaluates fixed units (the deterministic baselines and every shipped checkpoint, or the outside
+policies of ``--policies``) on fixed episodes and compares each metric's mean over a unit's
+episodes with a reference file, for equality: a record is the same bits on every CPU, so any
+difference is a change of the result. ``--update`` rewrites the references.
 """
 
 from __future__ import annotations
 
 import ast
+import copy
 import dataclasses
 import fnmatch
 import json
 import math
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,16 +22,21 @@ from typing import Any
 
 import numpy as np
 
-from octobench.bench.leaderboard import compact_ranges, leaderboard_file
-from octobench.bench.metrics import FLOAT, METRICS, METRICS_DECLARED, OBSTACLE_METRIC_NAMES
-from octobench.bench.results import MANIFEST_NAME, package_versions, read_manifest
+from octobench.bench.leaderboard import committed_leaderboards, compact_ranges, leaderboard_file
+from octobench.bench.metrics import METRICS, OBSTACLE_METRIC_NAMES
+from octobench.bench.results import (
+    MANIFEST_NAME,
+    checkout_root,
+    committed_results,
+    package_versions,
+    read_manifest,
+)
 from octobench.bench.runner import DEFAULT_ENVS, BenchConfig, Unit, evaluate_detailed, units
 from octobench.files import atomic_write_text
 
 CHECK_EPISODES = 20
-REFERENCE = Path("leaderboards") / "reference.json"
-LEADERBOARDS = Path("leaderboards")
-RESULTS = Path("results")
+#: The committed references' file name, in :func:`committed_leaderboards`.
+REFERENCE_NAME = "reference.json"
 #: (env id, policy, episode seeds) beyond the static ids: the simulator's units. Greedy is
 #: deterministic and needs no checkpoint; a few episodes each keep ``octobench check`` under a
 #: minute on 2 cores (warm numba cache).
@@ -94,41 +55,15 @@ EXTRA_UNITS: tuple[tuple[str, str, tuple[int, ...]], ...] = (
     ("octobench/forage-4arm-obstacles-reflex-v1", "greedy", (0, 2)),
 )
 #: Static units on more than CHECK_EPISODES episodes. The capture radius only moves a capture
-#: whose miss lies between the old and the new radius; NN-ES misses stay far below 0.05 L0 (a
-#: radius 10% smaller or larger changed no capture of the other static units), only random
-#: muscle activations land tips at all distances: 300 random end-to-end episodes hold 51 captures,
-#: 9 of them with a miss in (0.045, 0.05] L0 (about 4 s of the check).
+#: whose miss lies between the old and the new radius; NN-ES misses stay far below 0.05 L0, only
+#: random muscle activations land tips at all distances: 300 random end-to-end episodes hold 51
+#: captures, 9 of them with a miss in (0.045, 0.05] L0 (about 4 s of the check).
 EPISODES: dict[str, int] = {"octobench/forage-1arm-e2e-v0|random|-1": 300}
-#: Record metrics compared: those whose declaration (:data:`~octobench.bench.metrics.METRICS`)
-#: has a tolerance; ``return_arm_<i>`` is added per arm, the obstacle metrics in obstacle ids.
-CHECKED = tuple(m.name for m in METRICS if m.tolerance is not None)
-#: metric -> (absolute, relative) tolerance; a value passes within the larger (both 0: exact).
-#: Record metrics take theirs from their declaration: EXACT for the integer counts (and the
-#: ratios of them), which follow from deterministic rules once the captures are decided (no
-#: capture, crawl or step count moved across processes or float paths: module docstring);
-#: FLOAT for the float64 sums of energies computed from float32 NN-ES / PPO outputs (another
-#: CPU's MKL sgemm moved them by 1.5e-7 at most; 1e-5 absolute, 1e-7 relative for the large
-#: sums). The check's own values are float sums too.
-TOLERANCES: dict[str, tuple[float, float]] = {
-    **{m.name: m.tolerance for m in METRICS_DECLARED if m.tolerance is not None},
-    "return_arm": FLOAT,              # every return_arm_<i>
-    # arm shapes from the static map or the simulator, driven by float32 NN-ES activations
-    "tip_distance": FLOAT,
-}
-#: Environment variables that switch a float path another machine may take; the slow test
-#: ``test_float_paths_of_other_machines_stay_within_tolerance`` runs the check under each.
-FLOAT_PATHS: dict[str, dict[str, str]] = {
-    "1 thread": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"},
-    "torch kernels AVX2": {"ATEN_CPU_CAPABILITY": "avx2"},
-    "MKL AVX2": {"MKL_ENABLE_INSTRUCTIONS": "AVX2"},
-    "numpy and OpenBLAS AVX2": {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
-                                "OPENBLAS_CORETYPE": "Haswell"},
-    "numba for an AVX2 CPU": {"NUMBA_CPU_NAME": "haswell"},   # with its own NUMBA_CACHE_DIR
-}
-
-
-def tolerance(metric: str) -> tuple[float, float]:
-    return TOLERANCES["return_arm" if metric.startswith("return_arm_") else metric]
+#: Record metrics compared (``Metric.checked``); ``return_arm_<i>`` is added per arm, the
+#: obstacle metrics in obstacle ids, and ``tip_distance`` (``runner.evaluate_detailed``).
+CHECKED = tuple(m.name for m in METRICS if m.checked)
+#: ``--set nnes.<parameter>[i,j]=SHIFT``: add SHIFT to one weight of the shipped NN-ES.
+NNES_WEIGHT = re.compile(r"nnes\.(?P<parameter>[A-Za-z0-9_.]+)\[(?P<index>\d+(?:,\d+)*)\]")
 
 
 @dataclass(frozen=True)
@@ -145,13 +80,20 @@ def _key(unit: Unit) -> str:
     return f"{unit.env_id}|{unit.policy}|{unit.train_seed}"
 
 
-def check_units(only: Iterable[str] | None = None) -> list[CheckUnit]:
+def check_units(only: Iterable[str] | None = None, policies: Iterable[str] | None = None,
+                envs: Iterable[str] | None = None) -> list[CheckUnit]:
     """The units of the check, or those whose key ("env|policy|seed") matches one of ``only``
-    (a glob, or a substring of the key)."""
-    static = BenchConfig(envs=DEFAULT_ENVS, episodes=CHECK_EPISODES)
+    (a glob, or a substring of the key). With ``policies`` (outside policies ``module:factory``
+    or baselines) the units are theirs on ``envs`` (default: the static ids) where supported, on
+    episode seeds 0..CHECK_EPISODES-1."""
+    policies = None if policies is None else tuple(policies)
+    config = BenchConfig(envs=DEFAULT_ENVS if envs is None else tuple(envs), policies=policies,
+                         episodes=CHECK_EPISODES)
     todo = [CheckUnit(u, tuple(range(EPISODES.get(_key(u), CHECK_EPISODES))))
-            for u in units(static)[0]]
-    todo += [CheckUnit(Unit(env_id, policy, -1, None), seeds) for env_id, policy, seeds in EXTRA_UNITS]
+            for u in units(config)[0]]
+    if policies is None:
+        todo += [CheckUnit(Unit(env_id, policy, -1, None), seeds)
+                 for env_id, policy, seeds in EXTRA_UNITS if envs is None]
     if only is None:
         return todo
     patterns = list(only)
@@ -170,11 +112,12 @@ def unit_values(records: list[dict], details: Mapping[str, np.ndarray]) -> dict[
     return out
 
 
-def current_values(only: Iterable[str] | None = None, overrides: Mapping[str, Any] | None = None
+def current_values(only: Iterable[str] | None = None, overrides: Mapping[str, Any] | None = None,
+                   policies: Iterable[str] | None = None, envs: Iterable[str] | None = None
                    ) -> dict[str, dict[str, Any]]:
     """unit key -> {"episode_seeds": "0-19", "values": metric -> mean over those episodes}."""
     out = {}
-    for cu in check_units(only):
+    for cu in check_units(only, policies, envs):
         seeds = list(cu.episode_seeds)
         records, details = evaluate_detailed(cu.unit, seeds, batch_size=len(seeds),
                                              overrides=_config_overrides(overrides))
@@ -184,30 +127,63 @@ def current_values(only: Iterable[str] | None = None, overrides: Mapping[str, An
 
 
 def _config_overrides(overrides: Mapping[str, Any] | None) -> dict[str, Any] | None:
-    """``{"gamma": 5.01, "arm.lm_max_force": 0.505}`` -> make_batch overrides (``arm`` an
-    ArmConfig)."""
+    """``{"gamma": 5.01, "arm.lm_max_force": 0.505, "nnes.net.6.weight[0,3]": 1e-4}`` -> make_batch
+    overrides (``arm`` an ArmConfig, ``controller`` the shipped NN-ES with the weights shifted)."""
     if not overrides:
         return None
     from octobench.sim import ArmConfig
     from octobench.tasks import ForagingConfig
 
-    out = {k: v for k, v in overrides.items() if not k.startswith("arm.")}
+    nnes = {k: v for k, v in overrides.items() if k.startswith("nnes.")}
     arm = {k.removeprefix("arm."): v for k, v in overrides.items() if k.startswith("arm.")}
+    out = {k: v for k, v in overrides.items() if not k.startswith(("arm.", "nnes."))}
     task_fields = set(ForagingConfig.field_names()) - {"arm"}    # the arm by its fields
     unknown = sorted(set(out) - task_fields)
     arm_fields = {f.name for f in dataclasses.fields(ArmConfig)}
     unknown += sorted(f"arm.{k}" for k in set(arm) - arm_fields)
     if unknown:
         raise ValueError(f"overrides {unknown} are not ForagingConfig fields "
-                         f"({sorted(task_fields)}) or arm.<field> "
-                         f"of ArmConfig ({sorted(arm_fields)})")
+                         f"({sorted(task_fields)}), arm.<field> of ArmConfig "
+                         f"({sorted(arm_fields)}) or nnes.<parameter>[i,j] (an NN-ES weight)")
     if arm:
         out["arm"] = ArmConfig().replace(**arm)
+    if nnes:
+        out["controller"] = shifted_controller(nnes)
     return out
 
 
+def shifted_controller(shifts: Mapping[str, Any]):
+    """The shipped NN-ES with ``shifts`` (``"nnes.<parameter>[i,j]"`` -> amount) added to its
+    weights; ValueError naming a parameter or index it does not have."""
+    import torch
+
+    from octobench.control import NNESController, default_controller
+
+    base = default_controller()
+    network = copy.deepcopy(base.network)
+    parameters = network.state_dict()   # shares storage with the network's tensors
+    for key, shift in shifts.items():
+        match = NNES_WEIGHT.fullmatch(key)
+        name = match and match["parameter"]
+        if match is None or name not in parameters:
+            shapes = {k: tuple(v.shape) for k, v in parameters.items()}
+            raise ValueError(f"override {key!r} is not an NN-ES weight: expected "
+                             f"nnes.<parameter>[i,j] with a parameter of {shapes}")
+        index = tuple(int(i) for i in match["index"].split(","))
+        shape = tuple(parameters[name].shape)
+        if len(index) != len(shape) or any(i >= n for i, n in zip(index, shape, strict=True)):
+            raise ValueError(f"override {key!r}: index {list(index)} is outside the shape {shape} "
+                             f"of {name}")
+        if not isinstance(shift, (int, float)) or isinstance(shift, bool):
+            raise ValueError(f"override {key}={shift!r}: expected a number (the amount added)")
+        with torch.no_grad():
+            parameters[name][index] += shift
+    return NNESController(network, base.basis, base.arm)
+
+
 def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
-    """CLI ``FIELD=VALUE`` pairs (``arm.FIELD`` for ArmConfig fields); values are Python literals."""
+    """CLI ``FIELD=VALUE`` pairs (``arm.FIELD`` for ArmConfig fields, ``nnes.PARAM[i,j]=SHIFT``
+    for an NN-ES weight); values are Python literals."""
     out = {}
     for item in items:
         name, sep, text = item.partition("=")
@@ -222,24 +198,28 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
 
 def _nanmean(values: np.ndarray) -> float:
     """Mean of the finite values; NaN when there are none (e.g. steps per food of a policy that
-    never collects)."""
+    never collects). numpy's pairwise sum has a fixed order, so the mean is as exact as the
+    values."""
     finite = values[np.isfinite(values)]
     return float(finite.mean()) if finite.size else math.nan
 
 
-def _within(reference: float, value: float, tol: tuple[float, float]) -> bool:
+def _equal(reference: float, value: float) -> bool:
+    """The same value, NaN equal to NaN (JSON keeps every float's bits: ``repr`` round-trips)."""
     if math.isnan(reference) or math.isnan(value):
         return math.isnan(reference) and math.isnan(value)
-    absolute, relative = tol
-    return abs(value - reference) <= max(absolute, relative * abs(reference))
+    return reference == value
 
 
-def version_warnings(keys: Iterable[str], leaderboards: Path = LEADERBOARDS,
-                     results: Path = RESULTS) -> list[str]:
+def version_warnings(keys: Iterable[str], leaderboards: Path | None = None,
+                     results: Path | None = None) -> list[str]:
     """One warning per package whose installed version differs from the manifest of a run behind
-    the leaderboard rows of the checked units (the row's ``run_id``)."""
+    the leaderboard rows of the checked units (the row's ``run_id``; by default the committed
+    leaderboards and run manifests, found through the package)."""
     import pandas as pd
 
+    leaderboards = committed_leaderboards() if leaderboards is None else leaderboards
+    results = committed_results() if results is None else results
     runs: dict[str, set[str]] = {}
     for key in keys:
         env_id, policy, _ = key.split("|")
@@ -255,12 +235,13 @@ def version_warnings(keys: Iterable[str], leaderboards: Path = LEADERBOARDS,
     for run_id in sorted(runs):
         manifest = results / run_id / MANIFEST_NAME
         if not manifest.is_file():
-            missing.append(f"warning: {manifest} (the run behind {', '.join(sorted(runs[run_id]))}) "
-                           f"is missing; its package versions cannot be compared")
+            missing.append(f"warning: results/{run_id}/{MANIFEST_NAME} (the run behind "
+                           f"{', '.join(sorted(runs[run_id]))}) is missing; its package versions "
+                           f"cannot be compared")
             continue
         for name, version in sorted(read_manifest(manifest.parent).get("packages", {}).items()):
             if name in installed and installed[name] != version:
-                differ.setdefault((name, version), []).append(str(manifest.parent))
+                differ.setdefault((name, version), []).append(f"results/{run_id}")
     lines = [f"warning: {name} {installed[name]} is installed, {version} in the manifest of "
              f"{', '.join(run_dirs)} (the run behind the leaderboard); figures may differ "
              f"from the leaderboard's (not a check failure)"
@@ -268,22 +249,48 @@ def version_warnings(keys: Iterable[str], leaderboards: Path = LEADERBOARDS,
     return [*missing, *lines]
 
 
-def check(update: bool = False, reference: Path = REFERENCE, only: Iterable[str] | None = None,
-          overrides: Mapping[str, Any] | None = None, leaderboards: Path = LEADERBOARDS,
-          results: Path = RESULTS) -> tuple[str, bool]:
-    """(report, passed). With ``update`` the references are rewritten from this run (with
+def default_reference(update: bool) -> Path:
+    """The committed references; ValueError for ``update`` outside a source checkout (a wheel's
+    copy is not the repository's file)."""
+    path = committed_leaderboards() / REFERENCE_NAME
+    if update and checkout_root() is None:
+        raise ValueError(f"check --update would write {path}, the references installed with the "
+                         f"package, not a checkout's; give the file to write: --reference PATH")
+    return path
+
+
+def check(update: bool = False, reference: Path | None = None, only: Iterable[str] | None = None,
+          overrides: Mapping[str, Any] | None = None, policies: Iterable[str] | None = None,
+          envs: Iterable[str] | None = None, leaderboards: Path | None = None,
+          results: Path | None = None) -> tuple[str, bool]:
+    """(report, passed). ``reference``: the file compared with (None: the committed references;
+    required with ``policies``). With ``update`` the references are rewritten from this run (with
     ``only``, just those units' entries). ``only`` restricts the check to the matching units,
-    ``overrides`` (ForagingConfig fields, ``arm.<field>`` for ArmConfig fields) mutates the
-    evaluated envs (never with ``update``)."""
+    ``overrides`` (ForagingConfig fields, ``arm.<field>``, ``nnes.<parameter>[i,j]``) mutates the
+    evaluated envs (never with ``update``); ``policies`` and ``envs`` choose the units
+    (:func:`check_units`)."""
+    policies = None if policies is None else list(policies)
+    envs = None if envs is None else list(envs)
+    command = "octobench check" + (f" --policies {' '.join(policies)}" if policies else "") + (
+        f" --envs {' '.join(envs)}" if envs else "") + (f" --reference {reference}" if reference else "")
+    if policies and reference is None:
+        raise ValueError(f"check --policies {' '.join(policies)} pins the metrics of your policies "
+                         f"in a file of your own: give --reference PATH (create it with --update)")
+    if envs is not None and not policies:
+        raise ValueError("check --envs chooses the env ids of --policies; without --policies the "
+                         "check runs its own units (select some with --only)")
     if update and overrides:
         raise ValueError("check --update with overrides would write references of a mutated "
                          "config; drop the overrides")
+    reference = default_reference(update) if reference is None else Path(reference)
     only = None if only is None else list(only)
     _config_overrides(overrides)    # names a bad field before anything runs
-    selected = [u.key for u in check_units(only)]
-    if only is not None and not selected:
-        raise ValueError(f"--only {only} matches no unit; units are {[u.key for u in check_units()]}")
-    now = current_values(only, overrides)
+    selected = [u.key for u in check_units(only, policies, envs)]
+    if not selected:
+        everything = [u.key for u in check_units(None, policies, envs)]
+        raise ValueError(f"--only {only} matches no unit; units are {everything}" if only is not None
+                         else f"no unit to check: {policies} support none of {envs or DEFAULT_ENVS}")
+    now = current_values(only, overrides, policies, envs)
     warnings = version_warnings(now, leaderboards, results)
     if update:
         stored = {}
@@ -295,8 +302,10 @@ def check(update: bool = False, reference: Path = REFERENCE, only: Iterable[str]
             indent=1, sort_keys=True) + "\n")
         return "\n".join([*warnings, f"wrote {len(now)} units to {reference}"]), True
     if not reference.is_file():
-        return f"{reference} is missing; create it with `octobench check --update`", False
+        return f"{reference} is missing; create it with `{command} --update`", False
     stored = json.loads(reference.read_text())["units"]
+    if policies is not None:   # a file of several policies' units, checked a few at a time
+        stored = {k: v for k, v in stored.items() if k.split("|")[1] in policies}
     if only is not None:
         stored = {k: v for k, v in stored.items() if k in set(selected)}
     lines, drifted = [], []
@@ -306,7 +315,7 @@ def check(update: bool = False, reference: Path = REFERENCE, only: Iterable[str]
             continue
         if stored[key]["episode_seeds"] != now[key]["episode_seeds"]:
             drifted.append(f"{key}: references are of episodes {stored[key]['episode_seeds']}, "
-                           f"the check runs {now[key]['episode_seeds']} (`octobench check --update`)")
+                           f"the check runs {now[key]['episode_seeds']} (`{command} --update`)")
             continue
         ref_values, values = stored[key]["values"], now[key]["values"]
         for metric in sorted(set(ref_values) | set(values), key=_metric_order):
@@ -314,26 +323,18 @@ def check(update: bool = False, reference: Path = REFERENCE, only: Iterable[str]
                 missing = "not measured" if metric not in values else "no reference"
                 drifted.append(f"{key} {metric}: {missing}")
                 continue
-            ref, val, tol = ref_values[metric], values[metric], tolerance(metric)
-            ok = _within(ref, val, tol)
-            lines.append(f"{'ok   ' if ok else 'DRIFT'} {key:<52} {metric:<20} ref {ref:12.6f} "
-                         f"now {val:12.6f}")
+            ref, val = ref_values[metric], values[metric]
+            ok = _equal(ref, val)
+            lines.append(f"{'ok   ' if ok else 'DRIFT'} {key:<52} {metric:<20} ref {ref!r:<24} "
+                         f"now {val!r}")
             if not ok:
-                drifted.append(f"{key} {metric}: {ref!r} -> {val!r} ({_describe(tol)})")
+                drifted.append(f"{key} {metric}: {ref!r} -> {val!r} (must be equal)")
     mutated = f" with overrides {dict(overrides)}" if overrides else ""
     summary = (f"{len(now)} units, {len(lines)} metrics checked{mutated}: "
-               + ("all within tolerance" if not drifted else f"{len(drifted)} drifted:"))
+               + ("all equal to the references" if not drifted else f"{len(drifted)} drifted:"))
     return "\n".join([*lines, *warnings, summary, *drifted]), not drifted
 
 
 def _metric_order(metric: str) -> tuple[int, str]:
     order = [*CHECKED, *OBSTACLE_METRIC_NAMES, "tip_distance"]
     return (order.index(metric), "") if metric in order else (len(order), metric)
-
-
-def _describe(tol: tuple[float, float]) -> str:
-    absolute, relative = tol
-    if not absolute and not relative:
-        return "must be exact"
-    parts = [f"abs {absolute:g}"] * bool(absolute) + [f"rel {relative:g}"] * bool(relative)
-    return "tolerance " + " or ".join(parts)

@@ -19,10 +19,6 @@ from octobench.tasks import net_energy
 
 #: Where a metric can appear; a Metric's ``shown`` maps each of its views to its position there.
 VIEWS = ("table", "leaderboard", "seeds", "box")
-#: Check tolerances (``octobench check``; reasons in :mod:`octobench.bench.check`).
-EXACT = (0.0, 0.0)
-FLOAT = (1e-5, 1e-7)
-
 
 @dataclass(frozen=True, slots=True)
 class EpisodeStats:
@@ -63,7 +59,7 @@ class Metric:
         shown: view (of :data:`VIEWS`) -> position in it: the printed table, the leaderboard's
             median [IQR] columns, its IQM over training seeds, the box plot.
         label: short name for figure titles.
-        tolerance: (absolute, relative) tolerance of ``octobench check``; None: not checked.
+        checked: ``octobench check`` compares its mean over a unit's episodes, exactly.
         obstacle: only the obstacle envs have it. Without ``dynamic``, a record holds all of
             these or none (:data:`OBSTACLE_METRICS`).
         dynamic: only the dynamic-physics envs have it (obstacle envs included; with
@@ -81,7 +77,7 @@ class Metric:
     formula: Callable[[EpisodeStats], float]
     shown: Mapping[str, int] = field(default_factory=dict)
     label: str = ""
-    tolerance: tuple[float, float] | None = None
+    checked: bool = False
     obstacle: bool = False
     dynamic: bool = False
     derived: bool = False
@@ -94,12 +90,12 @@ def _derived(e: EpisodeStats) -> float:
 METRICS_DECLARED: tuple[Metric, ...] = (
     Metric("net_energy", "gamma x food collected - muscle energy spent (energy units)", True,
            lambda e: net_energy(e.food_collected, e.muscle_energy, e.gamma),
-           {"table": 2, "leaderboard": 2, "seeds": 2, "box": 0}, "net energy", FLOAT),
+           {"table": 2, "leaderboard": 2, "seeds": 2, "box": 0}, "net energy", True),
     Metric("food_collected", "food items collected in the episode (count)", True,
            lambda e: int(e.food_collected)),
     Metric("food_collected_pct", "food items collected, % of the items in the scenario", True,
            lambda e: 100.0 * e.food_collected / e.n_food,
-           {"table": 0, "leaderboard": 0, "seeds": 0, "box": 3}, "% food collected", EXACT),
+           {"table": 0, "leaderboard": 0, "seeds": 0, "box": 3}, "% food collected", True),
     Metric("food_vs_oracle_pct", "food items collected, % of the episode's oracle food bound "
            "(docs/protocol.md 8.1)", True, _derived, {"table": 1, "leaderboard": 1, "seeds": 1},
            "% of the oracle's food", derived=True),
@@ -107,25 +103,25 @@ METRICS_DECLARED: tuple[Metric, ...] = (
            "(docs/protocol.md 8.1)", True, _derived, {"table": 3, "leaderboard": 3, "seeds": 3},
            "normalised net energy", derived=True),
     Metric("steps", "decision steps until the episode ended", False, lambda e: int(e.steps),
-           tolerance=EXACT),
+           checked=True),
     Metric("steps_per_food", "steps / food collected; NaN when nothing was collected", False,
            lambda e: _per_food(e.steps, e), {"table": 4, "leaderboard": 4, "box": 1},
-           "steps per food", EXACT),
+           "steps per food", True),
     Metric("crawl_steps", "decision steps in which some arm crawled", False,
-           lambda e: int(e.crawl_steps), tolerance=EXACT),
+           lambda e: int(e.crawl_steps), checked=True),
     Metric("crawl_steps_per_food", "crawl steps / food collected; NaN when nothing was collected",
            False, lambda e: _per_food(e.crawl_steps, e), {"table": 5, "leaderboard": 5, "box": 2},
            "crawl steps per food"),
     Metric("muscle_energy", "muscle energy spent over the episode (energy units)", False,
-           lambda e: float(e.muscle_energy), {"leaderboard": 6}, tolerance=FLOAT),
+           lambda e: float(e.muscle_energy), {"leaderboard": 6}, checked=True),
     Metric("return", "undiscounted sum of team rewards", True, lambda e: float(e.ret),
-           tolerance=FLOAT),
+           checked=True),
     Metric("wall_time_s", "wall-clock time of the episode (s)", False,
            lambda e: float(e.wall_time_s)),
     Metric("obstacle_encounters", "motor steps in which an arm touched an obstacle (count)", False,
-           lambda e: int(e.obstacle_encounters), tolerance=EXACT, obstacle=True),
+           lambda e: int(e.obstacle_encounters), checked=True, obstacle=True),
     Metric("encounters_overcome", "of those, motor steps that still captured their target (count)",
-           True, lambda e: int(e.encounters_overcome), tolerance=EXACT, obstacle=True),
+           True, lambda e: int(e.encounters_overcome), checked=True, obstacle=True),
     Metric("diverged_reaches", "reaches (arm-steps) whose simulation diverged and failed (count)",
            False, lambda e: int(e.diverged_reaches), dynamic=True),
     Metric("stuck_reaches", "distinct stuck reaches: targets whose motor step touched an obstacle "

@@ -147,15 +147,15 @@ def evaluate_detailed(unit: Unit, episode_seeds: list[int], batch_size: int = 10
 
     ``overrides`` are ``make_batch`` overrides (ForagingConfig fields), applied to the env and to
     what the policy is told of it, except ``arm``: an ArmConfig given there is simulated under
-    the shipped NN-ES and workspace, which were built for the default arm (``octobench check``
+    the shipped NN-ES and workspace, which were built for the default arm, and ``controller``:
+    an NNESController the arms reach with instead of the shipped one (``octobench check``
     mutates constants this way)."""
     overrides = dict(overrides or {})
-    arm = overrides.pop("arm", None)
+    simulated = {k: overrides.pop(k) for k in ("arm", "controller") if k in overrides}
     info = EnvInfo.of(unit.env_id, **overrides)
     if policy is None:
         policy = resolve(unit.policy).build(info, unit.checkpoint, 0)
-    if arm is not None:
-        overrides["arm"] = arm
+    overrides.update(simulated)
     records: list[dict] = []
     details: dict[str, list[np.ndarray]] = {name: [] for name in DETAILS}
     for start in range(0, len(episode_seeds), batch_size):
@@ -207,8 +207,11 @@ def evaluate_policy(policy: str | Any, env_id: str, episodes: int = 100, *,
 
 def _make_batch(env_id: str, num_envs: int, overrides: dict):
     """``octobench.envs.make_batch`` with ``overrides``; an ``arm`` among them keeps the shipped
-    controller and workspace of the default arm (loading them for another arm would refuse)."""
-    if "arm" not in overrides:
+    controller and workspace of the default arm (loading them for another arm would refuse), a
+    ``controller`` replaces the shipped NN-ES."""
+    overrides = dict(overrides)
+    controller = overrides.pop("controller", None)
+    if "arm" not in overrides and controller is None:
         return octobench.envs.make_batch(env_id, num_envs, **overrides)
     from octobench.envs import EndToEndBatch, ForagingBatch
     from octobench.envs.core import shipped_controller, shipped_workspace
@@ -217,7 +220,7 @@ def _make_batch(env_id: str, num_envs: int, overrides: dict):
     spec = octobench.envs.spec(env_id)
     batch_class = EndToEndBatch if spec.control == "end-to-end" else ForagingBatch
     return batch_class(spec.config(**overrides), num_envs,
-                       controller=shipped_controller(ArmConfig()),
+                       controller=controller or shipped_controller(ArmConfig()),
                        workspace=shipped_workspace(ArmConfig()))
 
 

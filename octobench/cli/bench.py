@@ -163,7 +163,9 @@ def _check(args: argparse.Namespace) -> None:
     from octobench.bench.check import check, parse_overrides
 
     with _user_errors():
-        text, ok = check(update=args.update, only=args.only, overrides=parse_overrides(args.set))
+        text, ok = check(update=args.update, only=args.only, overrides=parse_overrides(args.set),
+                         policies=args.policies, envs=args.envs,
+                         reference=Path(args.reference) if args.reference else None)
     print(text)
     if not ok:
         raise SystemExit(1)

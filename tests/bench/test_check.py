@@ -1,10 +1,12 @@
-"""``octobench check`` (CI regression on metrics): references written, compared, drift named, the
-package-version warning, and mutations of the task and arm constants caught by name.
+"""``octobench check`` (CI regression on metrics, docs/protocol.md 8.2): references written,
+compared for equality, drift named, the package-version warning, the committed references found
+from any directory, outside policies pinned in their author's file, and mutations of the task,
+arm, obstacle and NN-ES constants caught by name.
 
 Cost (2 cores, warm numba cache): the default tests evaluate a few cheap static units, the 300
-random end-to-end episodes and the two obstacle episodes with the reflex: about 17 s in all, 11 s
-of it the mutations (8 s the reflex's). Marked slow: the full check against the committed
-references (25 s) and the float paths of other machines behind the tolerances (about 1 minute).
+random end-to-end episodes and a few obstacle episodes with and without the reflex. Marked slow:
+the full check against the committed references, and the check under forced code paths (other
+CPUs' instruction sets, numba for a generic CPU, thread counts).
 """
 
 from __future__ import annotations
@@ -24,22 +26,26 @@ from octobench.bench.check import (
     CHECK_EPISODES,
     EPISODES,
     EXTRA_UNITS,
-    FLOAT_PATHS,
-    TOLERANCES,
+    REFERENCE_NAME,
     check,
     check_units,
     current_values,
+    default_reference,
     parse_overrides,
-    tolerance,
+    shifted_controller,
     version_warnings,
 )
 from octobench.bench.results import package_versions
+
+ROOT = Path(__file__).resolve().parents[2]
 
 ONE_GREEDY = "octobench/forage-1arm-v0|greedy|-1"
 ONE_RANDOM = "octobench/forage-1arm-v0|random|-1"
 TWO_Q = "octobench/forage-2arm-v0|q-policy|-1"
 E2E_RANDOM = "octobench/forage-1arm-e2e-v0|random|-1"
 REFLEX = "octobench/forage-4arm-obstacles-reflex-v0|greedy|-1"
+V1 = "octobench/forage-4arm-obstacles-v1|greedy|-1"
+V1_REFLEX = "octobench/forage-4arm-obstacles-reflex-v1|greedy|-1"
 CHEAP = [ONE_GREEDY, ONE_RANDOM, TWO_Q]
 
 
@@ -83,17 +89,6 @@ def test_update_writes_the_selected_units_with_every_metric(written, values):
     assert {"return", "return_arm_0", "tip_distance", "food_collected_pct"} <= set(values[ONE_GREEDY])
     assert {"return_arm_0", "return_arm_1"} <= set(values[TWO_Q])
     assert "return_arm_2" not in values[TWO_Q]
-    for metrics in values.values():
-        for metric in metrics:
-            tolerance(metric)                   # every metric has a tolerance
-
-
-def test_counts_are_exact_and_float_sums_relative():
-    for metric in ("food_collected_pct", "steps", "crawl_steps", "steps_per_food",
-                   "obstacle_encounters", "encounters_overcome"):
-        assert TOLERANCES[metric] == (0.0, 0.0)
-    for metric in ("muscle_energy", "net_energy", "return", "return_arm_3", "tip_distance"):
-        assert tolerance(metric) == (1e-5, 1e-7)
 
 
 def test_current_values_are_the_means_over_the_check_episodes():
@@ -118,7 +113,10 @@ def test_current_values_are_the_means_over_the_check_episodes():
 def test_check_passes_against_its_own_references(written):
     report, ok = check(reference=written[0], only=CHEAP)  # same code, same numbers
     assert ok, report
-    assert "all within tolerance" in report and "DRIFT" not in report
+    assert "all equal to the references" in report and "DRIFT" not in report
+    # every value printed as repr prints it: the bits compared
+    ref = json.loads(written[0].read_text())["units"][ONE_GREEDY]["values"]["muscle_energy"]
+    assert f"ref {ref!r} " in report and f"now {ref!r}" in report
 
 
 @pytest.fixture
@@ -126,7 +124,7 @@ def cached(written, monkeypatch):
     """Skip the re-evaluation in the tamper tests: the current values are the stored ones."""
     stored = json.loads(written[0].read_text())["units"]
     monkeypatch.setattr(check_module, "current_values",
-                        lambda only=None, overrides=None: json.loads(json.dumps(
+                        lambda only=None, overrides=None, policies=None, envs=None: json.loads(json.dumps(
                             {k: v for k, v in stored.items() if k in CHEAP})))
 
 
@@ -138,34 +136,30 @@ def _tampered(written, tmp_path, key, metric, value):
     return path
 
 
-def _shift(metric: str, now: float, factor: float) -> float:
-    """``factor`` times the tolerance of ``metric`` at ``now``; the smallest float step when
-    the metric is exact."""
-    absolute, relative = tolerance(metric)
-    allowed = max(absolute, relative * abs(now))
-    return factor * allowed if allowed else float(np.nextafter(now, math.inf) - now)
-
-
 @pytest.mark.parametrize("metric", ["food_collected_pct", "steps", "crawl_steps", "steps_per_food",
                                     "muscle_energy", "net_energy", "return", "return_arm_0",
                                     "tip_distance"])
-def test_a_value_beyond_its_tolerance_fails_naming_unit_and_metric(written, values, cached, tmp_path,
-                                                                  metric):
+@pytest.mark.parametrize("direction", [math.inf, -math.inf])
+def test_a_value_one_float_step_away_fails_naming_unit_and_metric(written, values, cached, tmp_path,
+                                                                 metric, direction):
     now = values[ONE_GREEDY][metric]
-    path = _tampered(written, tmp_path, ONE_GREEDY, metric, now + _shift(metric, now, 2.0))
-    report, ok = check(reference=path, only=CHEAP)
+    moved = float(np.nextafter(now, direction))    # the smallest difference a float can hold
+    report, ok = check(reference=_tampered(written, tmp_path, ONE_GREEDY, metric, moved), only=CHEAP)
     assert not ok
     drift = [line for line in report.splitlines() if line.startswith("DRIFT")]
     assert len(drift) == 1 and ONE_GREEDY in drift[0] and f" {metric} " in drift[0]
-    assert f"{ONE_GREEDY} {metric}:" in report and "1 drifted" in report
+    assert f"{ONE_GREEDY} {metric}: {moved!r} -> {now!r} (must be equal)" in report
+    assert "1 drifted" in report
 
 
-@pytest.mark.parametrize("metric", ["muscle_energy", "net_energy", "return", "tip_distance"])
-def test_a_value_within_its_tolerance_passes(written, values, cached, tmp_path, metric):
-    now = values[ONE_GREEDY][metric]
-    report, ok = check(reference=_tampered(written, tmp_path, ONE_GREEDY, metric,
-                                           now - _shift(metric, now, 0.5)), only=CHEAP)
-    assert ok, report
+def test_nan_equals_nan_and_nothing_else(written, cached, tmp_path):
+    """steps per food is NaN for a unit that collects nothing: NaN in both passes, a number
+    against NaN fails."""
+    report, ok = check(reference=_tampered(written, tmp_path, ONE_GREEDY, "steps_per_food",
+                                           math.nan), only=CHEAP)
+    assert not ok and f"{ONE_GREEDY} steps_per_food: nan -> " in report
+    assert check_module._equal(math.nan, math.nan) and not check_module._equal(math.nan, 0.0)
+    assert check_module._equal(0.0, -0.0)
 
 
 def test_missing_and_extra_units_and_metrics_fail(written, cached, tmp_path):
@@ -247,7 +241,7 @@ def test_a_package_version_unlike_the_leaderboard_run_warns_naming_both_versions
     warnings = version_warnings([ONE_GREEDY], boards, results)
     assert len(warnings) == 1
     assert "numpy" in warnings[0] and "0.0.1" in warnings[0] and installed["numpy"] in warnings[0]
-    assert str(results / "run-a") in warnings[0]
+    assert "results/run-a " in warnings[0]    # the same text from any directory and install
     # the warning does not fail the check
     report, ok = check(reference=_copy(tmp_path), only=CHEAP, leaderboards=boards, results=results)
     assert ok, report
@@ -269,12 +263,98 @@ def _copy(tmp_path):
     return path
 
 
+# ---- the committed references, from any directory ---------------------------------------------
+
+def test_the_committed_references_are_found_through_the_package(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = default_reference(update=False)
+    assert path.name == REFERENCE_NAME and path.samefile(ROOT / "leaderboards" / REFERENCE_NAME)
+    assert default_reference(update=True).samefile(path)    # a source checkout may rewrite it
+
+
+def test_update_outside_a_checkout_needs_a_reference_path(tmp_path, monkeypatch):
+    """A wheel install: --update would write into the installed package; it refuses before
+    anything runs, naming --reference."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(check_module, "checkout_root", lambda: None)
+    monkeypatch.setattr(check_module, "current_values", lambda *a, **k: pytest.fail("evaluated"))
+    before = (ROOT / "leaderboards" / REFERENCE_NAME).read_bytes()
+    with pytest.raises(ValueError, match=r"--reference PATH"):
+        check(update=True, only=CHEAP)
+    assert (ROOT / "leaderboards" / REFERENCE_NAME).read_bytes() == before
+    assert list(tmp_path.iterdir()) == []
+
+
+# ---- outside policies ----------------------------------------------------------------------------
+
+POLICY = """import numpy as np
+
+
+class NearFood:
+    def act(self, observations):
+        distance = observations[..., 0]
+        return ((distance == 0) | (distance > {threshold})).astype(np.int64)
+
+
+def make_policy():
+    return NearFood()
+
+
+make_policy.supports = lambda info: info.control == "hierarchical"
+"""
+
+
+def test_an_outside_policy_is_pinned_in_its_authors_file_and_a_mutation_fails(tmp_path, monkeypatch,
+                                                                               capsys):
+    """``octobench check --policies module:factory --reference PATH [--update]`` from the
+    author's directory: update, check (equal), then the policy changed fails naming the metric."""
+    from octobench import cli
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "my_policy.py").write_text(POLICY.format(threshold=0.8))
+    monkeypatch.delitem(sys.modules, "my_policy", raising=False)
+    args = ["check", "--policies", "my_policy:make_policy", "--envs", "octobench/forage-1arm-v0",
+            "octobench/forage-1arm-e2e-v0", "--reference", "pinned.json"]
+    cli.main([*args, "--update"])
+    assert "wrote 1 units to pinned.json" in capsys.readouterr().out     # e2e: not supported
+    pinned = json.loads((tmp_path / "pinned.json").read_text())["units"]
+    assert list(pinned) == ["octobench/forage-1arm-v0|my_policy:make_policy|-1"]
+    assert pinned[next(iter(pinned))]["episode_seeds"] == f"0-{CHECK_EPISODES - 1}"
+    cli.main(args)
+    out = capsys.readouterr().out
+    assert "1 units, 9 metrics checked: all equal to the references" in out
+    (tmp_path / "my_policy.py").write_text(POLICY.format(threshold=0.7))
+    monkeypatch.delitem(sys.modules, "my_policy")
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(args)
+    assert exit_info.value.code == 1
+    out = capsys.readouterr().out
+    assert "DRIFT octobench/forage-1arm-v0|my_policy:make_policy|-1" in out and "drifted:" in out
+    assert "octobench/forage-1arm-v0|my_policy:make_policy|-1 net_energy: " in out
+
+
+def test_outside_policies_need_a_reference_file_of_their_own(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(check_module, "current_values", lambda *a, **k: pytest.fail("evaluated"))
+    with pytest.raises(ValueError, match="--reference PATH"):
+        check(policies=["tests.bench.test_outside:make_policy"])
+    with pytest.raises(ValueError, match="--envs chooses the env ids of --policies"):
+        check(envs=["octobench/forage-1arm-v0"], reference=tmp_path / "r.json")
+    missing = tmp_path / "none.json"
+    monkeypatch.setattr(check_module, "current_values", lambda *a, **k: {})
+    report, ok = check(policies=["tests.bench.test_outside:make_policy"], reference=missing,
+                       envs=["octobench/forage-1arm-v0"])
+    assert not ok and (f"create it with `octobench check --policies tests.bench.test_outside:"
+                       f"make_policy --envs octobench/forage-1arm-v0 --reference {missing} "
+                       f"--update`") in report
+
+
 # ---- mutations ---------------------------------------------------------------------------------
 
 #: (overrides, units that can see them, metrics the check must name). Each runs for real through
-#: the config: the constants reach the reward, the capture test, the static map and the
-#: simulator's kernels as arguments (none is compiled into a kernel), so numba's cache is no
-#: concern. The mutation is small; where the metrics cannot see a smaller one it is said.
+#: the config (or, for ``nnes.``, a shifted copy of the shipped network): the constants reach the
+#: reward, the capture test, the static map, the NN-ES and the simulator's kernels as arguments
+#: (none is compiled into a kernel), so numba's cache is no concern.
 MUTATIONS = [
     # Phi is paid when every arm reaches and none collects: the random policy pays it
     ({"phi": 1.01}, [ONE_RANDOM], {"return", "return_arm_0"}),
@@ -288,6 +368,14 @@ MUTATIONS = [
     ({"arm.lm_max_force": 0.505}, [ONE_GREEDY], {"tip_distance"}),
     # full TM sets the crawl step Delta_r, so the food grid moves with it
     ({"arm.tm_max_force": 1.01}, [ONE_GREEDY], {"muscle_energy", "return", "tip_distance"}),
+    # one food item fewer: greedy still collects them all (100%), in fewer steps
+    ({"n_food": 19}, [ONE_GREEDY], {"steps", "steps_per_food", "muscle_energy", "net_energy",
+                                    "return", "tip_distance"}),
+    # one weight of the shipped NN-ES's first layer + 1e-4 (float32): the energy moves by 4e-6
+    # and the tips by 1.5e-6 L0, 1e-7 relative (within the tolerances the check had before it
+    # became exact); no capture changes
+    ({"nnes.net.0.weight[0,0]": 1e-4}, [ONE_GREEDY], {"muscle_energy", "net_energy", "return",
+                                                       "tip_distance"}),
 ]
 
 
@@ -306,16 +394,56 @@ def test_a_mutated_constant_fails_the_check_naming_the_metric(written, overrides
     assert f"with overrides {overrides}" in report
 
 
-def test_a_mutated_reflex_increase_fails_the_check_naming_the_metric(tmp_path):
-    """The reflex acts only in contact: the obstacle episodes of EXTRA_UNITS (about 7 s per
-    evaluation on 2 cores, twice). In episode 2 an arm stays stuck with the reflex firing, and
-    its tips move with the increase (0.45 and 0.55 both show); episode 1's encounter does not
-    see 0.45 (its muscle saturates at 1), only 0.4 and less."""
-    reference = tmp_path / "ref.json"
-    assert check(update=True, reference=reference, only=[REFLEX])[1]
-    report, ok = check(reference=reference, only=[REFLEX], overrides={"reflex_increase": 0.45})
+def test_a_bad_nnes_weight_is_named():
+    with pytest.raises(ValueError, match=r"not an NN-ES weight.*net\.6\.weight"):
+        shifted_controller({"nnes.net.9.weight[0,0]": 1e-4})
+    with pytest.raises(ValueError, match=r"index \[0, 200\] is outside the shape \(33, 128\)"):
+        shifted_controller({"nnes.net.6.weight[0,200]": 1e-4})
+    with pytest.raises(ValueError, match="nnes.<parameter>"):
+        check(only=CHEAP, overrides={"nnes.net": 1e-4})
+
+
+def test_the_shifted_network_differs_in_that_weight_alone():
+    from octobench.control import default_controller
+
+    shifted = shifted_controller({"nnes.net.0.weight[0,0]": 1e-4}).network.state_dict()
+    shipped = default_controller().network.state_dict()
+    for name, tensor in shipped.items():
+        differ = (shifted[name] != tensor).nonzero().tolist()
+        assert differ == ([[0, 0]] if name == "net.0.weight" else []), name
+    shift = float(shifted["net.0.weight"][0, 0]) - float(shipped["net.0.weight"][0, 0])
+    assert shift == pytest.approx(1e-4, rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def obstacle_reference(tmp_path_factory):
+    """References of the reflex and v1 obstacle units (about 7 s per unit on 2 cores)."""
+    reference = tmp_path_factory.mktemp("obstacles") / "ref.json"
+    assert check(update=True, reference=reference, only=[REFLEX, V1, V1_REFLEX])[1]
+    return reference
+
+
+#: The obstacle mutations: (overrides, unit, metrics the check must name). The reflex acts only
+#: in contact: in the v0 unit's episode 2 an arm stays stuck with the reflex firing, and its tips
+#: move with the increase (episode 1's encounter does not see 0.45: its muscle saturates at 1).
+OBSTACLE_MUTATIONS = [
+    ({"reflex_increase": 0.45}, REFLEX, {"tip_distance"}),
+    # the v1 layout: every sphere's radius - 2% (the v1 ids draw (0.025, 0.05) L0)
+    ({"obstacle_size": (0.0245, 0.049)}, V1, {"food_collected_pct", "steps", "obstacle_encounters",
+                                              "encounters_overcome", "tip_distance"}),
+    # the v1 reflex increase 1.0 -> 0.95
+    # (the stuck arm's tips alone see it, by 0.03 L0)
+    ({"reflex_increase": 0.95}, V1_REFLEX, {"tip_distance"}),
+]
+
+
+@pytest.mark.parametrize("overrides, key, expected", OBSTACLE_MUTATIONS,
+                         ids=["reflex-v0", "obstacle-size-v1", "reflex-v1"])
+def test_a_mutated_obstacle_or_reflex_fails_the_check_naming_the_metric(obstacle_reference, overrides,
+                                                                        key, expected):
+    report, ok = check(reference=obstacle_reference, only=[key], overrides=overrides)
     assert not ok, report
-    assert "tip_distance" in _drifted(report, REFLEX), report
+    assert expected <= _drifted(report, key), report
 
 
 @pytest.mark.slow
@@ -325,28 +453,34 @@ def test_the_committed_references_pass():
     assert ok, report
 
 
-#: A unit of each kind for the float-path test: static NN-ES (1, 2 and 4 arms), PPO, end-to-end
-#: PPO and the simulator.
-FLOAT_PATH_UNITS = [ONE_GREEDY, TWO_Q, "octobench/forage-4arm-v0|ppo-central|0",
-                    "octobench/forage-1arm-e2e-v0|e2e|0", "octobench/forage-4arm-dynamic-v0|greedy|-1"]
+#: A unit of each kind: static NN-ES (1, 2 and 4 arms), PPO, end-to-end PPO, the simulator, and
+#: obstacles with the reflex.
+FORCED_PATH_UNITS = [ONE_GREEDY, TWO_Q, "octobench/forage-4arm-v0|ppo-central|0",
+                     "octobench/forage-1arm-e2e-v0|e2e|0", "octobench/forage-4arm-dynamic-v0|greedy|-1",
+                     V1_REFLEX]
+_THREADS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+#: The code paths another machine may take (docs/protocol.md 8.2), forced on this one.
+FORCED_PATHS: dict[str, dict[str, str]] = {
+    "numba for a generic CPU": {"NUMBA_CPU_NAME": "generic"},    # with its own NUMBA_CACHE_DIR
+    "torch kernels default": {"ATEN_CPU_CAPABILITY": "default"},
+    "torch kernels AVX2": {"ATEN_CPU_CAPABILITY": "avx2"},
+    "MKL SSE4.2": {"MKL_ENABLE_INSTRUCTIONS": "SSE4_2"},
+    "MKL AVX2": {"MKL_ENABLE_INSTRUCTIONS": "AVX2"},
+    "1 thread": dict.fromkeys(_THREADS, "1"),
+    "2 threads": dict.fromkeys(_THREADS, "2"),
+}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(FLOAT_PATHS))
-def test_float_paths_of_other_machines_stay_within_tolerance(name, tmp_path):
-    """The measurement behind TOLERANCES: the check's values in a fresh process on another float
-    path (FLOAT_PATHS) against this process's: counts equal, float sums within tolerance. About
-    10 s per path (25 s for the numba path, which compiles into its own cache)."""
-    here = current_values(FLOAT_PATH_UNITS)
-    env = {**os.environ, **FLOAT_PATHS[name]}
+@pytest.mark.parametrize("name", list(FORCED_PATHS))
+def test_the_check_is_exact_on_forced_code_paths(name, tmp_path):
+    """``octobench check`` of a unit of each kind, in a fresh process on another code path, equals
+    the committed references bit for bit. About 15 s per path (1-2 minutes for the numba path,
+    which compiles into its own cache)."""
+    env = {**os.environ, **FORCED_PATHS[name]}
     if "NUMBA_CPU_NAME" in env:
         env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba")
-    code = ("import json, sys; from octobench.bench.check import current_values; "
-            "print(json.dumps(current_values(sys.argv[1:])))")
-    done = subprocess.run([sys.executable, "-c", code, *FLOAT_PATH_UNITS], env=env, check=True,
-                          capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2])
-    there = json.loads(done.stdout.splitlines()[-1])
-    for key in FLOAT_PATH_UNITS:
-        for metric, value in here[key]["values"].items():
-            assert check_module._within(value, there[key]["values"][metric], tolerance(metric)), (
-                name, key, metric, value, there[key]["values"][metric])
+    done = subprocess.run([str(Path(sys.executable).parent / "octobench"), "check", "--only",
+                           *FORCED_PATH_UNITS], env=env, capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0, (name, done.stdout[-4000:], done.stderr[-4000:])
+    assert f"{len(FORCED_PATH_UNITS)} units" in done.stdout and "all equal" in done.stdout

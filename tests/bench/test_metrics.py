@@ -111,8 +111,7 @@ def test_every_view_derives_its_metrics_from_the_declarations():
                                          "net_energy_normalised")
     # derived metrics are never record keys
     assert not set(metrics.DERIVED_METRIC_NAMES) & set(metrics.RECORD_KEYS)
-    assert set(check.CHECKED) == {m.name for m in metrics.METRICS if m.tolerance is not None}
-    assert {m.name for m in metrics.METRICS_DECLARED if m.tolerance is not None} <= set(check.TOLERANCES)
+    assert set(check.CHECKED) == {m.name for m in metrics.METRICS if m.checked}
     with pytest.raises(ValueError, match="view 'poster'"):
         metrics.shown_in("poster")
 
