@@ -130,7 +130,7 @@ def describe() -> dict:
             "env": {k: env.get(k) for k in PINNED_ENV},
             "torch_threads": torch.get_num_threads(),
             "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
-            "torch": torch.__version__, "blas": blas(), "machine": platform.machine(),
+            "torch": str(torch.__version__), "blas": blas(), "machine": platform.machine(),
             "cpu": cpu_model(), "cpu_flags": cpu_flags()}
 
 

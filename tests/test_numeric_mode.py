@@ -7,6 +7,7 @@ import sys
 
 import pytest
 
+from baselines.ppo import load_checkpoint
 from octobench import numeric_mode
 from octobench.numeric_mode import MODE, PINNED_ENV, why_not_reproducible
 
@@ -69,3 +70,5 @@ def test_octobench_train_runs_pinned_and_records_the_mode_and_cpu(tmp_path):
     recorded = json.loads((tmp_path / "train.json").read_text())["numeric_mode"]
     assert recorded["mode"] == MODE and recorded["torch_threads"] == 1
     assert recorded["cpu"] == numeric_mode.cpu_model()
+    # plain values only: the checkpoint, which holds them too, loads with weights_only
+    assert load_checkpoint(tmp_path / "checkpoint.pt")["stats"]["numeric_mode"] == recorded
