@@ -28,9 +28,11 @@ $(STAMP): pyproject.toml $(LOCK)
 demo: $(STAMP)
 	$(BIN)/octobench bench
 
-# CI regression on metrics (leaderboards/reference.json).
+# CI regression on metrics (leaderboards/reference.json, every metric exact), then the same
+# commands from a wheel install in a temporary directory (tests/test_cli_wheel.py, about 1 minute).
 check: $(STAMP)
 	$(BIN)/octobench check
+	$(BIN)/python -m pytest -q -m slow tests/test_cli_wheel.py
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
