@@ -85,7 +85,8 @@ def test_the_wheel_holds_the_committed_files_as_files(wheel_env):
                  "from octobench.bench.results import committed_results as r, checkout_root; "
                  "print(c()); print(r()); print(checkout_root())"], work, env)
     boards, results, checkout = done.stdout.split()
-    assert checkout == "None" and not Path(boards).is_symlink() and not Path(results).is_symlink()
+    assert checkout == "None" and Path(boards).is_relative_to(bin_dir.parent.resolve())
+    assert not (Path(boards) / "reference.json").is_symlink() and Path(results).is_dir()
     assert sorted(p.name for p in Path(boards).glob("*.csv")) == sorted(
         p.name for p in (ROOT / "leaderboards").glob("*.csv"))
     assert (Path(boards) / "reference.json").read_bytes() == (

@@ -51,7 +51,7 @@ def committed_leaderboards() -> Path:
     through the package: ``octobench/data/leaderboards`` links to it, and a wheel holds copies
     of its ``.csv`` files and ``reference.json`` (pyproject.toml package-data), so an editable
     install and a wheel read the same files from any working directory."""
-    return Path(str(importlib.resources.files("octobench") / "data" / "leaderboards"))
+    return Path(str(importlib.resources.files("octobench") / "data" / "leaderboards")).resolve()
 
 
 def leaderboard_file(directory: str | os.PathLike[str], env_id: str) -> Path:

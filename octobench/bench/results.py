@@ -76,7 +76,7 @@ def committed_results() -> Path:
     """The committed runs' manifests (``results/<run_id>/manifest.json``) through the package:
     ``octobench/data/results`` links to the top-level ``results/``, and a wheel holds copies of
     the manifests (pyproject.toml package-data)."""
-    return Path(str(importlib.resources.files("octobench") / "data" / "results"))
+    return Path(str(importlib.resources.files("octobench") / "data" / "results")).resolve()
 
 
 def git_info(repo_dir: str | os.PathLike[str] = REPO_ROOT) -> dict[str, Any]:

@@ -1,12 +1,12 @@
 """Outside policies on the baseline protocol (README "Put your algorithm on the board"): the policies
 below, defined here and importable as ``tests.bench.test_outside:...``, go through ``octobench eval
 module:factory ID``, ``octobench.evaluate``, a run directory and ``octobench leaderboard compare``.
-Each test runs in its own tmp directory (results/ and leaderboards/ land there)."""
+Each test runs in its own tmp directory (results/ lands there; the committed leaderboards are
+found through the package, not in the working directory)."""
 
 from __future__ import annotations
 
 import math
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -115,10 +115,6 @@ class _PerAgent(_Returns):
 def _in_tmp(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(results, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
-    (tmp_path / "leaderboards").mkdir()
-    for env_id in (ONE, TWO):
-        name = f"{env_id.replace('/', '__')}.csv"
-        shutil.copy(LEADERBOARDS / name, tmp_path / "leaderboards" / name)
 
 
 def _without_wall(df: pd.DataFrame) -> pd.DataFrame:
@@ -193,7 +189,7 @@ def test_eval_into_a_run_and_compare_with_the_leaderboard(tmp_path, capsys):
     cli.main(["leaderboard", "compare", "mine"])
     out = capsys.readouterr().out
     table = [" ".join(line.split()) for line in out.splitlines() if line.startswith("| ")]
-    board = validate_leaderboard(tmp_path / "leaderboards" / "octobench__forage-1arm-v0.csv")
+    board = validate_leaderboard(LEADERBOARDS / "octobench__forage-1arm-v0.csv")
     assert len(table) == 1 + len(board) + 1          # header, committed rows, ours
     ours = next(line for line in table if HERE in line)
     assert "| run mine |" in ours and "| - | 4 |" in ours
@@ -201,7 +197,8 @@ def test_eval_into_a_run_and_compare_with_the_leaderboard(tmp_path, capsys):
         assert any(f"| {policy} | leaderboard |" in line for line in table), policy
     assert "compare like with like (--episodes 100)" in out
     # the committed leaderboard is untouched
-    assert validate_leaderboard(tmp_path / "leaderboards" / "octobench__forage-1arm-v0.csv").equals(board)
+    assert validate_leaderboard(LEADERBOARDS / "octobench__forage-1arm-v0.csv").equals(board)
+    assert not (tmp_path / "leaderboards").exists()
 
 
 def test_bench_runs_outside_policies_beside_baselines(tmp_path, capsys):
