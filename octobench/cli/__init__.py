@@ -30,7 +30,12 @@
                                         the paper's reflex experiment, open loop: PPO's reach-all
                                         batches with one cylinder each, without and with the reflex
     octobench check [--update] [--only UNIT ...] [--set FIELD=VALUE ...]
-                                        CI regression of metrics against leaderboards/reference.json
+                    [--policies module:factory ... --reference PATH [--envs ID ...]]
+                                        CI regression of metrics, exact: against the committed
+                                        leaderboards/reference.json, or your policies' own file
+
+Runs are written to ./results/ in the working directory (``--results DIR``: another); ``--run-id``
+is a name. The committed leaderboards and references are found through the package.
 
 Arm parameters are overridden with ``--set FIELD=VALUE`` (fields of ``ArmConfig``), e.g.
 ``octobench demo sim --set damping_rate=5 --set drag=true``.
