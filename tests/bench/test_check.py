@@ -471,16 +471,31 @@ FORCED_PATHS: dict[str, dict[str, str]] = {
 }
 
 
+def _check_command(*args: str) -> list[str]:
+    return [str(Path(sys.executable).parent / "octobench"), "check", "--only", *FORCED_PATH_UNITS,
+            *args]
+
+
+@pytest.fixture(scope="module")
+def host_reference(tmp_path_factory):
+    """The check's values of FORCED_PATH_UNITS in a fresh process on this machine's own paths."""
+    path = tmp_path_factory.mktemp("host") / "ref.json"
+    done = subprocess.run(_check_command("--update", "--reference", str(path)), capture_output=True,
+                          text=True, cwd=path.parent)
+    assert done.returncode == 0, done.stdout[-4000:] + done.stderr[-4000:]
+    return path
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(FORCED_PATHS))
-def test_the_check_is_exact_on_forced_code_paths(name, tmp_path):
+def test_the_check_is_exact_on_forced_code_paths(name, host_reference, tmp_path):
     """``octobench check`` of a unit of each kind, in a fresh process on another code path, equals
-    the committed references bit for bit. About 15 s per path (1-2 minutes for the numba path,
-    which compiles into its own cache)."""
+    its values on this machine's own paths bit for bit. About 15 s per path (1-2 minutes for the
+    numba path, which compiles into its own cache)."""
     env = {**os.environ, **FORCED_PATHS[name]}
     if "NUMBA_CPU_NAME" in env:
         env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba")
-    done = subprocess.run([str(Path(sys.executable).parent / "octobench"), "check", "--only",
-                           *FORCED_PATH_UNITS], env=env, capture_output=True, text=True, cwd=tmp_path)
+    done = subprocess.run(_check_command("--reference", str(host_reference)), env=env,
+                          capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, (name, done.stdout[-4000:], done.stderr[-4000:])
     assert f"{len(FORCED_PATH_UNITS)} units" in done.stdout and "all equal" in done.stdout
