@@ -309,3 +309,82 @@ def standard_normal(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndar
     while filled < len(out):
         filled = _ratio_of_uniforms(rng.random(2 * (len(out) - filled) + 16), out, filled)
     return out.reshape(shape)
+
+
+# ---- arctangent (float64, basic operations only; fdlibm's reduction and polynomial) ----------
+_ATAN_HI = np.array([4.63647609000806093515e-01, 7.85398163397448278999e-01,
+                     9.82793723247329054082e-01, 1.57079632679489655800e00])
+_ATAN_LO = np.array([2.26987774529616870924e-17, 3.06161699786838301793e-17,
+                     1.39033110312309984516e-17, 6.12323399573676603587e-17])
+_ATAN_T = np.array([3.33333333333329318027e-01, -1.99999999998764832476e-01,
+                    1.42857142725034663711e-01, -1.11111104054623557880e-01,
+                    9.09088713343650656196e-02, -7.69187620504482999495e-02,
+                    6.66107313738753120669e-02, -5.83357013379057348645e-02,
+                    4.97687799461593236017e-02, -3.65315727442169155270e-02,
+                    1.62858201153657823623e-02])
+_PI = 3.14159265358979311600e00
+_PI_LO = 1.22464679914735317720e-16
+
+
+@njit(cache=True)
+def atan64(x):
+    """arctan(x) in float64 from basic operations (error < 1 ulp)."""
+    if x != x:
+        return x
+    sign = -1.0 if x < 0.0 else 1.0
+    a = abs(x)
+    if a > 2.0**66:
+        return sign * (_ATAN_HI[3] + _ATAN_LO[3])
+    k = -1
+    if a >= 0.4375:
+        if a < 1.1875:
+            if a < 0.6875:
+                k, a = 0, (2.0 * a - 1.0) / (2.0 + a)
+            else:
+                k, a = 1, (a - 1.0) / (a + 1.0)
+        elif a < 2.4375:
+            k, a = 2, (a - 1.5) / (1.0 + 1.5 * a)
+        else:
+            k, a = 3, -1.0 / a
+    z = a * a
+    w = z * z
+    t = _ATAN_T
+    s1 = z * (t[0] + w * (t[2] + w * (t[4] + w * (t[6] + w * (t[8] + w * t[10])))))
+    s2 = w * (t[1] + w * (t[3] + w * (t[5] + w * (t[7] + w * t[9]))))
+    if k < 0:
+        return sign * (a - a * (s1 + s2))
+    return sign * (_ATAN_HI[k] - ((a * (s1 + s2) - _ATAN_LO[k]) - a))
+
+
+@njit(cache=True)
+def atan2_64(y, x):
+    """arctan2(y, x) in float64 from basic operations (quadrants as C's atan2; finite inputs)."""
+    if x != x or y != y:
+        return x + y
+    if y == 0.0:
+        if x > 0.0 or (x == 0.0 and math.copysign(1.0, x) > 0.0):
+            return y
+        return math.copysign(_PI, y)
+    if x == 0.0:
+        return math.copysign(0.5 * _PI, y)
+    z = atan64(abs(y / x))
+    if x > 0.0:
+        return math.copysign(z, y)
+    return math.copysign(_PI - (z - _PI_LO), y)
+
+
+@njit(cache=True)
+def atan2_array(y, x, out):
+    """out = :func:`atan2_64` elementwise over flat arrays."""
+    for k in range(out.shape[0]):
+        out[k] = atan2_64(y[k], x[k])
+
+
+def arctan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``np.arctan2`` by :func:`atan2_64`: NumPy's own differs between CPUs with and without
+    AVX-512 in the last bit of some results."""
+    y, x = np.broadcast_arrays(np.asarray(y, np.float64), np.asarray(x, np.float64))
+    out = np.empty(y.shape)
+    atan2_array(np.ascontiguousarray(y).reshape(-1), np.ascontiguousarray(x).reshape(-1),
+                out.reshape(-1))
+    return out

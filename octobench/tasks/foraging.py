@@ -33,6 +33,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from octobench.fixed_order import arctan2
 from octobench.tasks import kernels, reference
 from octobench.tasks.config import ForagingConfig
 from octobench.tasks.observation import ObservationLayout
@@ -274,8 +275,7 @@ class ForagingTask:
                         crawl_step, directions, cfg.plane_tolerance, v.grid, v.origin, v.cell,
                         polygon, *self.obstacles, cfg.footprints_block_crawls,
                         cfg.obstacles_hide_food, obs, elevation, forwards)
-        np.arctan2(elevation, forwards, out=elevation)  # NumPy's, as the reference (see kernels)
-        elevation /= np.pi
+        elevation = arctan2(elevation, forwards) / np.pi  # the reference's fixed-order arctangent
         obs[:, :, 1:self.layout.wall:2] = elevation
         return obs
 

@@ -5,8 +5,8 @@ the whole batch, whatever B.
 - :func:`step`: captures, crawl, arena and footprint tests, reward and episode end (5.3, 5.4);
   writes the task's state arrays in place.
 - :func:`observe`: every arm's observation (5.5) except the elevations, which
-  :meth:`~octobench.tasks.ForagingTask.observations` takes from NumPy's ``arctan2`` (see
-  :mod:`octobench.tasks.pointwise`).
+  :meth:`~octobench.tasks.ForagingTask.observations` takes from the fixed-order ``arctan2`` of
+  :mod:`octobench.fixed_order`, as the reference does (NumPy's differs between CPUs).
 
 Arguments are the task's own arrays (batch axis first) and plain numbers; an unbounded arena is
 a polygon of shape (0, 2) and an episode without obstacles has K = 0. Every kernel repeats the

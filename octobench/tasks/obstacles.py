@@ -115,6 +115,8 @@ def _in_the_way(config: ForagingConfig, food: np.ndarray, workspace: Region,
         forward = steps[rng.integers(len(steps), size=n)]
         base = item[:, (0, 2)] - forward[:, None] * d
         distance = np.hypot(forward, item[:, 1]) + rng.uniform(0.0, BEYOND, n)
+        # NumPy's arctan2, whose last bit differs between CPUs with and without AVX-512: the
+        # v1 layout's records were drawn with it (docs/protocol.md 8.3, known limit)
         angle = rng.uniform(size=n) * np.arctan2(item[:, 1], forward)
         r = rng.uniform(s_min, s_max, n)
         shape[bad] = codes[rng.integers(len(codes), size=n)]

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from octobench.fixed_order import arctan2
 from octobench.tasks.geometry import arm_frames, inside_polygon
 from octobench.tasks.obstacles import in_footprint, occluded, plane_sections
 from octobench.tasks.records import CRAWL, ReachCandidates, ReachResult, StepOutput
@@ -158,8 +159,8 @@ def observations(task: ForagingTask) -> np.ndarray:
     order = np.argsort(distance, axis=2, kind="stable")[:, :, :f]
     near = np.take_along_axis(distance, order, axis=2)
     seen = np.isfinite(near)
-    elevation = np.arctan2(np.take_along_axis(height, order, axis=2),
-                           np.take_along_axis(forward, order, axis=2)) / np.pi
+    elevation = arctan2(np.take_along_axis(height, order, axis=2),
+                        np.take_along_axis(forward, order, axis=2)) / np.pi
     obs = np.zeros((b, i, lay.size))
     food = np.zeros((b, i, near.shape[2], 2))
     food[..., 0] = np.where(seen, near, 0.0)

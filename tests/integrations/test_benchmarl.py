@@ -87,7 +87,8 @@ def test_one_iteration_exports_an_actor_that_octobench_evaluates(tmp_path, algor
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         out = trained.experiment.policy(td)
     output = "logits" if algorithm == "mappo" else "action_value"
-    torch.testing.assert_close(policy.outputs(observations), out["arm", output], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(policy.outputs(observations), out["arm", output].numpy(), rtol=0,
+                               atol=1e-6)
     greedy = BenchmarlPolicy(tmp_path / "checkpoint.pt", ENV_ID, deterministic=True)
     np.testing.assert_array_equal(greedy.act(observations), out["arm", "action"].numpy())
     assert policy.deterministic == (algorithm == "qmix")
