@@ -72,3 +72,33 @@ def test_octobench_train_runs_pinned_and_records_the_mode_and_cpu(tmp_path):
     assert recorded["cpu"] == numeric_mode.cpu_model()
     # plain values only: the checkpoint, which holds them too, loads with weights_only
     assert load_checkpoint(tmp_path / "checkpoint.pt")["stats"]["numeric_mode"] == recorded
+
+
+RAY_DRIVER = """
+import json
+from octobench import numeric_mode
+numeric_mode.ensure()
+from octobench.bench.executors import RayExecutor
+
+def report():
+    import torch
+    from octobench import numeric_mode
+    return numeric_mode.describe()
+
+executor = RayExecutor(num_cpus=1)
+try:
+    [(_, outcome)] = executor.map(report, [0], lambda item: ())
+    print(json.dumps({"error": outcome.error, "worker": outcome.value,
+                      "worker_env": executor.describe()["worker_env"]}))
+finally:
+    executor.close()
+"""
+
+
+def test_the_ray_workers_of_a_pinned_driver_run_pinned():
+    pytest.importorskip("ray")
+    report = _child({"ATEN_CPU_CAPABILITY": "avx2"}, RAY_DRIVER)
+    assert report["error"] is None
+    assert report["worker_env"] == PINNED_ENV
+    assert report["worker"]["mode"] == MODE
+    assert report["worker"]["torch_cpu_capability"] == "DEFAULT"

@@ -4,7 +4,9 @@ Every (policy, env id, training settings, seed) is trained with :func:`bench_com
 the call ``octobench train`` makes, so a sweep's checkpoint is the one ``octobench train`` gives
 for the same seed and settings. Each checkpoint is then evaluated on the benchmark's episode
 seeds like a shipped one. Both phases run on an executor (:mod:`octobench.bench.executors`:
-local, or Ray tasks), one training or one evaluation unit a task.
+local, or Ray tasks), one training or one evaluation unit a task. ``octobench sweep`` runs in the
+pinned numeric mode, its Ray workers too, so each training rebuilds bit for bit on any x86-64
+CPU (docs/protocol.md 7.1); the manifest records the driver's mode.
 
 Layout of ``results/<run id>/``: ``manifest.json`` (the sweep's config, each training's stats and
 the command that rebuilds it, failures), ``episodes/`` (the records, as ``octobench bench``
@@ -33,6 +35,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 import octobench.envs
+from octobench import numeric_mode
 from octobench.bench import bench_commands
 from octobench.bench.baselines import baseline, env_name
 from octobench.bench.executors import Executor, LocalExecutor
@@ -230,6 +233,7 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
     manifest = write_manifest(run_dir, {
         "config": stored, "seeds": config.episode_seeds, "kind": "sweep", "git": started["git"],
         "created": started["created"], "wall_time_s": time.perf_counter() - start,
+        "numeric_mode": numeric_mode.MODE if numeric_mode.is_pinned() else "native",
         **executor.describe(), "failed": failed, "shipped": shipped,
         "trainings": [{"policy": t.policy, "name": t.name, "env_id": t.env_id, "seed": t.seed,
                        "settings": dict(t.settings), "directory": str(t.folder),
