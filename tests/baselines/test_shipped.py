@@ -16,6 +16,7 @@ from baselines.ppo import PPOConfig, PPOPolicy, load_checkpoint
 from baselines.registry import OBSTACLE_TRACK
 from octobench.bench.baselines import baseline, registered, train_command
 from octobench.numeric_mode import why_not_reproducible
+from tests.portability import VARIATIONS, variation_env
 
 
 def _shipped(benchmarl: bool) -> list[tuple[str, str, int]]:
@@ -102,33 +103,49 @@ def test_a_shipped_benchmarl_checkpoint_records_its_command_budget_and_curve(nam
 E2E = "octobench/forage-1arm-e2e-v0"
 
 
-@pytest.fixture(scope="module")
-def retrained_e2e(tmp_path_factory) -> dict:
-    """e2e seed 0 retrained by the command its shipped json records, in a process of its own:
-    so in the pinned numeric mode ``octobench train`` starts in (under whatever code-path
-    variables this test runs with). Its ``train.json``, with ``out``: the run directory."""
+def _retrain_e2e(out, env: dict[str, str] | None = None) -> dict:
+    """e2e seed 0 retrained into ``out`` by the command its shipped json records, in a process of
+    its own (environment ``env``, default this one's): so in the pinned numeric mode ``octobench
+    train`` starts in, whatever code-path variables it is given. Its ``train.json``, with
+    ``out``: the run directory."""
     info = json.loads(checkpoint_path("e2e", E2E, 0).with_suffix(".json").read_text())
     words = shlex.split(info["command"])
     assert words[0] == "octobench"
-    out = tmp_path_factory.mktemp("e2e-seed-0")
     argv = [w for w in words[1:] if w != "--ship"] + ["--out", str(out)]
     subprocess.run([sys.executable, "-c", "from octobench.cli import main; main()", *argv],
-                   check=True, cwd=out, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                   check=True, cwd=out, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     return {**json.loads((out / "train.json").read_text()), "out": out}
+
+
+def _assert_rebuilds_the_shipped_weights(retrained: dict) -> None:
+    path = checkpoint_path("e2e", E2E, 0)
+    recorded = json.loads(path.with_suffix(".json").read_text()).get("numeric_mode")
+    reason = why_not_reproducible(recorded, retrained["numeric_mode"])
+    if reason is not None:
+        pytest.skip(f"not bit for bit here: {reason} (docs/protocol.md, What rebuilds bit for bit)")
+    shipped = load_checkpoint(path)["actor_state_dict"]
+    again = load_checkpoint(retrained["out"] / retrained["checkpoint"])["actor_state_dict"]
+    assert shipped.keys() == again.keys()
+    for key, value in shipped.items():
+        assert torch.equal(value, again[key]), key
+
+
+@pytest.fixture(scope="module")
+def retrained_e2e(tmp_path_factory) -> dict:
+    return _retrain_e2e(tmp_path_factory.mktemp("e2e-seed-0"))
 
 
 @pytest.mark.slow
 def test_retraining_reproduces_a_shipped_checkpoint_bit_for_bit(retrained_e2e):
-    path = checkpoint_path("e2e", E2E, 0)
-    recorded = json.loads(path.with_suffix(".json").read_text()).get("numeric_mode")
-    reason = why_not_reproducible(recorded, retrained_e2e["numeric_mode"])
-    if reason is not None:
-        pytest.skip(f"not bit for bit here: {reason} (docs/protocol.md, What rebuilds bit for bit)")
-    shipped = load_checkpoint(path)["actor_state_dict"]
-    again = load_checkpoint(retrained_e2e["out"] / retrained_e2e["checkpoint"])["actor_state_dict"]
-    assert shipped.keys() == again.keys()
-    for key, value in shipped.items():
-        assert torch.equal(value, again[key]), key
+    _assert_rebuilds_the_shipped_weights(retrained_e2e)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variation", [name for name in VARIATIONS if name != "host"])
+def test_retraining_is_bit_for_bit_under_a_forced_code_path(variation, tmp_path):
+    """The pinned mode holds whatever code path the machine would take: about 50 s a path."""
+    (tmp_path / "out").mkdir()
+    _assert_rebuilds_the_shipped_weights(_retrain_e2e(tmp_path / "out", variation_env(variation, tmp_path)))
 
 
 #: Episodes each checkpoint of :func:`test_a_retrained_seed_lies_within_the_shipped_seeds_spread`

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -36,6 +35,7 @@ from octobench.bench.check import (
     version_warnings,
 )
 from octobench.bench.results import package_versions
+from tests.portability import VARIATIONS, variation_env
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -458,19 +458,6 @@ def test_the_committed_references_pass():
 FORCED_PATH_UNITS = [ONE_GREEDY, TWO_Q, "octobench/forage-4arm-v0|ppo-central|0",
                      "octobench/forage-1arm-e2e-v0|e2e|0", "octobench/forage-4arm-dynamic-v0|greedy|-1",
                      V1_REFLEX]
-_THREADS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
-#: The code paths another machine may take (docs/protocol.md 8.2), forced on this one.
-FORCED_PATHS: dict[str, dict[str, str]] = {
-    "numba for a generic CPU": {"NUMBA_CPU_NAME": "generic"},    # with its own NUMBA_CACHE_DIR
-    "torch kernels default": {"ATEN_CPU_CAPABILITY": "default"},
-    "torch kernels AVX2": {"ATEN_CPU_CAPABILITY": "avx2"},
-    "MKL SSE4.2": {"MKL_ENABLE_INSTRUCTIONS": "SSE4_2"},
-    "MKL AVX2": {"MKL_ENABLE_INSTRUCTIONS": "AVX2"},
-    "1 thread": dict.fromkeys(_THREADS, "1"),
-    "2 threads": dict.fromkeys(_THREADS, "2"),
-}
-
-
 def _check_command(*args: str) -> list[str]:
     return [str(Path(sys.executable).parent / "octobench"), "check", "--only", *FORCED_PATH_UNITS,
             *args]
@@ -487,14 +474,12 @@ def host_reference(tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(FORCED_PATHS))
+@pytest.mark.parametrize("name", [name for name in VARIATIONS if name != "host"])
 def test_the_check_is_exact_on_forced_code_paths(name, host_reference, tmp_path):
     """``octobench check`` of a unit of each kind, in a fresh process on another code path, equals
     its values on this machine's own paths bit for bit. About 15 s per path (1-2 minutes for the
     numba path, which compiles into its own cache)."""
-    env = {**os.environ, **FORCED_PATHS[name]}
-    if "NUMBA_CPU_NAME" in env:
-        env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba")
+    env = variation_env(name, tmp_path)
     done = subprocess.run(_check_command("--reference", str(host_reference)), env=env,
                           capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, (name, done.stdout[-4000:], done.stderr[-4000:])
