@@ -91,7 +91,7 @@ def test_the_wheel_holds_the_committed_files_as_files(wheel_env):
         p.name for p in (ROOT / "leaderboards").glob("*.csv"))
     assert (Path(boards) / "reference.json").read_bytes() == (
         ROOT / "leaderboards" / "reference.json").read_bytes()
-    assert (Path(results) / "leaderboard-v6" / "manifest.json").is_file()
+    assert (Path(results) / "leaderboard-v7" / "manifest.json").is_file()
 
 
 def test_compare_and_check_print_the_same_from_a_wheel_as_from_the_checkout(wheel_env):

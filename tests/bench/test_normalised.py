@@ -67,7 +67,7 @@ def test_the_shipped_reference_is_what_the_command_rebuilds():
     oracle = oracle_episodes(TWO_ARMS, [0, 1, 2])
     shipped = pd.read_csv(reference_path(TWO_ARMS))
     pd.testing.assert_frame_equal(oracle, shipped[oracle.columns].iloc[:3], check_dtype=False)
-    run = EpisodeStore(REPO / "results" / "leaderboard-v6").frame()
+    run = EpisodeStore(REPO / "results" / "leaderboard-v7").frame()
     random = run[(run["env_id"] == TWO_ARMS) & (run["policy"] == "random")
                  & (run["metric"] == "net_energy")].sort_values("episode_seed")
     np.testing.assert_allclose(random["value"].to_numpy(), shipped["random_net_energy"].to_numpy())
@@ -88,7 +88,7 @@ def test_no_committed_episode_beats_the_food_bound():
     # the bound is an upper bound on every policy's food: the committed runs' records of every
     # id with a reference (dynamic and obstacle ids included) stay at or below 100%
     checked = 0
-    for run in ("leaderboard-v6", "obstacles-closed-loop"):
+    for run in ("leaderboard-v7", "obstacles-closed-loop"):
         df = add_normalised(EpisodeStore(REPO / "results" / run).frame())
         values = df.loc[df["metric"] == "food_vs_oracle_pct", "value"]
         assert values.max() <= 100.0 + 1e-9

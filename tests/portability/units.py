@@ -18,14 +18,14 @@ ROOT = Path(__file__).resolve().parents[2]
 #: generator per batch); the simulator's units on a few greedy episodes (greedy is batch-
 #: independent): dynamic, an obstacle met and overcome with the reflex (v0 and v1 layouts).
 UNITS = (
-    ("leaderboard-v6", "octobench/forage-1arm-v0", "random", -1, range(100), 100),
-    ("leaderboard-v6", "octobench/forage-2arm-v0", "q-policy", -1, range(100), 100),
-    ("leaderboard-v6", "octobench/forage-4arm-v0", "greedy", -1, range(100), 100),
-    ("leaderboard-v6", "octobench/forage-4arm-v0", "ppo-central", 0, range(100), 100),
-    ("leaderboard-v6", "octobench/forage-2arm-v0", "ppo-decentral", 1, range(100), 100),
-    ("leaderboard-v6", "octobench/forage-1arm-e2e-v0", "e2e", 1, range(100), 100),
-    ("leaderboard-v6", "octobench/forage-2arm-v0", "benchmarl-mappo", 0, range(100), 100),
-    ("leaderboard-v6", "octobench/forage-2arm-v0", "benchmarl-qmix", 0, range(100), 100),
+    ("leaderboard-v7", "octobench/forage-1arm-v0", "random", -1, range(100), 100),
+    ("leaderboard-v7", "octobench/forage-2arm-v0", "q-policy", -1, range(100), 100),
+    ("leaderboard-v7", "octobench/forage-4arm-v0", "greedy", -1, range(100), 100),
+    ("leaderboard-v7", "octobench/forage-4arm-v0", "ppo-central", 0, range(100), 100),
+    ("leaderboard-v7", "octobench/forage-2arm-v0", "ppo-decentral", 1, range(100), 100),
+    ("leaderboard-v7", "octobench/forage-1arm-e2e-v0", "e2e", 1, range(100), 100),
+    ("leaderboard-v7", "octobench/forage-2arm-v0", "benchmarl-mappo", 0, range(100), 100),
+    ("leaderboard-v7", "octobench/forage-2arm-v0", "benchmarl-qmix", 0, range(100), 100),
     ("obstacles-closed-loop", "octobench/forage-4arm-dynamic-v0", "greedy", -1, (0,), 1),
     ("obstacles-closed-loop", "octobench/forage-4arm-obstacles-reflex-v0", "greedy", -1, (1,), 1),
     ("obstacles-closed-loop", "octobench/forage-4arm-obstacles-reflex-v1", "greedy", -1, (0,), 1),
