@@ -12,7 +12,7 @@ PIP_TOOLS := pip-tools==7.7.0
 LOCK_VENV := .venv-lock
 LATEST_VENV ?= /tmp/octobench-latest
 
-.PHONY: demo check test test-all test-latest lock lint clean clean-cache
+.PHONY: demo check test test-all test-latest lock lint docs clean clean-cache
 
 $(STAMP): pyproject.toml $(LOCK)
 	rm -rf $(VENV)
@@ -63,8 +63,14 @@ test-latest:
 	$(LATEST_VENV)/bin/pip freeze > $(LATEST_VENV)/freeze.txt
 	$(LATEST_VENV)/bin/python -m pytest
 
+# The docs site (mkdocs.yml) into build/site, in strict mode: a broken link, anchor or page fails.
+# The env id pages and the leaderboard pages are generated at build time (docs/hooks.py).
+# Material for MkDocs prints a notice about its successor unless told not to.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
 lint: $(STAMP)
-	$(BIN)/ruff check octobench baselines tests
+	$(BIN)/ruff check octobench baselines tests docs
 	$(BIN)/lint-imports
 
 # numba's on-disk cache does not notice edits to imported constants (octobench/sim/constants.py).

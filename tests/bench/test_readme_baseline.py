@@ -26,7 +26,7 @@ def section_blocks(language: str) -> list[str]:
     text = README.read_text()
     start = text.index(SECTION)
     end = text.find("\n## ", start + len(SECTION))
-    return re.findall(rf"```{language}\n(.*?)```", text[start:end], flags=re.S)
+    return re.findall(rf"```{language}[^\n]*\n(.*?)```", text[start:end], flags=re.S)
 
 
 def block(language: str, marker: str) -> str:

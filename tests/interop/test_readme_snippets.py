@@ -1,7 +1,9 @@
-"""The README's "Use octobench from your RL library" snippets, run as written.
+"""The "Use octobench from your RL library" snippets, run as written.
 
-Each ```python block of that section runs in a fresh interpreter (as a user pasting it would),
-so a snippet that drifts from the API or from a client library's fails here.
+Each ```python block of docs/libraries.md runs in a fresh interpreter (as a user pasting it
+would), so a snippet that drifts from the API or from a client library's fails here. The README's
+section shows the same snippets (all but the CleanRL-style loop), verbatim: checked below, so
+running the docs page's blocks runs the README's too.
 """
 
 import re
@@ -11,29 +13,43 @@ from pathlib import Path
 
 import pytest
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+ROOT = Path(__file__).resolve().parents[2]
+README = ROOT / "README.md"
+PAGE = ROOT / "docs" / "libraries.md"
 SECTION = "## Use octobench from your RL library"
 #: Snippet -> the client library it needs (the lock installs them all).
 CLIENTS = {"supersuit": "supersuit", "torchrl": "torchrl", "ray": "ray", "batch": "torch"}
+#: A fence's info string may carry attributes after the language (README: not-run="...").
+BLOCK = re.compile(r"```python[^\n]*\n(.*?)```", flags=re.S)
 
 
-def section_snippets() -> dict[str, str]:
+def readme_section_blocks() -> list[str]:
     text = README.read_text()
     start = text.index(SECTION)
     end = text.find("\n## ", start + len(SECTION))
-    blocks = re.findall(r"```python\n(.*?)```", text[start:end], flags=re.S)
+    return BLOCK.findall(text[start:end])
+
+
+def page_snippets() -> dict[str, str]:
     named = {}
-    for block in blocks:
+    for block in BLOCK.findall(PAGE.read_text()):
         name = next((n for n in CLIENTS if f"import {n}" in block or f"from {n}" in block), "batch")
         named[name] = block
     return named
 
 
-SNIPPETS = section_snippets()
+SNIPPETS = page_snippets()
 
 
-def test_the_section_has_one_snippet_per_client():
+def test_the_page_has_one_snippet_per_client():
     assert sorted(SNIPPETS) == sorted(CLIENTS)
+
+
+def test_the_readme_shows_the_page_snippets_verbatim():
+    blocks = readme_section_blocks()
+    assert len(blocks) == 3
+    for block in blocks:
+        assert block in SNIPPETS.values(), block[:200]
 
 
 @pytest.mark.parametrize("name", sorted(SNIPPETS))
