@@ -87,7 +87,7 @@ class OctopusParallelEnv(ParallelEnv):
 
     ## Info
     ``infos[agent]`` is flat: the same keys with the same Python types (int, float, bool; never
-    None, never nested) from ``reset()`` and from every ``step()`` (README "Info keys" has the
+    None, never nested) from ``reset()`` and from every ``step()`` (docs/environments.md "Info keys" has the
     table). Per step: ``collected``, ``energy`` (this arm's), ``team_reward``, ``phi``,
     ``cancelled``; obstacle envs add ``contact``, ``contact_s`` (L0 from the base, or
     :data:`NO_CONTACT_S` = -1.0 when the arm touched nothing), ``contact_force``, ``reflex``,
@@ -145,7 +145,7 @@ class OctopusParallelEnv(ParallelEnv):
       observations and actions unchanged): flat infos at reset too, ``contact_s`` -1.0 instead
       of None without contact, running ``episode_*`` totals, and ``episode`` as Gymnasium's
       {r, l} (it held octobench's episode statistics, now the ``episode_*`` keys).
-    - New ids at v0 (issue 17): ``octobench/forage-8arm-v0`` and ``octobench/forage-2arm-sparse-v0``.
+    - New ids at v0: ``octobench/forage-8arm-v0`` and ``octobench/forage-2arm-sparse-v0``.
     """
 
     metadata = {"name": "octobench_forage_v0", "render_modes": list(RENDER_MODES),

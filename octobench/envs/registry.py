@@ -29,7 +29,7 @@ SCENARIOS = {"1arm": "forage_1arm", "2arm": "forage_2arm", "4arm": "forage_4arm"
              "4arm-obstacles": "forage_4arm_obstacles"}
 #: The v1 obstacle ids' changes to the v0 scenario (docs/model.md 6, "The v1 obstacle ids"):
 #: spheres across the arms' reaches for food, footprints that do not block crawls, and the
-#: reflex as the paper draws it (the contact-side muscle at its maximum, issue 13 item 4).
+#: reflex as the paper draws it (the contact-side muscle at its maximum, docs/obstacles-and-reflex.md).
 OBSTACLES_V1: dict[str, object] = {
     "obstacle_layout": "in_the_way", "footprints_block_crawls": False,
     "obstacle_shapes": ("sphere",), "obstacle_size": (0.025, 0.05), "obstacle_clearance": 0.05,

@@ -78,7 +78,7 @@ class OctobenchTaskClass(TaskClass):
         check_hierarchical(config["env_id"])
         config["overrides"] = dict(config.get("overrides") or {})
         if "episode_dict" in config["overrides"]:
-            raise ValueError("episode_dict is fixed to False for torchrl (README 'Info keys')")
+            raise ValueError("episode_dict is fixed to False for torchrl (docs/environments.md, 'Info keys')")
         super().__init__(name, config)
         self._foraging: Any = None
 

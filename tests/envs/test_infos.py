@@ -1,5 +1,5 @@
-"""The infos follow the conventions outside clients rely on (README "Info keys"; the interop tests
-drive the real clients): flat, with the same keys and Python types from ``reset()`` and from every
+"""The infos follow the conventions outside clients rely on (docs/environments.md "Info keys"; the interop
+tests drive the real clients): flat, with the same keys and Python types from ``reset()`` and from every
 ``step()``; Gymnasium's ``episode`` = {r, l} on the last step only, matching the rewards and
 steps; the running ``episode_*`` totals equal the batch's episode statistics at every step; and two
 runs of a seed return equal infos (PettingZoo's seed test compares them with ``==``)."""
@@ -26,7 +26,7 @@ from tests.envs import random_actions
 
 STATIC, E2E = "octobench/forage-2arm-v0", "octobench/forage-1arm-e2e-v0"
 OBSTACLE = "octobench/forage-4arm-obstacles-v0"
-#: The README table, by group.
+#: The table of docs/environments.md "Info keys", by group.
 PER_STEP = {"collected": int, "energy": float, "team_reward": float, "phi": bool, "cancelled": bool}
 CONTACT = {"contact": bool, "contact_s": float, "contact_force": float, "reflex": bool,
            "encounters": int, "overcome": int, "stuck": int, "stuck_final_shape": int}
