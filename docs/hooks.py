@@ -138,6 +138,9 @@ def _markdown(text: str, prefix: str = "") -> str:
     """A docstring's reST-ish markup as Markdown, its docs references as links."""
     text = re.sub(r":(?:class|func|meth|mod|data):`~?([^`]+)`", r"`\1`", text)
     text = text.replace("``", "`")
+    # d_i and E_c are names, not emphasis (outside code spans).
+    text = "`".join(part if i % 2 else re.sub(r"(?<=\w)_(?=\w)", r"\\_", part)
+                    for i, part in enumerate(text.split("`")))
     # The site cites only what it holds: a docstring's pointer to a tracker thread is dropped.
     text = re.sub(r" \(issues? \d+[^)]*\)", "", text)
 
@@ -202,11 +205,11 @@ def env_page(f: dict) -> str:
         ("leaderboard", f"[{slug(f['id'])}](../leaderboards/{slug(f['id'])}.md)" if board
          else "none committed"),
     ]
-    lines += ["| | |", "|---|---|", *[f"| {k} | {v} |" for k, v in facts], ""]
+    lines += ["| property | value |", "|---|---|", *[f"| {k} | {v} |" for k, v in facts], ""]
     lines += ["## Make it", "", "```python", "import octobench", "",
-              f'env = octobench.make("{f["id"]}")            # a pettingzoo.ParallelEnv',
+              f'env = octobench.make("{f["id"]}")  # a pettingzoo.ParallelEnv',
               "obs, infos = env.reset(seed=0)",
-              f'batch = octobench.make_batch("{f["id"]}", num_envs=64)   # the batched core',
+              f'batch = octobench.make_batch("{f["id"]}", num_envs=64)  # the batched core',
               "```", ""]
     for name in ("Description", "Action Space", "Observation Space", "Rewards", "Starting State",
                  "Episode End"):
@@ -251,6 +254,14 @@ def _number(value: str) -> str:
     return f"{x:.4g}"
 
 
+#: Column labels of the rendered leaderboards (a metric not named here shows its own name).
+LABELS = {"food_collected_pct": "food %", "food_vs_oracle_pct": "food vs oracle %",
+          "net_energy": "net energy", "net_energy_normalised": "net energy normalised",
+          "steps_per_food": "steps per food", "crawl_steps_per_food": "crawl steps per food",
+          "muscle_energy": "muscle energy"}
+PROVENANCE = ("run_id", "commit", "episode_seeds")
+
+
 def leaderboard_page(path: Path) -> str:
     """One leaderboard CSV as a page: median [IQR] and IQM [95% CI] of every metric."""
     with path.open(newline="") as handle:
@@ -258,18 +269,22 @@ def leaderboard_page(path: Path) -> str:
     columns = list(rows[0]) if rows else []
     metrics = [c[: -len("_median")] for c in columns if c.endswith("_median")]
     env_id = rows[0]["env_id"] if rows else path.stem.replace("__", "/")
+    shared = {k: rows[0][k] for k in PROVENANCE if k in columns and len({r[k] for r in rows}) == 1}
     head = ["rank", "policy", "checkpoints", "episodes"]
     for m in metrics:
-        head.append(f"{m} median [IQR]")
+        head.append(f"{LABELS.get(m, m)}, median [IQR]")
         if f"{m}_iqm" in columns:
-            head.append(f"{m} IQM [95% CI]")
-    head += ["run", "commit", "episode seeds"]
-    out = [f"# Leaderboard: {env_id}", "",
+            head.append(f"{LABELS.get(m, m)}, IQM [95% CI]")
+    head += [k for k in PROVENANCE if k in columns and k not in shared]
+    provenance = "; ".join(f"{k.replace('_', ' ')} `{v}`" for k, v in shared.items())
+    out = ["---", "hide:", "  - navigation", "  - toc", "---", "",
+           f"# Leaderboard: {env_id}", "",
            f"Rendered from the committed `leaderboards/{path.name}` (written by `octobench leaderboard "
            "update`; the committed `.md` beside it is the same table). Median [q25, q75] over all "
            "evaluation episodes; IQM [95% stratified-bootstrap CI] over training seeds. "
            "Normalised scores: [protocol.md 8.1](../protocol.md#81-oracle-bounds-and-normalised-scores). "
-           f"The env: [{slug(env_id)}](../envs/{slug(env_id)}.md).", "",
+           f"The env: [{slug(env_id)}](../envs/{slug(env_id)}.md)."
+           + (f" Every row: {provenance}." if provenance else ""), "",
            "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for rank, row in enumerate(rows, 1):
         cells = [str(rank), row["policy"], row["checkpoints"], row["episodes"]]
@@ -280,7 +295,7 @@ def leaderboard_page(path: Path) -> str:
                 cells.append("-" if not row[m + "_iqm"] else
                              f"{_number(row[m + '_iqm'])} [{_number(row[m + '_ci_low'])}, "
                              f"{_number(row[m + '_ci_high'])}]")
-        cells += [row.get("run_id", ""), row.get("commit", ""), row.get("episode_seeds", "")]
+        cells += [row[k] for k in PROVENANCE if k in columns and k not in shared]
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
 
