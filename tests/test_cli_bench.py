@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from octobench import cli
+from octobench import cli, provenance
 from octobench.bench import results
 from octobench.bench.leaderboard import leaderboard_file, validate_leaderboard
 
@@ -20,7 +20,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 @pytest.fixture(autouse=True)
 def _in_tmp(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(results, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
+    monkeypatch.setattr(provenance, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
 
 
 @pytest.fixture

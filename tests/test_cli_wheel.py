@@ -82,7 +82,8 @@ def test_the_wheel_holds_the_committed_files_as_files(wheel_env):
     bin_dir, env, work = wheel_env
     done = _run([str(bin_dir / "python"), "-c",
                  "from octobench.bench.leaderboard import committed_leaderboards as c; "
-                 "from octobench.bench.results import committed_results as r, checkout_root; "
+                 "from octobench.bench.results import committed_results as r; "
+                 "from octobench.provenance import checkout_root; "
                  "print(c()); print(r()); print(checkout_root())"], work, env)
     boards, results, checkout = done.stdout.split()
     assert checkout == "None" and Path(boards).is_relative_to(bin_dir.parent.resolve())

@@ -37,13 +37,13 @@ from octobench.bench.normalised import add_normalised, normalisation_note
 from octobench.bench.results import (
     EpisodeStore,
     check_run_id,
-    checkout_root,
     export_marl_eval,
     read_manifest,
 )
 from octobench.bench.runner import BenchConfig, eval_unit, evaluate, run_bench
 from octobench.envs import EnvInfo
 from octobench.files import atomic_write_bytes, atomic_write_text
+from octobench.provenance import checkout_root
 
 #: Where new runs go unless ``--results DIR`` says otherwise: ``results/`` in the working directory.
 RESULTS = Path("results")

@@ -24,15 +24,10 @@ import numpy as np
 
 from octobench.bench.leaderboard import committed_leaderboards, compact_ranges, leaderboard_file
 from octobench.bench.metrics import METRICS, OBSTACLE_METRIC_NAMES
-from octobench.bench.results import (
-    MANIFEST_NAME,
-    checkout_root,
-    committed_results,
-    package_versions,
-    read_manifest,
-)
+from octobench.bench.results import committed_results, read_manifest
 from octobench.bench.runner import DEFAULT_ENVS, BenchConfig, Unit, evaluate_detailed, units
 from octobench.files import atomic_write_text
+from octobench.provenance import MANIFEST_NAME, checkout_root, package_versions
 
 CHECK_EPISODES = 20
 #: The committed references' file name, in :func:`committed_leaderboards`.

@@ -33,8 +33,9 @@ from octobench.bench.baselines import Policy, registered
 from octobench.bench.executors import Executor, LocalExecutor
 from octobench.bench.metrics import DYNAMIC_METRIC_NAMES, OBSTACLE_METRIC_NAMES, episode_metrics
 from octobench.bench.outside import OutsidePolicy, resolve
-from octobench.bench.results import EpisodeStore, read_manifest, write_manifest
+from octobench.bench.results import EpisodeStore, read_manifest
 from octobench.envs import EnvInfo
+from octobench.provenance import write_manifest
 
 EPISODE_SEED_BASE = 0
 #: What ``octobench bench`` runs with no arguments: the static benchmark ids (dynamic ids are

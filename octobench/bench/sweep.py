@@ -39,9 +39,10 @@ from octobench import numeric_mode
 from octobench.bench import bench_commands
 from octobench.bench.baselines import baseline, env_name
 from octobench.bench.executors import Executor, LocalExecutor
-from octobench.bench.results import EpisodeStore, write_manifest
+from octobench.bench.results import EpisodeStore
 from octobench.bench.runner import EPISODE_SEED_BASE, Unit, as_json, check_resumable, run_units
 from octobench.envs import EnvInfo
+from octobench.provenance import write_manifest
 
 CHECKPOINTS_DIR = "checkpoints"
 #: The longest settings folder name of a training (:attr:`Training.folder`).

@@ -63,8 +63,8 @@ from pathlib import Path
 from typing import Any
 
 import octobench.envs
-from octobench.bench.results import git_info
 from octobench.files import atomic_write_bytes, atomic_write_text
+from octobench.provenance import git_info
 
 EXTRA = "pip install 'octobench[benchmarl]'"
 ALGORITHMS = ("mappo", "ippo", "qmix")

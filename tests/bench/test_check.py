@@ -34,7 +34,7 @@ from octobench.bench.check import (
     shifted_controller,
     version_warnings,
 )
-from octobench.bench.results import package_versions
+from octobench.provenance import package_versions
 from tests.portability import VARIATIONS, variation_env
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -14,8 +14,7 @@ import pandas as pd
 import pytest
 
 import octobench
-from octobench import cli
-from octobench.bench import results
+from octobench import cli, provenance
 from octobench.bench.leaderboard import validate_leaderboard
 from octobench.bench.metrics import long_format
 from octobench.bench.outside import act_form
@@ -114,7 +113,7 @@ class _PerAgent(_Returns):
 @pytest.fixture(autouse=True)
 def _in_tmp(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(results, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
+    monkeypatch.setattr(provenance, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
 
 
 def _without_wall(df: pd.DataFrame) -> pd.DataFrame:

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import octobench
-from octobench import cli
-from octobench.bench import baselines, results
+from octobench import cli, provenance
+from octobench.bench import baselines
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 SECTION = "## Put your algorithm on the board"
@@ -43,7 +43,7 @@ def team_greedy(monkeypatch, tmp_path):
     monkeypatch.setattr(baselines, "REGISTRY", baselines.BaselineRegistry())
     baselines.register(module.SPEC)
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(results, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
+    monkeypatch.setattr(provenance, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
     return module
 
 

@@ -10,6 +10,7 @@ import math
 import pytest
 
 import octobench.envs
+from octobench import provenance
 from octobench.bench import baselines, results, runner
 from octobench.bench.metrics import METRIC_NAMES, RECORD_KEYS
 from octobench.bench.runner import BenchConfig, Unit, evaluate, run_bench, units
@@ -21,8 +22,8 @@ FAKE_GIT = {"commit": "0123abc", "dirty": False}
 
 @pytest.fixture(autouse=True)
 def _no_git(monkeypatch):
-    """The manifest's git entry comes from ``results.git_info``; never run git on the work tree."""
-    monkeypatch.setattr(results, "git_info", lambda repo_dir=None: dict(FAKE_GIT))
+    """The manifest's git entry comes from ``provenance.git_info``; never run git on the work tree."""
+    monkeypatch.setattr(provenance, "git_info", lambda repo_dir=None: dict(FAKE_GIT))
 
 
 def _without_wall(records: list[dict]) -> list[dict]:
@@ -189,7 +190,7 @@ def test_run_bench_writes_records_and_manifest(tmp_path):
 
 def test_the_manifest_keeps_the_commit_the_run_started_from(tmp_path, monkeypatch):
     commits = iter(["start01", "later02", "later03"])
-    monkeypatch.setattr(results, "git_info",
+    monkeypatch.setattr(provenance, "git_info",
                         lambda repo_dir=None: {"commit": next(commits), "dirty": False})
     _, manifest, _ = run_bench(CONFIG, tmp_path / "run", progress=False)
     assert manifest["git"]["commit"] == "start01"
