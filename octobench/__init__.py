@@ -33,8 +33,8 @@ def evaluate(policy: Any, env_id: str, episodes: int = 100, *, name: str | None 
     object (default its class name); ``checkpoint`` and ``seed``: for names and import paths, as
     ``octobench eval`` takes them. Loads the simulator (and torch) on first use.
     """
-    from octobench.bench.metrics import long_format
-    from octobench.bench.runner import evaluate_policy
+    from octobench.bench.core.metrics import long_format
+    from octobench.bench.core.runner import evaluate_policy
 
     return long_format(evaluate_policy(policy, env_id, episodes, name=name, checkpoint=checkpoint,
                                        seed=seed, batch_size=batch_size))

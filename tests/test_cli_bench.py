@@ -8,8 +8,8 @@ import json
 import pytest
 
 from octobench import cli, provenance
-from octobench.bench import results
-from octobench.bench.leaderboard import leaderboard_file, validate_leaderboard
+from octobench.bench.core import results
+from octobench.bench.report.leaderboard import leaderboard_file, validate_leaderboard
 
 ONE = "octobench/forage-1arm-v0"
 E2E = "octobench/forage-1arm-e2e-v0"
@@ -159,7 +159,7 @@ def test_speed_env_quick_json(capsys):
 def _fake_trainer(*, env_id, seed, iterations, out_dir, progress):
     import pandas as pd
 
-    from octobench.bench.baselines import TrainResult
+    from octobench.bench.core.baselines import TrainResult
 
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "weights.bin").write_bytes(bytes([seed]))
@@ -171,7 +171,7 @@ def _fake_trainer(*, env_id, seed, iterations, out_dir, progress):
 @pytest.fixture
 def fake_trained(monkeypatch, tmp_path):
     """A trainable baseline that is not PPO, shipping into tmp_path/ckpts."""
-    from octobench.bench import baselines
+    from octobench.bench.core import baselines
 
     monkeypatch.setattr(baselines, "REGISTRY", baselines.BaselineRegistry())
     baselines.register(baselines.BaselineSpec(
@@ -231,8 +231,8 @@ def test_a_run_id_with_a_path_in_it_is_refused_before_anything_is_written(comman
 
 
 def test_the_functions_refuse_a_path_too(tmp_path):
-    from octobench.bench.bench_commands import bench, eval_policy
-    from octobench.bench.runner import BenchConfig
+    from octobench.bench.commands.run import bench, eval_policy
+    from octobench.bench.core.runner import BenchConfig
 
     with pytest.raises(ValueError, match=r"--run-id '\.\./x' is not a run name"):
         bench(BenchConfig(envs=(ONE,), policies=("greedy",), episodes=1), run_id="../x")
@@ -261,9 +261,9 @@ def test_help_says_where_results_go(capsys):
 
 
 def test_leaderboard_update_outside_a_checkout_needs_a_directory(run, monkeypatch, tmp_path):
-    from octobench.bench import bench_commands
+    from octobench.bench.commands import boards
 
-    monkeypatch.setattr(bench_commands, "checkout_root", lambda: None)
+    monkeypatch.setattr(boards, "checkout_root", lambda: None)
     with pytest.raises(SystemExit) as err:
         cli.main(["leaderboard", "update", "r1"])
     assert "--leaderboards DIR" in str(err.value.code)

@@ -81,8 +81,8 @@ def test_the_wheel_holds_the_committed_files_as_files(wheel_env):
     """The links of octobench/data are copied as real files, and the wheel's copies are read."""
     bin_dir, env, work = wheel_env
     done = _run([str(bin_dir / "python"), "-c",
-                 "from octobench.bench.leaderboard import committed_leaderboards as c; "
-                 "from octobench.bench.results import committed_results as r; "
+                 "from octobench.bench.report.leaderboard import committed_leaderboards as c; "
+                 "from octobench.bench.core.results import committed_results as r; "
                  "from octobench.provenance import checkout_root; "
                  "print(c()); print(r()); print(checkout_root())"], work, env)
     boards, results, checkout = done.stdout.split()

@@ -78,7 +78,7 @@ RAY_DRIVER = """
 import json
 from octobench import numeric_mode
 numeric_mode.ensure()
-from octobench.bench.executors import RayExecutor
+from octobench.bench.core.executors import RayExecutor
 
 def report():
     import torch

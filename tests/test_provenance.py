@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from octobench import provenance
-from octobench.bench.results import read_manifest
+from octobench.bench.core.results import read_manifest
 from octobench.provenance import write_manifest
 
 REAL_RUN = subprocess.run

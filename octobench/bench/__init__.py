@@ -1,2 +1,5 @@
-"""octobench.bench: the benchmark core: the runner, metrics, statistics, tables, plots, results,
-leaderboards, ``octobench check``, the baseline protocol and registry, and outside policies."""
+"""octobench.bench: the benchmark, in three layers (docs/layout.md): :mod:`~octobench.bench.core`
+(the protocol, the runner and its executors, the results store, metrics, the baseline plugin
+registry and outside policies), :mod:`~octobench.bench.report` (statistics, aggregates,
+normalised scores, tables, plots, leaderboards) and :mod:`~octobench.bench.commands` (the
+operations the CLI calls, one module per command group)."""

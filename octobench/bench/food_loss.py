@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 import octobench.envs
-from octobench.bench.runner import eval_unit, evaluate_detailed
+from octobench.bench.core.runner import eval_unit, evaluate_detailed
 from octobench.provenance import git_info
 
 #: Name -> ``make_batch`` overrides of the obstacle id, in the order they are run.

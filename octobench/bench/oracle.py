@@ -5,7 +5,7 @@ For each evaluation episode of a reference id (a static hierarchical id), the or
 the env itself (NN-ES + static map), which gives the food and net energy an all-knowing planner
 achieves. The registered ``random`` baseline on the same episodes gives the other end of the
 net-energy scale. The table is shipped as ``octobench/data/oracle/<id>.csv`` (columns
-:data:`REFERENCE_COLUMNS`); :mod:`octobench.bench.normalised` reads it.
+:data:`REFERENCE_COLUMNS`); :mod:`octobench.bench.report.normalised` reads it.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ import pandas as pd
 from tqdm import tqdm
 
 import octobench.envs
-from octobench.bench.normalised import REFERENCE_COLUMNS, reference_path
-from octobench.bench.runner import evaluate_policy
+from octobench.bench.core.runner import evaluate_policy
+from octobench.bench.report.normalised import REFERENCE_COLUMNS, reference_path
 from octobench.files import atomic_write_text
 from octobench.tasks import net_energy
 from octobench.tasks.oracle import OBJECTIVES, OraclePlan, plan

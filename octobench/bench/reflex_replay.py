@@ -8,7 +8,7 @@ the reacher (``ForagingTask.reach_candidates``: targets in each arm's frame), th
 in bench because it needs the baseline registry (validation may not import bench).
 
 Every fraction comes with a 95% percentile bootstrap interval over its targets
-(:func:`octobench.bench.stats.stratified_bootstrap_ci` of the mean of 0/1 indicators, seed 0).
+(:func:`octobench.bench.report.stats.stratified_bootstrap_ci` of the mean of 0/1 indicators, seed 0).
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 import octobench.envs
-from octobench.bench.baselines import baseline
-from octobench.bench.stats import mean, stratified_bootstrap_ci
+from octobench.bench.core.baselines import baseline
+from octobench.bench.report.stats import mean, stratified_bootstrap_ci
 from octobench.envs import EnvInfo
 from octobench.files import atomic_write_text
 from octobench.tasks import REACH

@@ -2,7 +2,7 @@
 
 The env renders itself (``render_mode="rgb_array"``, :class:`~octobench.envs.render.Renderer`):
 one frame after ``reset`` and one after every step, so a file holds ``steps + 1`` frames. The
-policy is one of the registered baselines (:mod:`octobench.bench.baselines`): ``random`` (its
+policy is one of the registered baselines (:mod:`octobench.bench.core.baselines`): ``random`` (its
 generator seeded with ``seed``; for the end-to-end id, ``action_space.sample()`` of each arm,
 seeded by ``reset``) or ``greedy`` (hierarchical ids only). The file is
 written atomically: to a temporary file in the same directory, then renamed.
@@ -111,7 +111,7 @@ def _ffmpeg_available() -> bool:
 
 def _policy(env_id: str, env: octobench.envs.OctopusParallelEnv, name: str, seed: int) -> Policy:
     """``(observations, agents) -> actions`` of the named baseline for ``env``."""
-    from octobench.bench.baselines import act_on_dict, baseline
+    from octobench.bench.core.baselines import act_on_dict, baseline
     from octobench.envs import EnvInfo
 
     agent = env.possible_agents[0]

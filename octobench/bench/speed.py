@@ -23,10 +23,10 @@ import numpy as np
 import torch
 
 import octobench.envs
-from octobench.bench.baselines import act_on_dict, baseline, registered
-from octobench.bench.executors import RayExecutor, one_thread, threads
-from octobench.bench.results import EpisodeStore
-from octobench.bench.runner import EPISODE_SEED_BASE, BenchConfig, evaluate, run_bench, units
+from octobench.bench.core.baselines import act_on_dict, baseline, registered
+from octobench.bench.core.executors import RayExecutor, one_thread, threads
+from octobench.bench.core.results import EpisodeStore
+from octobench.bench.core.runner import EPISODE_SEED_BASE, BenchConfig, evaluate, run_bench, units
 from octobench.control.primitives import Reacher
 from octobench.envs import EnvInfo
 from octobench.envs.core import shipped_controller, shipped_workspace

@@ -19,8 +19,8 @@ USER_ERRORS = (KeyError, ValueError, FileNotFoundError, FileExistsError)
 
 @contextlib.contextmanager
 def _user_errors() -> Iterator[None]:
-    from octobench.bench.bench_commands import RunFailedError
-    from octobench.bench.executors import MissingExtraError
+    from octobench.bench.commands.run import RunFailedError
+    from octobench.bench.core.executors import MissingExtraError
 
     try:
         yield
@@ -29,7 +29,7 @@ def _user_errors() -> Iterator[None]:
         raise SystemExit(1) from None
     except (*USER_ERRORS, MissingExtraError) as exc:
         raise SystemExit(message(exc)) from None
-    except KeyboardInterrupt:  # what finished is stored (octobench.bench.executors)
+    except KeyboardInterrupt:  # what finished is stored (octobench.bench.core.executors)
         print("interrupted: the finished units are stored; rerun the same command with --resume "
               "to compute only what is missing", file=sys.stderr)
         raise SystemExit(130) from None
@@ -37,7 +37,7 @@ def _user_errors() -> Iterator[None]:
 
 @contextlib.contextmanager
 def _executor(args: argparse.Namespace) -> Iterator[object]:
-    from octobench.bench.executors import make_executor
+    from octobench.bench.core.executors import make_executor
 
     executor = make_executor(args.executor, args.address, args.num_cpus)
     try:
@@ -47,20 +47,20 @@ def _executor(args: argparse.Namespace) -> Iterator[object]:
 
 
 def _bench(args: argparse.Namespace) -> None:
-    from octobench.bench import bench_commands
-    from octobench.bench.runner import BenchConfig
+    from octobench.bench.commands import run
+    from octobench.bench.core.runner import BenchConfig
 
     with _user_errors():
         kwargs = {k: tuple(v) for k, v in (("envs", args.envs), ("policies", args.policies),
                                            ("train_seeds", args.seeds)) if v}
         config = BenchConfig(episodes=args.episodes, **kwargs)
         with _executor(args) as executor:
-            print(bench_commands.bench(config, run_id=args.run_id, resume=args.resume,
+            print(run.bench(config, run_id=args.run_id, resume=args.resume,
                                        root=Path(args.results), executor=executor))
 
 
 def _sweep(args: argparse.Namespace) -> None:
-    from octobench.bench.sweep import SweepConfig, parse_grid, parse_seeds, sweep
+    from octobench.bench.commands.sweep import SweepConfig, parse_grid, parse_seeds, sweep
 
     with _user_errors():
         config = SweepConfig(policies=tuple(args.policies), envs=tuple(args.envs),
@@ -73,7 +73,7 @@ def _sweep(args: argparse.Namespace) -> None:
 
 def _run_name(text: str) -> str:
     """``--run-id``: a name inside the results directory, never a path."""
-    from octobench.bench.results import check_run_id
+    from octobench.bench.core.results import check_run_id
 
     try:
         return check_run_id(text, "run id")
@@ -104,8 +104,8 @@ def _add_executor_arguments(sub: argparse.ArgumentParser) -> None:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from octobench.bench.bench_commands import train
-    from octobench.bench.sweep import parse_settings
+    from octobench.bench.commands.sweep import parse_settings
+    from octobench.bench.commands.train import train
 
     with _user_errors():
         out = Path(args.out) if args.out else None
@@ -115,7 +115,7 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _eval(args: argparse.Namespace) -> None:
-    from octobench.bench.bench_commands import eval_policy
+    from octobench.bench.commands.run import eval_policy
 
     with _user_errors():
         print(eval_policy(args.policy, args.env_id, args.checkpoint, args.episodes, args.seed,
@@ -123,22 +123,21 @@ def _eval(args: argparse.Namespace) -> None:
 
 
 def _table(args: argparse.Namespace) -> None:
-    from octobench.bench.aggregate import aggregate_report
-    from octobench.bench.bench_commands import table
+    from octobench.bench.commands.summary import aggregate_report, table
 
     with _user_errors():
         print((aggregate_report if args.aggregate else table)(args.run, root=Path(args.results)))
 
 
 def _plot(args: argparse.Namespace) -> None:
-    from octobench.bench.bench_commands import plot
+    from octobench.bench.commands.summary import plot
 
     with _user_errors():
         print(plot(args.run, root=Path(args.results)))
 
 
 def _leaderboard(args: argparse.Namespace) -> None:
-    from octobench.bench.bench_commands import leaderboard_compare, leaderboard_update
+    from octobench.bench.commands.boards import leaderboard_compare, leaderboard_update
 
     with _user_errors():
         command = leaderboard_compare if args.action == "compare" else leaderboard_update
@@ -147,8 +146,8 @@ def _leaderboard(args: argparse.Namespace) -> None:
 
 
 def _oracle(args: argparse.Namespace) -> None:
-    from octobench.bench.normalised import reference
     from octobench.bench.oracle import reference_summary, write_reference
+    from octobench.bench.report.normalised import reference
 
     with _user_errors():
         if args.action == "build":
@@ -160,7 +159,7 @@ def _oracle(args: argparse.Namespace) -> None:
 
 
 def _check(args: argparse.Namespace) -> None:
-    from octobench.bench.check import check, parse_overrides
+    from octobench.bench.commands.check import check, parse_overrides
 
     with _user_errors():
         text, ok = check(update=args.update, only=args.only, overrides=parse_overrides(args.set),

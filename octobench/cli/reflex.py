@@ -22,7 +22,7 @@ def _replay(args: argparse.Namespace) -> None:
 
 def _losses(args: argparse.Namespace) -> None:
     from octobench.bench import food_loss
-    from octobench.bench.tables import markdown_table
+    from octobench.bench.report.tables import markdown_table
     from octobench.files import atomic_write_text
 
     try:

@@ -254,7 +254,7 @@ def train_baseline(algorithm: str, *, env_id: str, seed: int, iterations: int | 
     training of ``octobench sweep``, on any executor): :func:`train` with ``iterations``
     iterations as the env-step budget (None: :data:`MAX_ENV_STEPS`) and ``overrides`` among
     :data:`SETTINGS` (``max_minutes`` 0: no clock). BenchMARL draws its own progress bar."""
-    from octobench.bench.baselines import TrainResult
+    from octobench.bench.core.baselines import TrainResult
 
     settings = dict(overrides or {})
     unknown = sorted(set(settings) - set(SETTINGS))
@@ -304,7 +304,7 @@ def _versions() -> dict[str, str]:
                                                               "torch", "octobench")}
 
 
-#: BenchMARL's CSV scalars also written under octobench's curve names (bench_commands.binned_curves).
+#: BenchMARL's CSV scalars also written under octobench's curve names (commands.summary.binned_curves).
 CURVE_ALIASES = {"collection_reward_episode_reward_mean": "mean_reward",
                  "collection_octobench_food_collected_pct": "food_collected_pct",
                  "collection_octobench_net_energy": "net_energy"}
@@ -372,7 +372,7 @@ def export_policy(experiment: Any, path: Path, *, algorithm: str, env_id: str, s
 def ship(out_dir: Path, algorithm: str, env_id: str, seed: int) -> Path:
     """Copy a run's checkpoint, ``train.json`` and ``curves.csv`` to the baseline
     ``benchmarl-<algorithm>``'s ``seed_<s>.pt``, ``.json`` and ``.curves.csv``."""
-    from octobench.bench.baselines import baseline
+    from octobench.bench.core.baselines import baseline
 
     target = baseline(f"benchmarl-{algorithm}").checkpoint_path(env_id, seed)
     target.parent.mkdir(parents=True, exist_ok=True)

@@ -158,7 +158,7 @@ def test_e2e_policy_actions_lie_in_the_action_box(trained):
 
 
 def test_e2e_checkpoint_evaluates_through_the_runner(trained):
-    from octobench.bench.runner import Unit, evaluate
+    from octobench.bench.core.runner import Unit, evaluate
 
     records = evaluate(Unit(E2E, "e2e", 0, trained["e2e"].checkpoint), [0, 1], batch_size=2)
     assert len(records) == 2
@@ -166,7 +166,7 @@ def test_e2e_checkpoint_evaluates_through_the_runner(trained):
 
 @pytest.mark.parametrize("policy", ["ppo-central", "ppo-decentral"])
 def test_discrete_checkpoints_evaluate_through_the_runner(trained, policy):
-    from octobench.bench.runner import Unit, evaluate
+    from octobench.bench.core.runner import Unit, evaluate
 
     unit = Unit(CASES[policy], policy, 0, trained[policy].checkpoint)
     records = evaluate(unit, [0, 1], batch_size=2)

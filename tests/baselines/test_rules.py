@@ -9,7 +9,7 @@ import pytest
 from baselines.greedy import GreedyPolicy
 from baselines.q_policy import QPolicy
 from baselines.random_policy import RandomConfig, RandomPolicy
-from octobench.bench.baselines import baseline, compatible, registered
+from octobench.bench.core.baselines import baseline, compatible, registered
 from octobench.envs import EnvInfo
 
 ONE, TWO, FOUR, E2E = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0",

@@ -14,7 +14,7 @@ import octobench
 from baselines.checkpoints import CHECKPOINTS
 from baselines.ppo import PPOConfig, PPOPolicy, load_checkpoint
 from baselines.registry import OBSTACLE_TRACK
-from octobench.bench.baselines import baseline, registered, train_command
+from octobench.bench.core.baselines import baseline, registered, train_command
 from octobench.numeric_mode import why_not_reproducible
 from tests.portability import VARIATIONS, variation_env
 

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from octobench.bench.metrics import episode_metrics
+from octobench.bench.core.metrics import episode_metrics
 
 N_FOOD = 10
 GAMMA = 5.0

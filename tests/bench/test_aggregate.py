@@ -1,10 +1,8 @@
-"""Aggregates across env ids (octobench.bench.aggregate) on hand-built frames of normalised scores."""
+"""Aggregates across env ids (octobench.bench.report.aggregate) on hand-built frames of normalised scores."""
 
 from __future__ import annotations
 
 import json
-import sys
-import types
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -13,7 +11,9 @@ import pytest
 from matplotlib.figure import Figure
 
 from octobench import cli
-from octobench.bench.aggregate import (
+from octobench.bench.commands import summary
+from octobench.bench.core.results import EpisodeStore
+from octobench.bench.report.aggregate import (
     IQM_COLUMNS,
     POI_COLUMNS,
     PROFILE_COLUMNS,
@@ -25,9 +25,8 @@ from octobench.bench.aggregate import (
     performance_profile,
     scores,
 )
-from octobench.bench.plots import performance_profiles
-from octobench.bench.results import EpisodeStore
-from octobench.bench.stats import iqm, stratified_bootstrap_ci
+from octobench.bench.report.plots import performance_profiles
+from octobench.bench.report.stats import iqm, stratified_bootstrap_ci
 from tests.bench import synthetic_records
 
 FOOD = "food_vs_oracle"
@@ -207,7 +206,7 @@ def test_profile_figure_and_report_text(tmp_path):
 
 
 def fake_normalised(df: pd.DataFrame) -> pd.DataFrame:
-    """Stand-in for octobench.bench.normalised.add_normalised: oracle = 10 food, random = 0 energy."""
+    """Stand-in for octobench.bench.report.normalised.add_normalised: oracle = 10 food, random = 0 energy."""
     food = df[df["metric"] == "food_collected_pct"].assign(metric="food_vs_oracle_pct")
     energy = df[df["metric"] == "net_energy"].assign(metric=ENERGY)
     energy = energy.assign(value=energy["value"] / 50.0)
@@ -218,8 +217,7 @@ def test_table_aggregate_through_the_cli(tmp_path, monkeypatch, capsys):
     run_dir = tmp_path / "results" / "r1"
     EpisodeStore(run_dir).append(synthetic_records(env_ids=(A, B), episodes=6))
     (run_dir / "manifest.json").write_text(json.dumps({"run_id": "r1"}))
-    monkeypatch.setitem(sys.modules, "octobench.bench.normalised",
-                        types.SimpleNamespace(add_normalised=fake_normalised))
+    monkeypatch.setattr(summary, "add_normalised", fake_normalised)
     monkeypatch.chdir(tmp_path)
     cli.main(["table", "--aggregate", "r1"])
     out = capsys.readouterr().out

@@ -1,4 +1,4 @@
-"""The baseline protocol and registry (octobench/bench/baselines.py): entry point discovery,
+"""The baseline protocol and registry (octobench/bench/core/baselines.py): entry point discovery,
 duplicates, broken plugins, spec validation, the checkpoint layout and name resolution."""
 
 from __future__ import annotations
@@ -9,15 +9,15 @@ import sys
 import numpy as np
 import pytest
 
-from octobench.bench import baselines
-from octobench.bench.baselines import (
+from octobench.bench.core import baselines
+from octobench.bench.core.baselines import (
     ENTRY_POINT_GROUP,
     BaselineRegistry,
     BaselineSpec,
     PluginError,
     installed_entry_points,
 )
-from octobench.bench.outside import resolve
+from octobench.bench.core.outside import resolve
 
 ONE = "octobench/forage-1arm-v0"
 OCTOBENCH_BASELINES = ["random", "greedy", "q-policy", "ppo-central", "ppo-decentral", "e2e",
@@ -158,10 +158,11 @@ def test_the_registry_is_consulted_only_through_bench_modules():
     the commands has not loaded ``baselines`` until the registry is consulted."""
     import subprocess
 
-    code = ("import sys; import octobench.bench.bench_commands, octobench.bench.check; "
+    code = ("import sys; import octobench.bench.core.runner; "
+            "from octobench.bench.commands import boards, check, run, summary, sweep, train; "
             "assert not any(m == 'baselines' or m.startswith('baselines.') for m in sys.modules), "
             "sorted(m for m in sys.modules if m.startswith('baselines')); "
-            "from octobench.bench.baselines import registered; registered(); "
+            "from octobench.bench.core.baselines import registered; registered(); "
             "assert 'baselines.registry' in sys.modules")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr

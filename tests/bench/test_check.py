@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from octobench.bench import check as check_module
-from octobench.bench.check import (
+from octobench.bench.commands import check as check_module
+from octobench.bench.commands.check import (
     CHECK_EPISODES,
     EPISODES,
     EXTRA_UNITS,
@@ -92,7 +92,7 @@ def test_update_writes_the_selected_units_with_every_metric(written, values):
 
 
 def test_current_values_are_the_means_over_the_check_episodes():
-    from octobench.bench.runner import Unit, evaluate
+    from octobench.bench.core.runner import Unit, evaluate
 
     now = current_values([ONE_GREEDY, TWO_Q])
     assert set(now) == {ONE_GREEDY, TWO_Q}

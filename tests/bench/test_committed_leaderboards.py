@@ -6,7 +6,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from octobench.bench.leaderboard import validate_leaderboard
+from octobench.bench.report.leaderboard import validate_leaderboard
 
 ROOT = Path(__file__).resolve().parents[2]
 BOARDS = sorted((ROOT / "leaderboards").glob("*.csv"))

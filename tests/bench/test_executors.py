@@ -19,14 +19,14 @@ import pytest
 ray = pytest.importorskip("ray")
 
 from octobench import cli  # noqa: E402
-from octobench.bench.executors import (  # noqa: E402
+from octobench.bench.core.executors import (  # noqa: E402
     LocalExecutor,
     MissingExtraError,
     RayExecutor,
     make_executor,
 )
-from octobench.bench.results import EpisodeStore, read_manifest  # noqa: E402
-from octobench.bench.runner import BenchConfig, run_bench  # noqa: E402
+from octobench.bench.core.results import EpisodeStore, read_manifest  # noqa: E402
+from octobench.bench.core.runner import BenchConfig, run_bench  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 FAULTS = "tests.bench.fault_policies"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from octobench.bench import food_loss
-from octobench.bench.runner import eval_unit, evaluate_detailed
+from octobench.bench.core.runner import eval_unit, evaluate_detailed
 
 SHORT = {"max_steps": 4}
 

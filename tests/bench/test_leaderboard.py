@@ -4,7 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from octobench.bench.leaderboard import (
+from octobench.bench.core.metrics import long_format
+from octobench.bench.report.leaderboard import (
     LEADERBOARD_COLUMNS,
     LeaderboardSchemaError,
     compact_ranges,
@@ -13,7 +14,6 @@ from octobench.bench.leaderboard import (
     update_leaderboard,
     validate_leaderboard,
 )
-from octobench.bench.metrics import long_format
 from tests.bench import synthetic_records
 
 ENV1, ENV2 = "octobench/forage-1arm-v0", "octobench/forage-2arm-v0"

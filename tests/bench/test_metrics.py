@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from octobench.bench.metrics import (
+from octobench.bench.core.metrics import (
     KEY_COLUMNS,
     LONG_COLUMNS,
     METRIC_NAMES,
@@ -95,7 +95,9 @@ def test_long_format_of_nothing_is_empty_with_columns():
 
 
 def test_every_view_derives_its_metrics_from_the_declarations():
-    from octobench.bench import check, metrics, plots, tables
+    from octobench.bench.commands import check
+    from octobench.bench.core import metrics
+    from octobench.bench.report import plots, tables
 
     # the lists the views had before they were derived, with the oracle-normalised scores each
     # beside its raw metric (issue 17)
@@ -119,7 +121,7 @@ def test_every_view_derives_its_metrics_from_the_declarations():
 def test_the_dynamic_counts_are_optional_metrics():
     """``diverged_reaches`` is in the records of dynamic ids made since it was added, on its
     own: records without it (the check's references, the committed runs) still validate."""
-    from octobench.bench.metrics import DYNAMIC_METRIC_NAMES, episode_metrics, validate_record
+    from octobench.bench.core.metrics import DYNAMIC_METRIC_NAMES, episode_metrics, validate_record
 
     assert "diverged_reaches" in DYNAMIC_METRIC_NAMES
     values = episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1, 2, 1, diverged_reaches=2)
@@ -137,7 +139,7 @@ def test_the_stuck_reaches_are_optional_obstacle_metrics():
     """``stuck_reaches`` and ``stuck_final_shape`` (docs/model.md 6) are in the records of
     obstacle ids made since they were added: not among the metrics every obstacle record holds
     (the committed leaderboard-v3 records lack them), each optional, listed after the others."""
-    from octobench.bench.metrics import (
+    from octobench.bench.core.metrics import (
         DYNAMIC_METRIC_NAMES,
         METRIC_BY_NAME,
         OBSTACLE_METRIC_NAMES,

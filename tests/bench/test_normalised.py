@@ -1,5 +1,5 @@
 """Oracle references (octobench/bench/oracle.py) and the normalised scores
-(octobench/bench/normalised.py)."""
+(octobench/bench/report/normalised.py)."""
 
 from pathlib import Path
 
@@ -7,11 +7,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from octobench.bench import normalised
-from octobench.bench.metrics import LONG_COLUMNS
-from octobench.bench.normalised import add_normalised, reference, reference_id, reference_path
+from octobench.bench.core.metrics import LONG_COLUMNS
+from octobench.bench.core.results import EpisodeStore
 from octobench.bench.oracle import oracle_episodes
-from octobench.bench.results import EpisodeStore
+from octobench.bench.report import normalised
+from octobench.bench.report.normalised import add_normalised, reference, reference_id, reference_path
 
 REPO = Path(__file__).resolve().parents[2]
 TWO_ARMS = "octobench/forage-2arm-v0"

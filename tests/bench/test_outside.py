@@ -15,11 +15,11 @@ import pytest
 
 import octobench
 from octobench import cli, provenance
-from octobench.bench.leaderboard import validate_leaderboard
-from octobench.bench.metrics import long_format
-from octobench.bench.outside import act_form
-from octobench.bench.results import EpisodeStore
-from octobench.bench.runner import Unit, evaluate
+from octobench.bench.core.metrics import long_format
+from octobench.bench.core.outside import act_form
+from octobench.bench.core.results import EpisodeStore
+from octobench.bench.core.runner import Unit, evaluate
+from octobench.bench.report.leaderboard import validate_leaderboard
 
 ONE, TWO, E2E = "octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-1arm-e2e-v0"
 HERE = "tests.bench.test_outside"
@@ -143,7 +143,7 @@ def test_evaluate_returns_the_benchmark_records():
     assert set(df["policy"]) == {"NearFood"} and set(df["train_seed"]) == {-1}
     assert sorted(set(df["episode_seed"])) == [0, 1, 2, 3, 4]
     # the same numbers as the runner's evaluation of the same policy on seeds 0-4
-    from octobench.bench.outside import OutsidePolicy
+    from octobench.bench.core.outside import OutsidePolicy
     from octobench.envs import EnvInfo
 
     records = evaluate(Unit(ONE, "NearFood", -1, None), list(range(5)),

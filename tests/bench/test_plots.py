@@ -5,8 +5,8 @@ import pandas as pd
 import pytest
 from matplotlib.figure import Figure
 
-from octobench.bench.metrics import long_format
-from octobench.bench.plots import BOX_METRICS, box_plots, learning_curves, obstacle_boxes
+from octobench.bench.core.metrics import long_format
+from octobench.bench.report.plots import BOX_METRICS, box_plots, learning_curves, obstacle_boxes
 from tests.bench import synthetic_records
 
 ENV = "octobench/forage-1arm-v0"

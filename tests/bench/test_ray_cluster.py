@@ -19,8 +19,8 @@ import pytest
 
 pytest.importorskip("ray")
 
-from octobench.bench.results import EpisodeStore, read_manifest  # noqa: E402
-from octobench.bench.runner import BenchConfig, run_bench  # noqa: E402
+from octobench.bench.core.results import EpisodeStore, read_manifest  # noqa: E402
+from octobench.bench.core.runner import BenchConfig, run_bench  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent

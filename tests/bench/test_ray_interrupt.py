@@ -16,7 +16,7 @@ import pytest
 
 pytest.importorskip("ray")
 
-from octobench.bench.results import EpisodeStore  # noqa: E402
+from octobench.bench.core.results import EpisodeStore  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 FAULTS = "tests.bench.fault_policies"

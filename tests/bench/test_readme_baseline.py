@@ -15,7 +15,7 @@ import pytest
 
 import octobench
 from octobench import cli, provenance
-from octobench.bench import baselines
+from octobench.bench.core import baselines
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 SECTION = "## Put your algorithm on the board"

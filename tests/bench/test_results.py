@@ -5,8 +5,8 @@ import json
 import pandas as pd
 import pytest
 
-from octobench.bench.metrics import KEY_COLUMNS, LONG_COLUMNS, long_format
-from octobench.bench.results import (
+from octobench.bench.core.metrics import KEY_COLUMNS, LONG_COLUMNS, long_format
+from octobench.bench.core.results import (
     CorruptResultsError,
     EpisodeStore,
     export_marl_eval,

@@ -11,9 +11,9 @@ import pytest
 
 import octobench.envs
 from octobench import provenance
-from octobench.bench import baselines, results, runner
-from octobench.bench.metrics import METRIC_NAMES, RECORD_KEYS
-from octobench.bench.runner import BenchConfig, Unit, evaluate, run_bench, units
+from octobench.bench.core import baselines, results, runner
+from octobench.bench.core.metrics import METRIC_NAMES, RECORD_KEYS
+from octobench.bench.core.runner import BenchConfig, Unit, evaluate, run_bench, units
 
 ONE, TWO, FOUR, E2E = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0",
                        "octobench/forage-4arm-v0", "octobench/forage-1arm-e2e-v0")

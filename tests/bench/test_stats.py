@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from octobench.bench.stats import BootstrapCI, iqm, mean, stratified_bootstrap_ci
+from octobench.bench.report.stats import BootstrapCI, iqm, mean, stratified_bootstrap_ci
 
 
 def naive_iqm(values) -> float:

@@ -9,12 +9,8 @@ import pytest
 import torch
 
 from octobench import cli
-from octobench.bench.bench_commands import RunFailedError, train_run
-from octobench.bench.executors import RayExecutor
-from octobench.bench.metrics import validate_record
-from octobench.bench.results import EpisodeStore, read_manifest
-from octobench.bench.runner import evaluate
-from octobench.bench.sweep import (
+from octobench.bench.commands.run import RunFailedError
+from octobench.bench.commands.sweep import (
     SweepConfig,
     Training,
     parse_grid,
@@ -22,6 +18,11 @@ from octobench.bench.sweep import (
     parse_settings,
     sweep,
 )
+from octobench.bench.commands.train import train_run
+from octobench.bench.core.executors import RayExecutor
+from octobench.bench.core.metrics import validate_record
+from octobench.bench.core.results import EpisodeStore, read_manifest
+from octobench.bench.core.runner import evaluate
 
 ONE = "octobench/forage-1arm-v0"
 

@@ -4,10 +4,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from octobench.bench import tables
-from octobench.bench.metrics import METRIC_NAMES, long_format
-from octobench.bench.stats import iqm, stratified_bootstrap_ci
-from octobench.bench.tables import (
+from octobench.bench.core.metrics import METRIC_NAMES, long_format
+from octobench.bench.report import tables
+from octobench.bench.report.stats import iqm, stratified_bootstrap_ci
+from octobench.bench.report.tables import (
     EPISODE_SUMMARY_COLUMNS,
     SEED_SUMMARY_COLUMNS,
     episode_summary,
@@ -98,7 +98,7 @@ def test_markdown_table_shows_a_missing_number(monkeypatch, tabulate):
 
 
 def _obstacle_records(policy: str, seeds, stuck: bool) -> list[dict]:
-    from octobench.bench.metrics import episode_metrics
+    from octobench.bench.core.metrics import episode_metrics
 
     extra = {"stuck_reaches": 3, "stuck_final_shape": 1} if stuck else {}
     return [{"env_id": "obs", "policy": policy, "train_seed": -1, "episode_seed": s,

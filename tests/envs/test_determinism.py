@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from baselines.greedy import GreedyPolicy
-from octobench.bench.baselines import act_on_dict
+from octobench.bench.core.baselines import act_on_dict
 from octobench.envs import REGISTRY, EnvInfo, make
 from tests.envs import random_actions
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from baselines.greedy import GreedyPolicy
-from octobench.bench.baselines import act_on_dict
+from octobench.bench.core.baselines import act_on_dict
 from octobench.envs import EnvInfo, make, make_batch
 
 SEEDS = list(range(20))

@@ -11,7 +11,7 @@ import pytest
 from pettingzoo.test import parallel_seed_test
 
 from baselines.greedy import GreedyPolicy
-from octobench.bench.baselines import act_on_dict
+from octobench.bench.core.baselines import act_on_dict
 from octobench.envs import EnvInfo, make
 from octobench.envs.core import STUCK_STATS
 from octobench.envs.parallel import (

@@ -11,7 +11,7 @@ import pytest
 
 import octobench.envs
 from baselines.greedy import GreedyPolicy
-from octobench.bench.baselines import act_on_dict
+from octobench.bench.core.baselines import act_on_dict
 from octobench.envs import EnvInfo, make
 from octobench.envs.parallel import NO_CONTACT_S
 from tests.envs import assert_dicts_equal

@@ -18,7 +18,7 @@ import torch
 import octobench
 import octobench.envs
 from baselines.benchmarl_policy import BenchmarlPolicy
-from octobench.bench.baselines import baseline
+from octobench.bench.core.baselines import baseline
 from octobench.envs import EnvInfo, EnvSpec
 
 pytest.importorskip("benchmarl", reason="BenchMARL is not installed (benchmarl extra)")
@@ -151,7 +151,7 @@ def test_octobench_sweep_trains_benchmarl_and_evaluates_what_it_trained(tmp_path
     sweep, one unit a task): one MAPPO iteration of BenchMARL's defaults (6,000 env steps), its
     train.json naming both commands, and the benchmark's episodes evaluated from the sweep's own
     checkpoint."""
-    from octobench.bench.sweep import SweepConfig, sweep
+    from octobench.bench.commands.sweep import SweepConfig, sweep
 
     config = SweepConfig(policies=("benchmarl-mappo",), envs=(ENV_ID,), seeds=(4,), iterations=1,
                          episodes=2)
@@ -167,7 +167,7 @@ def test_octobench_sweep_trains_benchmarl_and_evaluates_what_it_trained(tmp_path
     assert (info_path.parent / "curves.csv").is_file()
     records = json.loads((tmp_path / "s" / "manifest.json").read_text())
     assert records["failed"] == [] and len(records["trainings"]) == 1
-    from octobench.bench.results import EpisodeStore
+    from octobench.bench.core.results import EpisodeStore
 
     frame = EpisodeStore(tmp_path / "s").frame()
     assert set(frame["train_seed"]) == {4} and set(frame["episode_seed"]) == {0, 1}

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from octobench.bench.runner import eval_unit, evaluate
+from octobench.bench.core.runner import eval_unit, evaluate
 
 ROOT = Path(__file__).resolve().parents[2]
 #: (committed run, env id, policy, training seed, episode seeds, batch size). Static units as the

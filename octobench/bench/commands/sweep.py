@@ -1,12 +1,13 @@
-"""``octobench sweep``: training and evaluation as one grid (issue 15).
+"""``octobench sweep``: training and evaluation as one grid.
 
-Every (policy, env id, training settings, seed) is trained with :func:`bench_commands.train_run`,
-the call ``octobench train`` makes, so a sweep's checkpoint is the one ``octobench train`` gives
-for the same seed and settings. Each checkpoint is then evaluated on the benchmark's episode
-seeds like a shipped one. Both phases run on an executor (:mod:`octobench.bench.executors`:
-local, or Ray tasks), one training or one evaluation unit a task. ``octobench sweep`` runs in the
-pinned numeric mode, its Ray workers too, so each training rebuilds bit for bit on any x86-64
-CPU (docs/protocol.md 7.1); the manifest records the driver's mode.
+Every (policy, env id, training settings, seed) is trained with
+:func:`~octobench.bench.commands.train.train_run`, the call ``octobench train`` makes, so a sweep's
+checkpoint is the one ``octobench train`` gives for the same seed and settings. Each checkpoint is
+then evaluated on the benchmark's episode seeds like a shipped one. Both phases run on an executor
+(:mod:`octobench.bench.core.executors`: local, or Ray tasks), one training or one evaluation unit a
+task. ``octobench sweep`` runs in the pinned numeric mode, its Ray workers too, so each training
+rebuilds bit for bit on any x86-64 CPU (docs/protocol.md 7.1); the manifest records the driver's
+mode.
 
 Layout of ``results/<run id>/``: ``manifest.json`` (the sweep's config, each training's stats and
 the command that rebuilds it, failures), ``episodes/`` (the records, as ``octobench bench``
@@ -36,11 +37,11 @@ from tqdm import tqdm
 
 import octobench.envs
 from octobench import numeric_mode
-from octobench.bench import bench_commands
-from octobench.bench.baselines import baseline, env_name
-from octobench.bench.executors import Executor, LocalExecutor
-from octobench.bench.results import EpisodeStore
-from octobench.bench.runner import EPISODE_SEED_BASE, Unit, as_json, check_resumable, run_units
+from octobench.bench.commands import run, summary, train
+from octobench.bench.core.baselines import baseline, env_name
+from octobench.bench.core.executors import Executor, LocalExecutor
+from octobench.bench.core.results import RESULTS, EpisodeStore
+from octobench.bench.core.runner import EPISODE_SEED_BASE, Unit, as_json, check_resumable, run_units
 from octobench.envs import EnvInfo
 from octobench.provenance import write_manifest
 
@@ -188,16 +189,16 @@ class SweepConfig:
 
 
 def train_one(training: Training, iterations: int | None, out: Path) -> dict:
-    """One training of a sweep (an executor task): :func:`bench_commands.train_run`."""
-    return bench_commands.train_run(training.policy, training.env_id, training.seed, iterations,
+    """One training of a sweep (an executor task): :func:`.train.train_run`."""
+    return train.train_run(training.policy, training.env_id, training.seed, iterations,
                                     out, dict(training.settings))
 
 
 def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
-          root: Path = bench_commands.RESULTS, ship: bool = False, progress: bool = True,
+          root: Path = RESULTS, ship: bool = False, progress: bool = True,
           executor: Executor | None = None) -> str:
     """Train and evaluate the grid into ``root/run_id``; returns the report (tables, trainings,
-    failures). Raises :class:`bench_commands.RunFailedError` when a training or unit failed."""
+    failures). Raises :class:`.run.RunFailedError` when a training or unit failed."""
     if ship and config.grid:
         raise ValueError("--ship copies a sweep's checkpoints into the shipped ones, which hold the "
                          "baselines' default settings: run it without --set")
@@ -229,7 +230,7 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
     units = [t.unit(t.directory(run_dir) / info["checkpoint"]) for t, info in trained.items()]
     store = EpisodeStore(run_dir)
     failed += run_units(store, units, config.episode_seeds, config.batch_size, executor, progress)
-    shipped = [str(bench_commands.ship(t.policy, t.env_id, t.seed, t.directory(run_dir)))
+    shipped = [str(train.ship(t.policy, t.env_id, t.seed, t.directory(run_dir)))
                for t in trained] if ship and not failed else []
     manifest = write_manifest(run_dir, {
         "config": stored, "seeds": config.episode_seeds, "kind": "sweep", "git": started["git"],
@@ -241,13 +242,13 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
                        **{k: info[k] for k in ("command", "wall_s", "env_steps", "iterations")
                           if k in info}}
                       for t, info in trained.items()]})
-    text = bench_commands.report(run_id, run_dir, store.frame(), manifest, [],
-                                 bench_commands.training_curves(manifest["trainings"], run_dir))
+    text = run.report(run_id, run_dir, store.frame(), manifest, [],
+                      summary.training_curves(manifest["trainings"], run_dir))
     lines = [text, "", "trainings (env steps, wall s, the command that rebuilds each):"]
     lines += [f"  {t.name} {t.env_id} seed {t.seed}: {info.get('env_steps')} steps, "
               f"{info.get('wall_s', float('nan')):.1f} s: {info['command']}"
               for t, info in trained.items()]
     lines += [f"shipped: {path}" for path in shipped]
     if failed:
-        raise bench_commands.RunFailedError("\n".join(lines))
+        raise run.RunFailedError("\n".join(lines))
     return "\n".join(lines)

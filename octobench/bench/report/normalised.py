@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 import octobench.envs
-from octobench.bench.metrics import DERIVED_METRIC_NAMES, KEY_COLUMNS, LONG_COLUMNS, sort_long
+from octobench.bench.core.metrics import DERIVED_METRIC_NAMES, KEY_COLUMNS, LONG_COLUMNS, sort_long
 
 #: The config fields that decide an episode's food and how it is scored.
 FOOD_FIELDS = ("arm_directions_deg", "n_food", "food_layout", "band_length", "arena", "start",

@@ -19,7 +19,7 @@ from typing import Any
 
 import pandas as pd
 
-from octobench.bench.metrics import KEY_COLUMNS, LONG_COLUMNS, long_format, validate_record
+from octobench.bench.core.metrics import KEY_COLUMNS, LONG_COLUMNS, long_format, validate_record
 from octobench.files import atomic_write_text
 from octobench.provenance import MANIFEST_NAME
 
@@ -42,6 +42,21 @@ def check_run_id(run_id: str, argument: str = "--run-id") -> str:
                          f"and '-', starting with a letter or digit (no path separator, no '..'); "
                          f"the results directory is chosen by --results DIR")
     return run_id
+
+
+#: Where new runs go unless ``--results DIR`` says otherwise: ``results/`` in the working directory.
+RESULTS = Path("results")
+
+
+def find_run(run: str, root: Path = RESULTS) -> Path:
+    """A run named ``run`` in ``root``, or, for a ``run`` with a path separator, that directory."""
+    is_path = "/" in run or os.sep in run
+    path = Path(run) if is_path else root / check_run_id(run, "RUN")
+    if (path / "manifest.json").is_file():
+        return path
+    where = f"{path} holds no manifest.json" if is_path else \
+        f"no {path / 'manifest.json'} (the results directory is {root}; --results DIR chooses another)"
+    raise FileNotFoundError(f"no run {run!r}: {where}; run `octobench bench --run-id NAME` first")
 
 
 def committed_results() -> Path:

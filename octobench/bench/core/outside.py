@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from octobench.bench.baselines import BaselineSpec, baseline, registered
+from octobench.bench.core.baselines import BaselineSpec, baseline, registered
 from octobench.envs import EnvInfo
 
 FORMS = ("batched", "dict")

@@ -1,13 +1,13 @@
 """Aggregates across env ids, as rliable recommends (Agarwal et al. 2021), in numpy only.
 
 rliable and marl-eval are not used (they do not install on numpy 2 / pandas 3); the bootstrap is
-:func:`octobench.bench.stats.stratified_bootstrap_ci`.
+:func:`octobench.bench.report.stats.stratified_bootstrap_ci`.
 
 Decisions:
     Scores: two normalised score kinds (:data:`SCORE_KINDS`): ``food_vs_oracle`` is
         ``food_vs_oracle_pct / 100`` (1 = the episode's oracle bound) and ``net_energy_normalised``
         is net energy normalised per env id (random = 0, oracle = 1). Their rows come from
-        ``octobench.bench.normalised.add_normalised``; NaN scores are dropped.
+        ``octobench.bench.report.normalised.add_normalised``; NaN scores are dropped.
     Unit: one evaluation episode, each (train_seed, episode_seed) of a policy on an id. The strata
         are env ids: the bootstrap resamples a policy's episodes with replacement within each id,
         never across ids.
@@ -25,15 +25,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from functools import partial
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
 
-from octobench.bench.stats import stratified_bootstrap_ci
-from octobench.bench.tables import format_number, markdown_table
-from octobench.files import atomic_path, atomic_write_text
+from octobench.bench.report.stats import stratified_bootstrap_ci
+from octobench.bench.report.tables import format_number, markdown_table
 
 #: Score kind -> (the long table's metric, the factor that makes it a normalised score).
 SCORE_KINDS: dict[str, tuple[str, float]] = {
@@ -70,7 +68,7 @@ def score_kinds(df: pd.DataFrame, kinds: Sequence[str] | None = None) -> list[st
         if not kinds:
             metrics = [metric for metric, _ in SCORE_KINDS.values()]
             raise ValueError(f"df holds no normalised scores: it needs rows of metric in {metrics} "
-                             f"(octobench.bench.normalised.add_normalised adds them)")
+                             f"(octobench.bench.report.normalised.add_normalised adds them)")
     for kind in kinds:
         _check_kind(kind)
     return list(kinds)
@@ -85,7 +83,7 @@ def scores(df: pd.DataFrame, kind: str) -> Scores:
     sub = df[(df["metric"] == metric) & df["value"].notna()]
     if sub.empty:
         raise ValueError(f"df has no {metric!r} rows with a value, which score kind {kind!r} "
-                         f"needs (octobench.bench.normalised.add_normalised adds them)")
+                         f"needs (octobench.bench.report.normalised.add_normalised adds them)")
     sub = sub.sort_values(["policy", "env_id", "train_seed", "episode_seed"], kind="stable")
     out: Scores = {}
     for (policy, env_id), group in sub.groupby(["policy", "env_id"], sort=True):
@@ -270,36 +268,3 @@ def format_aggregate(iqm: pd.DataFrame, poi: pd.DataFrame, confidence: float = 0
         if sub["env_ids"].nunique() > 1:
             out += [f"- {r.x} vs {r.y}: {_short(r.env_ids)}" for r in sub.itertuples() if r.x < r.y]
     return "\n".join(out)
-
-
-def aggregate_report(run_id: str, root: Path | None = None, n_boot: int = 2000, seed: int = 0) -> str:
-    """``octobench table --aggregate RUN``: the aggregates of a run's normalised scores.
-
-    Reads the run's long table as ``bench_commands.table`` does, adds the normalised rows
-    (``normalised.add_normalised``), writes ``aggregate.csv`` (:func:`iqm_table`),
-    ``probability-of-improvement.csv`` (:func:`improvement_table`) and ``performance-profile.png``
-    into the run directory atomically, and returns :func:`format_aggregate`'s text and the paths.
-
-    Args:
-        run_id: results/<run_id>, or a run directory.
-        root: where runs live (None: ``bench_commands.RESULTS``).
-        n_boot, seed: of every bootstrap.
-    """
-    # lazy: the run store, the figures and the normaliser are heavy, and only the report needs them
-    from octobench.bench import plots
-    from octobench.bench.bench_commands import RESULTS, _run_dir
-    from octobench.bench.normalised import add_normalised
-    from octobench.bench.results import EpisodeStore
-
-    run_dir = _run_dir(run_id, RESULTS if root is None else root)
-    df = add_normalised(EpisodeStore(run_dir).frame())
-    iqm = iqm_table(df, n_boot=n_boot, seed=seed)
-    poi = improvement_table(df, n_boot=n_boot, seed=seed)
-    profile = performance_profile(df, n_boot=n_boot, seed=seed)
-    written = [atomic_write_text(run_dir / "aggregate.csv", iqm.to_csv(index=False)),
-               atomic_write_text(run_dir / "probability-of-improvement.csv", poi.to_csv(index=False))]
-    with atomic_path(run_dir / "performance-profile.png") as tmp:
-        plots.performance_profiles(profile).savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-    written.append(run_dir / "performance-profile.png")
-    return "\n".join([f"run {run_id}: aggregates over env ids\n", format_aggregate(iqm, poi),
-                      "", *(f"wrote {p}" for p in written)])

@@ -14,7 +14,7 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
 
-from octobench.bench.metrics import METRICS_DECLARED, shown_in
+from octobench.bench.core.metrics import METRICS_DECLARED, shown_in
 
 BOX_METRICS: tuple[str, ...] = shown_in("box")
 BOX_LABELS: dict[str, str] = {m.name: m.label for m in METRICS_DECLARED if m.label}
@@ -132,7 +132,7 @@ def performance_profiles(profile_df: pd.DataFrame, panel_size: tuple[float, floa
 
     Args:
         profile_df: columns policy, kind, tau, fraction, low, high
-            (:func:`octobench.bench.aggregate.performance_profile`).
+            (:func:`octobench.bench.report.aggregate.performance_profile`).
         panel_size: inches (width, height) per panel.
     """
     missing = [c for c in ("policy", "kind", "tau", "fraction", "low", "high") if c not in profile_df]

@@ -12,8 +12,8 @@ Decisions: an episode's ``wall_time_s`` is its batch's wall time divided by the 
 (episodes run together); finished episodes wait, reaching with nothing to reach, until their batch
 ends. Untrained policies have ``train_seed`` -1; the random policy's own generator is seeded 0.
 
-Policies are registered baselines (:mod:`octobench.bench.baselines`) or outside policies given by
-their import path ``module:factory`` (:mod:`octobench.bench.outside`); :func:`evaluate_policy`
+Policies are registered baselines (:mod:`octobench.bench.core.baselines`) or outside policies given by
+their import path ``module:factory`` (:mod:`octobench.bench.core.outside`); :func:`evaluate_policy`
 also takes a policy object (``octobench.evaluate``).
 """
 
@@ -29,11 +29,11 @@ import numpy as np
 from tqdm import tqdm
 
 import octobench.envs
-from octobench.bench.baselines import Policy, registered
-from octobench.bench.executors import Executor, LocalExecutor
-from octobench.bench.metrics import DYNAMIC_METRIC_NAMES, OBSTACLE_METRIC_NAMES, episode_metrics
-from octobench.bench.outside import OutsidePolicy, resolve
-from octobench.bench.results import EpisodeStore, read_manifest
+from octobench.bench.core.baselines import Policy, registered
+from octobench.bench.core.executors import Executor, LocalExecutor
+from octobench.bench.core.metrics import DYNAMIC_METRIC_NAMES, OBSTACLE_METRIC_NAMES, episode_metrics
+from octobench.bench.core.outside import OutsidePolicy, resolve
+from octobench.bench.core.results import EpisodeStore, read_manifest
 from octobench.envs import EnvInfo
 from octobench.provenance import write_manifest
 

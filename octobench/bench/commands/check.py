@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from octobench.bench.leaderboard import committed_leaderboards, compact_ranges, leaderboard_file
-from octobench.bench.metrics import METRICS, OBSTACLE_METRIC_NAMES
-from octobench.bench.results import committed_results, read_manifest
-from octobench.bench.runner import DEFAULT_ENVS, BenchConfig, Unit, evaluate_detailed, units
+from octobench.bench.core.metrics import METRICS, OBSTACLE_METRIC_NAMES
+from octobench.bench.core.results import committed_results, read_manifest
+from octobench.bench.core.runner import DEFAULT_ENVS, BenchConfig, Unit, evaluate_detailed, units
+from octobench.bench.report.leaderboard import committed_leaderboards, compact_ranges, leaderboard_file
 from octobench.files import atomic_write_text
 from octobench.provenance import MANIFEST_NAME, checkout_root, package_versions
 

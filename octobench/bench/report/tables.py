@@ -12,8 +12,14 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from octobench.bench.metrics import LONG_COLUMNS, METRICS_DECLARED, OBSTACLE_METRIC_NAMES, shown_in, sort_long
-from octobench.bench.stats import iqm, mean, stratified_bootstrap_ci
+from octobench.bench.core.metrics import (
+    LONG_COLUMNS,
+    METRICS_DECLARED,
+    OBSTACLE_METRIC_NAMES,
+    shown_in,
+    sort_long,
+)
+from octobench.bench.report.stats import iqm, mean, stratified_bootstrap_ci
 
 TABLE_METRICS: tuple[str, ...] = shown_in("table")
 #: The metrics of the tables over training seeds (the leaderboards' IQM columns).

@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from octobench.bench.metrics import LONG_COLUMNS, shown_in
-from octobench.bench.normalised import normalisation_note
-from octobench.bench.tables import episode_summary, format_iqr, markdown_table, seed_summary
+from octobench.bench.core.metrics import LONG_COLUMNS, shown_in
+from octobench.bench.report.normalised import normalisation_note
+from octobench.bench.report.tables import episode_summary, format_iqr, markdown_table, seed_summary
 from octobench.files import atomic_write_text
 
 #: The median [IQR] columns and, of those, the IQM-over-seeds columns (Metric.shown).

@@ -67,7 +67,7 @@ class Metric:
             optional, each on its own (older records, the references of ``octobench check`` and
             the committed runs lack it; :data:`DYNAMIC_METRICS`).
         derived: not in the records: computed from them and the oracle references by
-            :func:`octobench.bench.normalised.add_normalised` for the tables and leaderboards
+            :func:`octobench.bench.report.normalised.add_normalised` for the tables and leaderboards
             (``formula`` is not used; :data:`DERIVED_METRIC_NAMES`).
     """
 
