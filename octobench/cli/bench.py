@@ -146,8 +146,8 @@ def _leaderboard(args: argparse.Namespace) -> None:
 
 
 def _oracle(args: argparse.Namespace) -> None:
-    from octobench.bench.oracle import reference_summary, write_reference
     from octobench.bench.report.normalised import reference
+    from octobench.studies.oracle_build import reference_summary, write_reference
 
     with _user_errors():
         if args.action == "build":

@@ -47,7 +47,7 @@ def _envs(args: argparse.Namespace) -> None:
 
 
 def _render(args: argparse.Namespace) -> None:
-    from octobench.bench.render import render_episode
+    from octobench.studies.episode_render import render_episode
 
     if args.env_id == "reflex-demo":
         from octobench.validation.reflex_demo import render_reflex_demo

@@ -1,4 +1,4 @@
-"""``octobench reflex replay``: the paper's reflex experiment, open loop (octobench.bench.reflex_replay)."""
+"""``octobench reflex replay``: the paper's reflex experiment, open loop (octobench.studies.reach_replay)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from octobench.cli.common import message, print_result
 
 
 def _replay(args: argparse.Namespace) -> None:
-    from octobench.bench.reflex_replay import reflex_replay
+    from octobench.studies.reach_replay import reflex_replay
 
     try:
         result = reflex_replay(episodes=args.episodes, radius_range=tuple(args.radius),
@@ -21,9 +21,9 @@ def _replay(args: argparse.Namespace) -> None:
 
 
 def _losses(args: argparse.Namespace) -> None:
-    from octobench.bench import food_loss
     from octobench.bench.report.tables import markdown_table
     from octobench.files import atomic_write_text
+    from octobench.studies import food_loss
 
     try:
         table = food_loss.food_losses(args.env, args.policies, episodes=args.episodes)

@@ -12,12 +12,12 @@ from octobench.cli.common import arm_config, print_result
 
 def _speed(args: argparse.Namespace) -> None:
     if args.target == "bench":
-        from octobench.bench.speed import speed_bench
+        from octobench.studies.speed import speed_bench
 
         print_result(speed_bench(episodes=args.episodes, num_cpus=args.num_cpus), args.json)
         return
     if args.target == "env":
-        from octobench.bench.speed import speed_env
+        from octobench.studies.speed import speed_env
 
         print_result(speed_env(num_envs=args.batch_size, quick=args.quick), args.json)
         return

@@ -26,7 +26,7 @@ crawls, no hidden food, no retries.
   arm; a reach whose last target is too low for any clear cylinder is left out (counted).
 
 This module holds the geometry and the physics; the recording of the reaches from a trained
-policy, the statistics and the command are in :mod:`octobench.bench.reflex_replay`.
+policy, the statistics and the command are in :mod:`octobench.studies.reach_replay`.
 """
 
 from __future__ import annotations

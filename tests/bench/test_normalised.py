@@ -1,4 +1,4 @@
-"""Oracle references (octobench/bench/oracle.py) and the normalised scores
+"""Oracle references (octobench/studies/oracle_build.py) and the normalised scores
 (octobench/bench/report/normalised.py)."""
 
 from pathlib import Path
@@ -9,9 +9,9 @@ import pytest
 
 from octobench.bench.core.metrics import LONG_COLUMNS
 from octobench.bench.core.results import EpisodeStore
-from octobench.bench.oracle import oracle_episodes
 from octobench.bench.report import normalised
 from octobench.bench.report.normalised import add_normalised, reference, reference_id, reference_path
+from octobench.studies.oracle_build import oracle_episodes
 
 REPO = Path(__file__).resolve().parents[2]
 TWO_ARMS = "octobench/forage-2arm-v0"

@@ -9,10 +9,10 @@ from PIL import Image
 
 import octobench
 from octobench import cli
-from octobench.bench import render as render_command
-from octobench.bench.render import render_episode
 from octobench.envs import REGISTRY
 from octobench.envs.render import Renderer
+from octobench.studies import episode_render as render_command
+from octobench.studies.episode_render import render_episode
 
 REGISTERED = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-4arm-v0",
               "octobench/forage-1arm-dynamic-v0", "octobench/forage-2arm-dynamic-v0",

@@ -7,7 +7,7 @@ so what a unit produces does not depend on where it ran. Both executors run ever
 :func:`one_thread` (torch and numba limited to one thread), so a unit's numbers are the same bit
 for bit on either executor and with any number of workers.
 
-Decisions (issue 15):
+Decisions:
 - A Ray task has one CPU. A worker that dies mid-task (killed, out of memory) is retried by Ray
   up to :data:`RAY_TASK_RETRIES` times; an exception raised by the unit itself is not retried: it
   is that unit's :class:`Outcome` error, reported by the run, and the other units go on.

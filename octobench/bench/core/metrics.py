@@ -1,8 +1,8 @@
 """Per-episode metrics of the evaluation protocol (docs/protocol.md 8) and the long/wide result tables.
 
 An *episode record* is a flat mapping with the key columns `env_id`, `policy`, `train_seed` (-1 for
-untrained policies), `episode_seed` and one value per metric of `METRICS`. The long format (GUIDE
-"Results and leaderboards") has one row per (env_id, policy, train_seed, episode_seed, metric).
+untrained policies), `episode_seed` and one value per metric of `METRICS`. The long format has
+one row per (env_id, policy, train_seed, episode_seed, metric).
 """
 
 from __future__ import annotations

@@ -155,7 +155,7 @@ class EpisodeStore:
 
 
 def export_marl_eval(df: pd.DataFrame, path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Write long-format results as marl-eval raw JSON (API-NOTES) atomically and return the dict.
+    """Write long-format results as marl-eval raw JSON atomically and return the dict.
 
     Shape `{"octobench": {task: {policy: {"seed_<train_seed>": {"absolute_metrics": {metric: [values]}}}}}}`,
     keys lower-case, task = env id without "octobench/", values ordered by episode seed. Untrained

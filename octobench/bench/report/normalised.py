@@ -1,7 +1,7 @@
 """Oracle-normalised scores (docs/protocol.md 8.1): ``food_vs_oracle_pct`` and ``net_energy_normalised``.
 
 Both are computed from a run's records and the shipped oracle references
-(:mod:`octobench.bench.oracle`), never stored in the records, so that any run, old or new, gains
+(:mod:`octobench.studies.oracle_build`), never stored in the records, so that any run, old or new, gains
 them when a table or leaderboard is made:
 
 - ``food_vs_oracle_pct`` = 100 x food collected / the episode's oracle food bound (per episode);
@@ -34,7 +34,7 @@ from octobench.bench.core.metrics import DERIVED_METRIC_NAMES, KEY_COLUMNS, LONG
 FOOD_FIELDS = ("arm_directions_deg", "n_food", "food_layout", "band_length", "arena", "start",
                "max_steps", "gamma", "crawl_energy", "capture_radius", "plane_tolerance", "arm")
 NORMALISED_METRICS = DERIVED_METRIC_NAMES
-#: The columns of a shipped reference (``octobench oracle build``, :mod:`octobench.bench.oracle`).
+#: The columns of a shipped reference (``octobench oracle build``, :mod:`octobench.studies.oracle_build`).
 REFERENCE_COLUMNS = ("env_id", "episode_seed", "method", "exact", "food_bound", "coverable",
                      "oracle_food", "oracle_net_energy", "random_net_energy")
 

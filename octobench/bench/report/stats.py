@@ -1,6 +1,6 @@
 """Aggregate statistics: NaN-aware mean and IQM, and a seeded stratified bootstrap (rliable's method).
 
-rliable itself is not used (API-NOTES: it cannot be imported with pandas 3 and ignores its seed);
+rliable itself is not used (it cannot be imported with pandas 3 and ignores its seed);
 this reimplements its interquartile mean (scipy's `trim_mean(x, 0.25)`) and stratified percentile
 bootstrap: runs are resampled with replacement within each task, tasks are never mixed.
 """

@@ -1,4 +1,4 @@
-"""``octobench reflex replay`` (octobench.bench.reflex_replay, octobench.validation.reflex_replay):
+"""``octobench reflex replay`` (octobench.studies.reach_replay, octobench.validation.reflex_replay):
 the protocol's obstacle placement, the final-shape classifier, determinism and the CLI."""
 
 from __future__ import annotations
@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 import octobench.envs
-from octobench.bench import reflex_replay as bench_replay
 from octobench.cli import main
 from octobench.sim import CIRCLE, static_map
+from octobench.studies import reach_replay
 from octobench.validation import reflex_replay as rr
 
 
 @pytest.fixture(scope="module")
 def reacher():
-    return octobench.envs.make_batch(bench_replay.PHYSICS_ENV, 1).reacher
+    return octobench.envs.make_batch(reach_replay.PHYSICS_ENV, 1).reacher
 
 
 def test_placement_follows_the_protocol():
@@ -91,7 +91,7 @@ def test_final_shape_classifier(reacher):
 
 @pytest.fixture(scope="module")
 def small():
-    return functools.partial(bench_replay.reflex_replay, episodes=1, out=None, max_reaches=6)
+    return functools.partial(reach_replay.reflex_replay, episodes=1, out=None, max_reaches=6)
 
 
 def test_small_replay_is_deterministic(small):
@@ -107,8 +107,8 @@ def test_small_replay_is_deterministic(small):
 
 
 def test_cli_json(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(bench_replay, "reflex_replay",
-                        functools.partial(bench_replay.reflex_replay, max_reaches=4))
+    monkeypatch.setattr(reach_replay, "reflex_replay",
+                        functools.partial(reach_replay.reflex_replay, max_reaches=4))
     main(["reflex", "replay", "--episodes", "1", "--radius", "0.03", "0.04", "--out",
           str(tmp_path), "--json"])
     result = json.loads(capsys.readouterr().out)

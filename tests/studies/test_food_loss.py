@@ -1,12 +1,12 @@
-"""``octobench reflex losses`` (octobench.bench.food_loss): the ablations and their arithmetic."""
+"""``octobench reflex losses`` (octobench.studies.food_loss): the ablations and their arithmetic."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from octobench.bench import food_loss
 from octobench.bench.core.runner import eval_unit, evaluate_detailed
+from octobench.studies import food_loss
 
 SHORT = {"max_steps": 4}
 

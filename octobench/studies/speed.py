@@ -1,12 +1,12 @@
 """``octobench speed env``: throughput of the foraging envs beside two peers timed in the same run
 (mpe2's ``simple_spread_v4`` through the same PettingZoo loop, VMAS's ``balance`` batched), so
 the ratios survive a loaded machine: the PettingZoo env, the batch and its scaling in B, one
-dynamic reach, one NN-ES query, a batched dynamic env and whole dynamic episodes (issue 16's
-targets: README "Speed"). One thread (torch and numba) except the batched dynamic env (numba 2).
+dynamic reach, one NN-ES query, a batched dynamic env and whole dynamic episodes (the targets:
+README "Speed"). One thread (torch and numba) except the batched dynamic env (numba 2).
 
 ``octobench speed bench``: the default benchmark (``octobench bench``) on the local executor and
-on a private Ray cluster, one after the other in this process, and whether their records agree
-(issue 15); with the model of the full leaderboard sweep's wall time on more cores.
+on a private Ray cluster, one after the other in this process, and whether their records agree;
+with the model of the full leaderboard sweep's wall time on more cores.
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def vmas_balance(num_envs: int, steps: int, seed: int = 0) -> float:
     return num_envs * len(env.agents) * steps / (time.perf_counter() - start)
 
 
-#: Batch sizes of ``batched_scaling`` (issue 16: throughput must not fall as B grows).
+#: Batch sizes of ``batched_scaling`` (throughput must not fall as B grows).
 SCALING_SIZES = (1, 16, 256, 1024, 4096)
 
 

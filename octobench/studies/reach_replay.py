@@ -1,14 +1,15 @@
-"""``octobench reflex replay``: the paper's reflex experiment, open loop (issue 13 item 1).
+"""``octobench reflex replay``: the paper's reflex experiment, open loop (docs/model.md 6).
 
 The *reach all* batches of the shipped 4-arm PPO (:data:`POLICY`, training seed 0, on
 :data:`RECORD_ENV`, obstacle-free, episode seeds 0..N-1) are recorded as the batch passes them to
 the reacher (``ForagingTask.reach_candidates``: targets in each arm's frame), then replayed by
 :func:`octobench.validation.reflex_replay.replay`: one cylinder per reach, dynamic physics of
-:data:`PHYSICS_ENV`, without the obstacle, with it, and with it and the reflex. This module lives
-in bench because it needs the baseline registry (validation may not import bench).
+:data:`PHYSICS_ENV`, without the obstacle, with it, and with it and the reflex. This module is a
+study because it needs the baseline registry (validation may not import bench).
 
 Every fraction comes with a 95% percentile bootstrap interval over its targets
-(:func:`octobench.bench.report.stats.stratified_bootstrap_ci` of the mean of 0/1 indicators, seed 0).
+(:func:`octobench.bench.report.stats.stratified_bootstrap_ci` of the mean of 0/1 indicators,
+seed 0).
 """
 
 from __future__ import annotations

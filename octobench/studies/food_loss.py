@@ -1,5 +1,5 @@
-"""``octobench reflex losses``: where the food goes among obstacles (issue 13 item 6,
-docs/model.md 6), measured by taking the obstacles' effects away one at a time.
+"""``octobench reflex losses``: where the food goes among obstacles (docs/model.md 6), measured
+by taking the obstacles' effects away one at a time.
 
 An obstacle costs food in three ways: a crawl into its footprint is cancelled (where
 ``footprints_block_crawls``), the items behind it are hidden from the observation
