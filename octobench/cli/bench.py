@@ -1,7 +1,7 @@
 """``octobench bench``, ``train``, ``eval``, ``table``, ``plot``, ``leaderboard update|compare``,
-``oracle build|show`` and ``check``: the benchmark (octobench.bench) from the command line. Each
-handler turns its arguments into one typed call and prints what it returns; a user error exits
-with its message."""
+``oracle build|show`` and ``check``: the benchmark (octobench.bench.commands, and the oracle build
+of octobench.studies) from the command line. Each handler turns its arguments into one typed call
+and prints what it returns; a user error exits with its message."""
 
 from __future__ import annotations
 
