@@ -14,13 +14,12 @@ import pandas as pd
 import pytest
 
 import octobench
-from octobench import cli
-from octobench.bench import results
-from octobench.bench.leaderboard import validate_leaderboard
-from octobench.bench.metrics import long_format
-from octobench.bench.outside import act_form
-from octobench.bench.results import EpisodeStore
-from octobench.bench.runner import Unit, evaluate
+from octobench import cli, provenance
+from octobench.bench.core.metrics import long_format
+from octobench.bench.core.outside import act_form
+from octobench.bench.core.results import EpisodeStore
+from octobench.bench.core.runner import Unit, evaluate
+from octobench.bench.report.leaderboard import validate_leaderboard
 
 ONE, TWO, E2E = "octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-1arm-e2e-v0"
 HERE = "tests.bench.test_outside"
@@ -114,7 +113,7 @@ class _PerAgent(_Returns):
 @pytest.fixture(autouse=True)
 def _in_tmp(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(results, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
+    monkeypatch.setattr(provenance, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
 
 
 def _without_wall(df: pd.DataFrame) -> pd.DataFrame:
@@ -144,7 +143,7 @@ def test_evaluate_returns_the_benchmark_records():
     assert set(df["policy"]) == {"NearFood"} and set(df["train_seed"]) == {-1}
     assert sorted(set(df["episode_seed"])) == [0, 1, 2, 3, 4]
     # the same numbers as the runner's evaluation of the same policy on seeds 0-4
-    from octobench.bench.outside import OutsidePolicy
+    from octobench.bench.core.outside import OutsidePolicy
     from octobench.envs import EnvInfo
 
     records = evaluate(Unit(ONE, "NearFood", -1, None), list(range(5)),

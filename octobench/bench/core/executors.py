@@ -1,5 +1,5 @@
 """Where the benchmark's units run: in this process (``local``, the default) or as Ray tasks on a
-cluster (``ray``, the optional extra ``octobench[ray]``; README "Run on a cluster").
+cluster (``ray``, the optional extra ``octobench[ray]``; docs/cluster.md).
 
 An executor maps a module-level function over items and yields ``(item, Outcome)`` as each one
 finishes, in completion order. The driver alone writes results (the run's store is single-writer),
@@ -7,7 +7,7 @@ so what a unit produces does not depend on where it ran. Both executors run ever
 :func:`one_thread` (torch and numba limited to one thread), so a unit's numbers are the same bit
 for bit on either executor and with any number of workers.
 
-Decisions (issue 15):
+Decisions:
 - A Ray task has one CPU. A worker that dies mid-task (killed, out of memory) is retried by Ray
   up to :data:`RAY_TASK_RETRIES` times; an exception raised by the unit itself is not retried: it
   is that unit's :class:`Outcome` error, reported by the run, and the other units go on.
