@@ -45,4 +45,5 @@ nav:
   - Performance: performance.md
   - Run on a cluster: cluster.md
   - Development: development.md
+  - Package layout: layout.md
   - Lab notes: experiments.md
