@@ -44,8 +44,18 @@ class TaskState(NamedTuple):
     :data:`~octobench.tasks.records.EPISODE_STATS` order."""
     arm_returns: np.ndarray
     """(B, I) each arm's own return this episode (docs/protocol.md 5.4)."""
-    obstacles: Obstacles
-    """(B, K) each episode's obstacles (docs/model.md 6)."""
+    obstacle_shape: np.ndarray
+    """(B, K) int64 each episode's obstacles (docs/model.md 6): the fields of
+    :class:`~octobench.tasks.obstacles.Obstacles`, flat (a nested tuple costs numba's dispatch)."""
+    obstacle_centre: np.ndarray
+    """(B, K, 3) their centres, L0."""
+    obstacle_half: np.ndarray
+    """(B, K, 3) their half extents, L0."""
+
+    @property
+    def obstacles(self) -> Obstacles:
+        """The obstacles as :class:`~octobench.tasks.obstacles.Obstacles` (Python only)."""
+        return Obstacles(self.obstacle_shape, self.obstacle_centre, self.obstacle_half)
 
 
 class TaskConstants(NamedTuple):

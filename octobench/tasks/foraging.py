@@ -118,7 +118,7 @@ class ForagingTask:
         """The state arrays as the step takes them (the task's own arrays, not copies; built at
         each access, so arrays replaced between steps are seen)."""
         return TaskState(self.food, self.alive, self.crawl_counts, self.steps, self.prev_actions,
-                         self._stats, self.arm_returns, self.obstacles)
+                         self._stats, self.arm_returns, *self.obstacles)
 
     @property
     def constants(self) -> TaskConstants:

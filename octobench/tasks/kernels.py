@@ -54,7 +54,8 @@ def reach_candidates(state, constants, workspace, reaching, within_workspace):
     W, given as its cell grid ``workspace``, with ``within_workspace``) by index, padded to the
     most any arm has."""
     food, alive, crawl_counts = state.food, state.alive, state.crawl_counts
-    obstacle_shape, obstacle_centre, obstacle_half = state.obstacles
+    obstacle_shape, obstacle_centre, obstacle_half = (state.obstacle_shape, state.obstacle_centre,
+                                                      state.obstacle_half)
     start, crawl_step, directions = constants.start, constants.crawl_step, constants.directions
     plane_tolerance = constants.plane_tolerance
     grid, origin, cell = workspace
@@ -141,7 +142,8 @@ def step(state, constants, actions, candidates, result, out):
     ``energy`` zeroed by the caller)."""
     alive, crawl_counts, steps = state.alive, state.crawl_counts, state.steps
     prev_actions, stats, arm_returns = state.prev_actions, state.stats, state.arm_returns
-    obstacle_shape, obstacle_centre, obstacle_half = state.obstacles
+    obstacle_shape, obstacle_centre, obstacle_half = (state.obstacle_shape, state.obstacle_centre,
+                                                      state.obstacle_half)
     env, arm, index = candidates.env, candidates.arm, candidates.food
     captured, reach_energy = result.captured, result.energy
     encounters, overcome = result.encounters, result.overcome
@@ -223,7 +225,8 @@ def observe(state, constants, attention, obs, heights, forwards):
     grid ``attention``. One pass over each row's food serves all its arms and the nearest item."""
     food, alive = state.food, state.alive
     crawl_counts, prev_actions = state.crawl_counts, state.prev_actions
-    obstacle_shape, obstacle_centre, obstacle_half = state.obstacles
+    obstacle_shape, obstacle_centre, obstacle_half = (state.obstacle_shape, state.obstacle_centre,
+                                                      state.obstacle_half)
     start, crawl_step, directions = constants.start, constants.crawl_step, constants.directions
     plane_tolerance, polygon = constants.plane_tolerance, constants.arena
     footprints_block, hide_food = constants.footprints_block, constants.hide_food

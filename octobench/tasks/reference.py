@@ -64,7 +64,7 @@ def reachable(state: TaskState, constants: TaskConstants, workspace: Region) -> 
 
 def n_obstacles(state: TaskState) -> int:
     """K, the obstacles per episode."""
-    return state.obstacles.shape.shape[1]
+    return state.obstacle_shape.shape[1]
 
 
 def sections(state: TaskState, constants: TaskConstants) -> np.ndarray:
