@@ -9,7 +9,7 @@ layer above:
     result = executor(candidates)                          # ReachResult: captured, energy
     out = task.step(actions, result)                       # bookkeeping, head motion, reward
 
-Decisions where docs/protocol.md 5 is silent (also in the README):
+Decisions where docs/protocol.md 5 is silent (also in docs/environments.md):
 - "Ahead of the base" means a forward coordinate > 0: food at the head's own grid point lies in no
   arm's plane until the head moves off it.
 - Crawls move the head by the sum of the crawling arms' d_i; when that would leave the arena or,
