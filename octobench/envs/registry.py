@@ -1,4 +1,4 @@
-"""The one registry of env ids (GUIDE "Configs and ids"), mirrored into PettingZoo's.
+"""The one registry of env ids, mirrored into PettingZoo's.
 
 ``import octobench`` fills both registries (Gymnasium's convention), so
 ``pettingzoo.make("parallel", "octobench/forage-2arm-v0")`` works after it. This module imports

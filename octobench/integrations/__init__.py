@@ -1,4 +1,4 @@
-"""Optional integrations with outside libraries (GUIDE "Layers"): each one module that imports its
+"""Optional integrations with outside libraries: each one module that imports its
 library lazily and, when it is missing, raises an ImportError naming the extra that installs it.
 
 - :mod:`octobench.integrations.benchmarl`: BenchMARL's algorithms (MAPPO, IPPO, QMIX) on the

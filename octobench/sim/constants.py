@@ -1,4 +1,4 @@
-"""Numerical constants and tolerances of the simulator, in one place (GUIDE "The simulator core").
+"""Numerical constants and tolerances of the simulator, in one place.
 
 numba freezes these into the compiled kernels and its on-disk cache does not notice when they
 change: after editing this file, delete ``octobench/sim/__pycache__`` (``make clean-cache``).

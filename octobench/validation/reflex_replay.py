@@ -1,4 +1,4 @@
-"""The paper's reflex experiment, open loop (issue 13 item 1; docs/model.md 6): recorded *reach
+"""The paper's reflex experiment, open loop (docs/model.md 6): recorded *reach
 all* batches replayed in dynamic physics, each with one obstacle in its way, without and with the
 sensory reflex.
 

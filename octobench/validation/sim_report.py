@@ -100,7 +100,7 @@ def speed_sim(config: ArmConfig | None = None) -> dict:
 
 
 def validate_sim(config: ArmConfig | None = None, seed: int = 0) -> dict:
-    """The validation figures of issue 2: settling onto the static map, dt convergence,
+    """The simulator's validation figures: settling onto the static map, dt convergence,
     PyElastica agreement and the measured stability limit."""
     config = config or ArmConfig()
     profiles = smooth_random_activations(np.random.default_rng(seed), 20, config.n_voronoi)

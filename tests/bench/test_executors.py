@@ -1,4 +1,4 @@
-"""The executors of ``octobench bench`` (issue 15): Ray gives the records the local run gives, a
+"""The executors of ``octobench bench``: Ray gives the records the local run gives, a
 run resumes across executors, a unit that raises is reported while the others complete, a worker
 killed mid-unit is retried. On a real local Ray cluster (``ray.init`` with two CPUs); Ctrl-C on
 the driver is in test_ray_interrupt.py and the multi-node case (``ray start``) in

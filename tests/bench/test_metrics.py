@@ -100,7 +100,7 @@ def test_every_view_derives_its_metrics_from_the_declarations():
     from octobench.bench.report import plots, tables
 
     # the lists the views had before they were derived, with the oracle-normalised scores each
-    # beside its raw metric (issue 17)
+    # beside its raw metric
     assert tables.TABLE_METRICS == ("food_collected_pct", "food_vs_oracle_pct", "net_energy",
                                     "net_energy_normalised", "steps_per_food",
                                     "crawl_steps_per_food")

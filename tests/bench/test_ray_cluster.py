@@ -1,4 +1,4 @@
-"""``octobench bench --executor ray --address HOST:PORT`` on a real two-node cluster (issue 15):
+"""``octobench bench --executor ray --address HOST:PORT`` on a real two-node cluster:
 a head node and a second node started with ``ray start`` on 127.0.0.1, one Ray worker killed by
 its pid mid-unit; the run completes with the records a local run gives. The test stops the
 cluster (``ray stop``)."""

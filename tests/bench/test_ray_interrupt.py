@@ -1,4 +1,4 @@
-"""Ctrl-C on the driver of ``octobench bench --executor ray`` (issue 15): the CLI on a private Ray
+"""Ctrl-C on the driver of ``octobench bench --executor ray``: the CLI on a private Ray
 cluster, interrupted while a unit blocks, exits with status 130 and keeps what finished;
 ``--resume`` computes only what is missing. In a module of its own, so that no other cluster is
 alive beside the one the CLI starts."""

@@ -1,4 +1,4 @@
-"""``octobench sweep`` (issue 15): a training of the sweep gives the weights ``octobench train``
+"""``octobench sweep``: a training of the sweep gives the weights ``octobench train``
 gives, on Ray as locally; settings are labelled rows; a resumed sweep does not retrain."""
 
 from __future__ import annotations
