@@ -47,3 +47,34 @@ def test_speed_without_pyelastica_reports_octobench_alone(monkeypatch):
     assert "pip install pyelastica==1.0.0" in result["pyelastica"]
     assert "ratio_same_dt" not in result
     assert set(result["batch_scaling"]) == {"1", "16", "256"}
+
+
+def test_version_names_the_package_version(capsys):
+    import octobench
+
+    with pytest.raises(SystemExit) as done:
+        cli.main(["--version"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.strip() == f"octobench {octobench.__version__}"
+
+
+def test_the_top_level_help_shows_every_command_with_an_example(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    shown = capsys.readouterr().out
+    commands = next(a for a in cli.build_parser()._actions if a.dest == "command").choices
+    missing = [name for name in commands if f"octobench {name} " not in shown
+               and f"octobench {name}|" not in shown and f"|{name} " not in shown]
+    assert missing == []
+
+
+def test_a_redirected_log_gets_no_progress_bar(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    done = subprocess.run([str(Path(sys.executable).parent / "octobench"), "eval", "random",
+                           "octobench/forage-1arm-v0", "--episodes", "2", "--run-id", "quiet",
+                           "--results", str(tmp_path)], capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "unit/s" not in done.stderr and "it/s" not in done.stderr and "%|" not in done.stderr

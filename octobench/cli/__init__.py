@@ -29,6 +29,10 @@
     octobench reflex replay [--radius LO HI] [--episodes N] [--json]
                                         the paper's reflex experiment, open loop: PPO's reach-all
                                         batches with one cylinder each, without and with the reflex
+    octobench oracle build|show --env ID ... [--episodes N]
+                                        the oracle food bounds of an id (docs/protocol.md 8.1)
+    octobench reflex losses --env ID --out CSV
+                                        the food lost to each obstacle effect, one at a time
     octobench check [--update] [--only UNIT ...] [--set FIELD=VALUE ...]
                     [--policies module:factory ... --reference PATH [--envs ID ...]]
                                         CI regression of metrics, exact: against the committed
@@ -36,6 +40,8 @@
 
 Runs are written to ./results/ in the working directory (``--results DIR``: another); ``--run-id``
 is a name. The committed leaderboards and references are found through the package.
+
+Progress bars are drawn only on a terminal (a redirected log gets none).
 
 Arm parameters are overridden with ``--set FIELD=VALUE`` (fields of ``ArmConfig``), e.g.
 ``octobench demo sim --set damping_rate=5 --set drag=true``.
@@ -49,7 +55,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from octobench import numeric_mode
+from octobench import __version__, numeric_mode
 from octobench.cli import bench, control, envs, reflex, sim
 from octobench.cli.common import parse_overrides
 
@@ -57,7 +63,10 @@ __all__ = ["build_parser", "main", "parse_overrides"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="octobench", description=__doc__.split("\n")[0])
+    summary, _, commands_and_notes = __doc__.partition("\n")
+    parser = argparse.ArgumentParser(prog="octobench", description=summary, epilog=commands_and_notes,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"octobench {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     for group in (sim, control, envs, bench, reflex):
         group.add_parsers(commands)

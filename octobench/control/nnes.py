@@ -186,7 +186,7 @@ def _train(basis: ActivationBasis, sample_targets, config: NNESTrainConfig, arm:
     n_chained = int(round(config.chained_fraction * b))
     pool = torch.zeros((b, 3, n_points))  # earlier outputs, for chained reaches
     history: dict[str, list[float]] = {"step": [], "loss": [], "median_tip_error_L0": []}
-    bar = tqdm(range(config.steps), desc="train NN-ES", disable=not progress, mininterval=1.0)
+    bar = tqdm(range(config.steps), desc="train NN-ES", disable=None if progress else True, mininterval=1.0)
     for step in bar:
         targets = torch.as_tensor(sample_targets(rng, b), dtype=torch.float32)
         alpha0 = torch.as_tensor(smooth_random_activations(rng, b, n_points), dtype=torch.float32)

@@ -63,7 +63,7 @@ def render_episode(env_id: str, policy: str, seed: int, out: Path, max_steps: in
         frames = [env.render()]  # builds the figure
         first_s, render_s = time.perf_counter() - start, 0.0
         steps, food, team_return, terminated = 0, 0, 0.0, False
-        with tqdm(total=limit, desc=f"render {env_id}", unit="step", disable=not progress,
+        with tqdm(total=limit, desc=f"render {env_id}", unit="step", disable=None if progress else True,
                   leave=False) as bar:
             while env.agents and steps < limit:
                 observations, rewards, terms, _, infos = env.step(act(observations, env.agents))

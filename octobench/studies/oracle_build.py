@@ -64,7 +64,7 @@ def oracle_episodes(env_id: str, seeds: list[int], progress: bool = False) -> pd
     cfg, food_items, workspace = batch.config, batch.task.food, batch.task.workspace
     plans = {objective: [plan(cfg, food_items[k], workspace, objective)
                          for k in tqdm(range(len(seeds)), desc=f"oracle {objective} {env_id}",
-                                       disable=not progress)]
+                                       disable=None if progress else True)]
              for objective in OBJECTIVES}
     food, net = execute(env_id, seeds, plans["food"])
     _, net_of_energy_plan = execute(env_id, seeds, plans["net_energy"])

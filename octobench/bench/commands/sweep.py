@@ -216,7 +216,7 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
     todo = [t for t in trainings if not (t.directory(run_dir) / "train.json").is_file()]
     failed = []
     bar = tqdm(total=len(trainings), initial=len(trainings) - len(todo), desc="train",
-               unit="run", disable=not progress)
+               unit="run", disable=None if progress else True)
     with bar:
         for training, outcome in executor.map(
                 train_one, todo, lambda t: (t, config.iterations, t.directory(run_dir))):

@@ -285,7 +285,7 @@ def run_units(store: EpisodeStore, todo: list[Unit], seeds: list[int], batch_siz
     finished = executor.map(evaluate, sorted(work, key=unit_cost, reverse=True),
                             lambda unit: (unit, work[unit], batch_size))
     bar = tqdm(total=len(todo), initial=len(todo) - len(work), desc="bench", unit="unit",
-               disable=not progress)
+               disable=None if progress else True)
     with bar:
         for unit, outcome in finished:
             if outcome.ok:
