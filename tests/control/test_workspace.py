@@ -7,6 +7,7 @@ import io
 import numpy as np
 import pytest
 
+from octobench.control.tip_sampling import sample_activations
 from octobench.control.workspace import (
     STATIC_FIELDS,
     Workspace,
@@ -15,7 +16,6 @@ from octobench.control.workspace import (
     config_hash,
     default_workspace,
     plot_workspace,
-    sample_activations,
 )
 from octobench.sim import LM1, LM2, ArmConfig, static_map
 from octobench.sim.profiles import smooth_random_activations
