@@ -30,7 +30,7 @@ demo: $(STAMP)
 
 # CI regression on metrics (leaderboards/reference.json, every metric exact), then the same
 # commands from a wheel install in a temporary directory (tests/test_cli_wheel.py, about 1 minute),
-# then every kind of record under forced CPU code paths (tests/test_portability.py, about 8 minutes).
+# then every kind of record under forced CPU code paths (tests/test_portability.py, about 4 minutes).
 check: $(STAMP)
 	$(BIN)/octobench check
 	$(BIN)/python -m pytest -q -m slow tests/test_cli_wheel.py
