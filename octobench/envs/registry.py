@@ -12,6 +12,7 @@ record it in the env docstring's Version History and in the leaderboard file nam
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import importlib
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -80,8 +81,14 @@ def register(spec: EnvSpec) -> None:
 
 
 def spec(env_id: str) -> EnvSpec:
+    """The spec of a registered id. Ids are written with their namespace everywhere
+    (``octobench/forage-2arm-v0``, Gymnasium's ``namespace/name-vN``): the records and boards
+    key on it. KeyError naming the nearest registered id and all of them."""
     if env_id not in REGISTRY:
-        raise KeyError(f"env id {env_id!r} is not registered; registered ids: {sorted(REGISTRY)}")
+        named = env_id if "/" in env_id else f"octobench/{env_id}"
+        nearest = difflib.get_close_matches(named, REGISTRY, n=1, cutoff=0.6)
+        hint = f"; did you mean {nearest[0]!r}?" if nearest else "."
+        raise KeyError(f"env id {env_id!r} is not registered{hint} Registered ids: {sorted(REGISTRY)}")
     return REGISTRY[env_id]
 
 

@@ -7,7 +7,7 @@ only when used, and a missing one raises ImportError naming the extra. The task 
 Train one run (one torch thread, CPU), stopped by the env-step budget or the wall clock, whichever
 comes first::
 
-    python -m octobench.integrations.benchmarl --algorithm mappo --task forage-2arm-v0 --seed 0 \\
+    python -m octobench.integrations.benchmarl --algorithm mappo --task octobench/forage-2arm-v0 --seed 0 \\
         [--max-env-steps 1020000] [--max-minutes 30] [--out DIR] [--ship]
 
 ``DIR`` (default ``results/benchmarl/<algorithm>-<env>-seed<s>``) gets ``checkpoint.pt`` (the
@@ -383,16 +383,15 @@ def ship(out_dir: Path, algorithm: str, env_id: str, seed: int) -> Path:
 
 
 def _env_id(task: str) -> str:
-    env_id = task if task.startswith("octobench/") else f"octobench/{task}"
-    octobench.envs.spec(env_id)  # KeyError naming the registered ids
-    return env_id
+    octobench.envs.spec(task)  # KeyError naming the nearest registered id
+    return task
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m octobench.integrations.benchmarl",
                                      description="Train a BenchMARL algorithm on an octobench id.")
     parser.add_argument("--algorithm", required=True, choices=ALGORITHMS)
-    parser.add_argument("--task", required=True, help="an id, with or without 'octobench/'")
+    parser.add_argument("--task", required=True, help="a registered id, e.g. octobench/forage-2arm-v0")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-env-steps", type=int, default=MAX_ENV_STEPS)
     parser.add_argument("--max-minutes", type=float, default=MAX_MINUTES,

@@ -193,6 +193,14 @@ def test_unknown_id_raises_key_error_listing_ids():
         make_batch("octobench/nope-v0", 2)
 
 
+@pytest.mark.parametrize("written", ["forage-2arm-v0", "octobench/forage-2arm-v9",
+                                     "octobench/forage-2arms-v0"])
+def test_an_id_written_almost_right_is_refused_with_the_nearest_one(written):
+    """Ids are written with their namespace everywhere; a bare or mistyped one is named."""
+    with pytest.raises(KeyError, match="did you mean 'octobench/forage-2arm-v0'"):
+        make(written)
+
+
 def test_registering_a_duplicate_id_raises():
     before = dict(REGISTRY)
     with pytest.raises(ValueError, match="already registered"):

@@ -119,7 +119,7 @@ def test_a_missing_extra_names_it(monkeypatch):
     with pytest.raises(ImportError, match=EXTRA.replace("[", r"\[").replace("]", r"\]")):
         bm.make_task(ENV_ID)
     with pytest.raises(ImportError, match="octobench\\[benchmarl\\]"):
-        bm.main(["--algorithm", "mappo", "--task", "forage-2arm-v0", "--out", "unused"])
+        bm.main(["--algorithm", "mappo", "--task", ENV_ID, "--out", "unused"])
 
 
 def test_a_corrupt_checkpoint_is_named(tmp_path):
