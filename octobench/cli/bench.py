@@ -140,9 +140,12 @@ def _leaderboard(args: argparse.Namespace) -> None:
     from octobench.bench.commands.boards import leaderboard_compare, leaderboard_update
 
     with _user_errors():
-        command = leaderboard_compare if args.action == "compare" else leaderboard_update
         directory = Path(args.leaderboards) if args.leaderboards else None
-        print(command(args.run, root=Path(args.results), directory=directory))
+        if args.action == "compare":
+            print(leaderboard_compare(args.run, root=Path(args.results), directory=directory,
+                                      wide=args.wide))
+        else:
+            print(leaderboard_update(args.run, root=Path(args.results), directory=directory))
 
 
 def _oracle(args: argparse.Namespace) -> None:
@@ -249,6 +252,9 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--leaderboards", default=None, metavar="DIR", help="the leaderboards to "
                      "update or compare with (default: the committed ones, found through the "
                      "package from any directory; update rewrites them only in a source checkout)")
+    sub.add_argument("--wide", action="store_true", help="compare: every column of the boards "
+                     "(default: the medians of food %%, net energy and its normalised score, a "
+                     "table of at most about 120 columns)")
     sub.set_defaults(handler=_leaderboard)
     sub = commands.add_parser("oracle", help="build: the oracle reference of static ids "
                               "(octobench/data/oracle/); show: the reference an id uses")

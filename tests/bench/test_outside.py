@@ -191,10 +191,15 @@ def test_eval_into_a_run_and_compare_with_the_leaderboard(tmp_path, capsys):
     board = validate_leaderboard(LEADERBOARDS / "octobench__forage-1arm-v0.csv")
     assert len(table) == 1 + len(board) + 1          # header, committed rows, ours
     ours = next(line for line in table if HERE in line)
-    assert "| run mine |" in ours and "| - | 4 |" in ours
+    assert "| run mine | 4 |" in ours
     for policy in board["policy"]:
         assert any(f"| {policy} | leaderboard |" in line for line in table), policy
     assert "compare like with like (--episodes 100)" in out
+    assert "ranked by net_energy_median (higher is better)" in out
+    assert max(len(line) for line in out.splitlines() if line.startswith("| ")) <= 120
+    cli.main(["leaderboard", "compare", "mine", "--wide"])
+    wide = capsys.readouterr().out
+    assert "net_energy IQM [95% CI]" in wide and "net_energy IQM [95% CI]" not in out
     # the committed leaderboard is untouched
     assert validate_leaderboard(LEADERBOARDS / "octobench__forage-1arm-v0.csv").equals(board)
     assert not (tmp_path / "leaderboards").exists()

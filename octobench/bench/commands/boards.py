@@ -34,10 +34,11 @@ def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path | None
     return "\n".join(f"wrote {p} and {p.with_suffix('.md')}" for p in paths)
 
 
-def leaderboard_compare(run_id: str, root: Path = RESULTS, directory: Path | None = None) -> str:
+def leaderboard_compare(run_id: str, root: Path = RESULTS, directory: Path | None = None,
+                        wide: bool = False) -> str:
     """The outside rows of a run (policies that are not registered baselines) beside the rows of
-    the leaderboards in ``directory`` (None: the committed ones), per env id: the same medians,
-    IQMs and intervals."""
+    the leaderboards in ``directory`` (None: the committed ones), per env id: the medians of
+    the main metrics, or with ``wide`` every median, IQM and interval of the board."""
     directory = committed_leaderboards() if directory is None else directory
     run_dir = find_run(run_id, root)
     df = EpisodeStore(run_dir).frame()
@@ -47,4 +48,4 @@ def leaderboard_compare(run_id: str, root: Path = RESULTS, directory: Path | Non
                 f"all registered baselines); put one in with `octobench eval module:factory ID "
                 f"--run-id {run_id}` or `octobench bench --policies module:factory --run-id ...`")
     rows = leaderboard_rows(add_normalised(df[df["policy"].isin(outside)]), read_manifest(run_dir))
-    return compare_rows(rows, directory, run_id)
+    return compare_rows(rows, directory, run_id, wide=wide)

@@ -17,7 +17,13 @@ import pandas as pd
 
 from octobench.bench.core.metrics import LONG_COLUMNS, shown_in
 from octobench.bench.report.normalised import normalisation_note
-from octobench.bench.report.tables import episode_summary, format_iqr, markdown_table, seed_summary
+from octobench.bench.report.tables import (
+    episode_summary,
+    format_iqr,
+    format_number,
+    markdown_table,
+    seed_summary,
+)
 from octobench.files import atomic_write_text
 
 #: The median [IQR] columns and, of those, the IQM-over-seeds columns (Metric.shown).
@@ -233,20 +239,38 @@ def validate_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
     return _typed(board)
 
 
-def compare_rows(rows: pd.DataFrame, directory: str | os.PathLike[str], run_id: str) -> str:
+#: The columns of a narrow ``leaderboard compare`` table (medians over episodes): its label, and
+#: the leaderboard column it shows. ``--wide`` shows every column of the board instead.
+NARROW_COLUMNS = {"food %": "food_collected_pct_median", "net energy": "net_energy_median",
+                  "net energy normalised": "net_energy_normalised_median"}
+
+
+def _narrow(board: pd.DataFrame, table: pd.DataFrame) -> pd.DataFrame:
+    """``table``'s rank, policy and episodes with the medians of :data:`NARROW_COLUMNS`."""
+    narrow = table[["rank", "policy", "episodes"]].copy()
+    for label, column in NARROW_COLUMNS.items():
+        narrow[label] = [format_number(v, 4) for v in board[column]]
+    return narrow
+
+
+def compare_rows(rows: pd.DataFrame, directory: str | os.PathLike[str], run_id: str,
+                 wide: bool = False) -> str:
     """Leaderboard rows of a run (``leaderboard_rows``) ranked among each env's committed rows in
-    ``directory``, one markdown table per env id; a ``from`` column tells them apart, and a note
-    says when the run's episode seeds differ from the board's."""
+    ``directory``, one markdown table per env id, headed by its ranking key; a ``from`` column
+    tells them apart, and a note says when the run's episode seeds differ from the board's. The
+    table shows the medians of :data:`NARROW_COLUMNS` (it fits 120 columns for policy names of
+    up to about 38 characters); ``wide``: every column of the board."""
     out = []
     for env_id, new in _typed(rows[list(LEADERBOARD_COLUMNS)]).groupby("env_id", sort=True):
         path = leaderboard_file(directory, str(env_id))
         old = validate_leaderboard(path) if path.is_file() else new.iloc[0:0]
         old = old[~old["policy"].isin(set(new["policy"]))]
         board = _ranked(_typed(pd.concat([old, new], ignore_index=True) if len(old) else new))
-        table = board_table(board)
+        table = board_table(board) if wide else _narrow(board, board_table(board))
         table.insert(2, "from", ["run " + run_id if p in set(new["policy"]) else "leaderboard"
                                  for p in board["policy"]])
-        out.append(f"## {env_id}\n")
+        out.append(f"## {env_id}\n\nranked by {RANK_BY} (higher is better)"
+                   + ("" if wide else "; medians over episodes (--wide: every column)") + "\n")
         if not path.is_file():
             out.append(f"(no committed leaderboard {path}: the run's rows alone)\n")
         out.append(markdown_table(table))
