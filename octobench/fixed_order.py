@@ -251,16 +251,18 @@ class FixedOrderMLP:
 # ---- sampling --------------------------------------------------------------------------------
 @njit(cache=True)
 def _categorical(logits, u, out):
+    weights = np.empty(logits.shape[1])
     for r in range(logits.shape[0]):
         top = -np.inf
         for k in range(logits.shape[1]):
             top = max(top, float(logits[r, k]))
         total = 0.0
         for k in range(logits.shape[1]):
-            total += exp64(float(logits[r, k]) - top)
+            weights[k] = exp64(float(logits[r, k]) - top)
+            total += weights[k]
         cdf, choice = 0.0, 0
         for k in range(logits.shape[1] - 1):
-            cdf += exp64(float(logits[r, k]) - top) / total
+            cdf += weights[k] / total
             if u[r] > cdf:
                 choice = k + 1
         out[r] = choice
