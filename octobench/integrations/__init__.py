@@ -2,5 +2,7 @@
 library lazily and, when it is missing, raises an ImportError naming the extra that installs it.
 
 - :mod:`octobench.integrations.benchmarl`: BenchMARL's algorithms (MAPPO, IPPO, QMIX) on the
-  hierarchical ids (``pip install 'octobench[benchmarl]'``).
+  hierarchical ids (``pip install 'octobench[benchmarl]'``); its task classes are in
+  :mod:`~octobench.integrations.benchmarl_task`, the exported actor, curves and shipping in
+  :mod:`~octobench.integrations.benchmarl_export`.
 """
