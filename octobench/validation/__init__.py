@@ -7,8 +7,10 @@
   pyelastica==1.0.0``; a test dependency, never the engine).
 - :mod:`~octobench.validation.sim_report`: ``octobench speed sim``, ``validate sim`` and
   ``demo sim``.
-- :mod:`~octobench.validation.controller` and
-  :mod:`~octobench.validation.controller_plots`: NN-ES against iterative ES and L-BFGS-B
+- :mod:`~octobench.validation.controller` (its problems and metrics in
+  :mod:`~octobench.validation.controller_problems`, the methods' runs and timings in
+  :mod:`~octobench.validation.controller_timing`, the figures in
+  :mod:`~octobench.validation.controller_plots`): NN-ES against iterative ES and L-BFGS-B
   (``octobench control eval``, docs/model.md 3.4).
 - :mod:`~octobench.validation.reflex_demo`: one arm reaching past an obstacle without and with
   the sensory reflex (``octobench render reflex-demo``, docs/model.md 6).

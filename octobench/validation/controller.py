@@ -1,6 +1,9 @@
 """Evaluation of NN-ES against iterative ES and L-BFGS-B (docs/model.md 3.4; the paper's arm-level figure).
 
-``octobench control eval [--json] [--plots DIR]`` calls :func:`evaluate_nnes`.
+``octobench control eval [--json] [--plots DIR]`` calls :func:`evaluate_nnes`, which runs the
+methods on the problems (:mod:`~octobench.validation.controller_problems`: targets, starts, the
+metrics, the dynamic execution; :mod:`~octobench.validation.controller_timing`: the methods' runs
+and wall times) and summarises them here.
 
 **Problems.** ``n_targets`` fixed random targets q uniform in the workspace W
 (``workspace.sample_uniform(np.random.default_rng(seed), n_targets)``, L0, arm frame), each solved
@@ -54,7 +57,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numba
@@ -62,33 +64,40 @@ import numpy as np
 import pandas as pd
 import torch
 
-from octobench.control.cost import activation_energy, activation_energy_weights
-from octobench.control.es import energy_shaping, energy_shaping_batch, lbfgsb
+from octobench.control.cost import activation_energy
 from octobench.control.nnes import NNESController
 from octobench.control.workspace import Workspace, default_workspace
-from octobench.sim import LM1, ArmBatch, ArmConfig, rod_parameters, static_map
+from octobench.sim import ArmConfig
+from octobench.validation.controller_problems import (
+    BENT_LM1,
+    CAPTURE_RADIUS_L0,
+    DYNAMIC_CHUNK_S,
+    DYNAMIC_DURATION_S,
+    STARTS,
+    Problems,
+    dynamic_capture,
+    similarity_D,
+    start_activations,
+)
+from octobench.validation.controller_timing import (
+    N_SINGLE_TIMING,
+    NNES_BATCH,
+    run_es,
+    run_lbfgsb,
+    time_nnes,
+    warm_up,
+)
 
-#: Uniform LM1 activation of the bent start (LM2 = TM = 0): the arm curls upward.
-BENT_LM1 = 0.25
+#: The evaluation and its parts, importable from here (the problems and the timing live beside it).
+__all__ = ["BENT_LM1", "CAPTURE_RADIUS_L0", "ES_CAPS", "dynamic_capture", "es_label", "evaluate_nnes",
+           "similarity_D", "start_activations"]
+
 #: ES iteration caps (the paper sweeps 100, 1,000, 10,000); the largest is the reference.
 ES_CAPS = (100, 1_000, 10_000)
-#: Problems timed with single ES calls (half from each start).
-N_SINGLE_TIMING = 20
-#: NN-ES single-query timing: blocks x calls per block; batched: batch size and repeats.
-NNES_SINGLE_REPEATS = 20
-NNES_SINGLE_CALLS = 50
-NNES_BATCH = 1_000
-NNES_BATCH_REPEATS = 10
-#: A reach counts when the tip comes this close to the target (L0, docs/model.md 4.1).
-CAPTURE_RADIUS_L0 = 0.05
-#: Dynamic execution: simulated time (s) and sampling interval of the tip (s).
-DYNAMIC_DURATION_S = 8.0
-DYNAMIC_CHUNK_S = 0.01
 #: Spacing of the energy-cost map grid over W (L0), and arm shapes drawn.
 MAP_STEP_L0 = 0.02
 N_SHAPES = 4
 
-STARTS = ("straight", "bent")
 NNES = "NN-ES"
 LBFGSB = "L-BFGS-B"
 
@@ -96,165 +105,6 @@ LBFGSB = "L-BFGS-B"
 def es_label(cap: int) -> str:
     """``ES@100``, ``ES@1k``, ``ES@10k``."""
     return f"ES@{cap // 1000}k" if cap >= 1000 and cap % 1000 == 0 else f"ES@{cap}"
-
-
-def start_activations(n_points: int) -> dict[str, np.ndarray]:
-    """The two starts, (3, n_points) each: ``straight`` (zero) and ``bent`` (LM1 = BENT_LM1)."""
-    bent = np.zeros((3, n_points))
-    bent[LM1] = BENT_LM1
-    return {"straight": np.zeros((3, n_points)), "bent": bent}
-
-
-def similarity_D(centreline_a_L0: np.ndarray, centreline_b_L0: np.ndarray,
-                 s_L0: np.ndarray) -> np.ndarray:
-    """D = 1 / (1 + integral_0^1 |x_a(s) - x_b(s)| ds) for centrelines (..., 2, K) in L0 sampled
-    at arc lengths ``s_L0`` (K,) in L0 (trapezoidal rule). Returns shape (...)."""
-    gap = np.linalg.norm(np.asarray(centreline_a_L0) - np.asarray(centreline_b_L0), axis=-2)
-    ds = np.diff(np.asarray(s_L0, dtype=np.float64))
-    integral = (0.5 * (gap[..., 1:] + gap[..., :-1]) * ds).sum(axis=-1)
-    return 1.0 / (1.0 + integral)
-
-
-def _best_block(fn: Callable[[], object], repeats: int) -> tuple[float, list[float]]:
-    """(best, all) wall times in s of ``repeats`` calls of ``fn``."""
-    walls = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        walls.append(time.perf_counter() - start)
-    return min(walls), walls
-
-
-class _Evaluation:
-    """The 2 n problems (straight then bent) and the arm quantities shared by every method."""
-
-    def __init__(self, arm: ArmConfig, targets_L0: np.ndarray) -> None:
-        self.arm = arm
-        self.params = rod_parameters(arm)
-        self.length = arm.length
-        self.weights = activation_energy_weights(self.params)
-        self.s_L0 = np.concatenate([[0.0], np.cumsum(self.params.rest_length)]) / self.length
-        self.starts = start_activations(arm.n_voronoi)
-        n = targets_L0.shape[0]
-        self.n = n
-        self.targets_L0 = np.concatenate([targets_L0, targets_L0])
-        self.alpha0 = np.concatenate([np.broadcast_to(self.starts[s], (n, 3, arm.n_voronoi))
-                                      for s in STARTS])
-        self.start = np.repeat(np.array(STARTS), n)
-        self.target = np.tile(np.arange(n), 2)
-
-    def shapes_L0(self, alpha: np.ndarray) -> np.ndarray:
-        """(B, 2, N+1) static centrelines in L0."""
-        return static_map(self.params, alpha).centreline / self.length
-
-    def scores(self, alpha: np.ndarray, reference_L0: np.ndarray | None) -> dict[str, np.ndarray]:
-        """Per-problem tip error (L0), activation energy and similarity D to ``reference_L0``."""
-        x = self.shapes_L0(alpha)
-        out = {"tip_error_L0": np.linalg.norm(x[:, :, -1] - self.targets_L0, axis=1),
-               "energy": activation_energy(alpha, self.alpha0, self.weights)}
-        if reference_L0 is not None:
-            out["similarity_D"] = similarity_D(x, reference_L0, self.s_L0)
-        return out
-
-
-def _warm_up(ev: _Evaluation, controller: NNESController) -> None:
-    """Load or compile every kernel that is timed (numba caches, torch kernels)."""
-    q = ev.targets_L0[:2] * ev.length
-    a0 = ev.alpha0[:2]
-    energy_shaping(ev.params, q[0], a0[0], 5)
-    energy_shaping_batch(ev.params, q, a0, 5)
-    lbfgsb(ev.params, q[0], a0[0], max_iterations=5)
-    static_map(ev.params, a0)
-    for _ in range(20):
-        controller.solve(ev.targets_L0[0], ev.alpha0[0])
-    controller.solve(ev.targets_L0, ev.alpha0)
-    ArmBatch(ev.arm, n_arms=1).advance(2 * ev.arm.dt)
-
-
-def _run_es(ev: _Evaluation, caps: tuple[int, ...]) -> dict[int, dict]:
-    """ES on all problems per cap (batched, timed), and single calls on the timing subset."""
-    q = ev.targets_L0 * ev.length
-    half = max(1, min(N_SINGLE_TIMING // 2, ev.n))
-    subset = np.concatenate([np.arange(half), ev.n + np.arange(half)])
-    out = {}
-    for cap in caps:
-        start = time.perf_counter()
-        result = energy_shaping_batch(ev.params, q, ev.alpha0, cap)
-        batched_s = (time.perf_counter() - start) / q.shape[0]
-        single = []
-        for i in subset:
-            start = time.perf_counter()
-            energy_shaping(ev.params, q[i], ev.alpha0[i], cap)
-            single.append(time.perf_counter() - start)
-        out[cap] = {"result": result, "batched_s": batched_s, "single_s": np.array(single)}
-    return out
-
-
-def _run_lbfgsb(ev: _Evaluation) -> tuple[np.ndarray, np.ndarray]:
-    """L-BFGS-B on every problem: activations (2n, 3, P) and per-call wall times (s)."""
-    q = ev.targets_L0 * ev.length
-    alpha = np.empty_like(ev.alpha0)
-    walls = np.empty(q.shape[0])
-    for i in range(q.shape[0]):
-        start = time.perf_counter()
-        alpha[i] = lbfgsb(ev.params, q[i], ev.alpha0[i]).alpha
-        walls[i] = time.perf_counter() - start
-    return alpha, walls
-
-
-def _time_nnes(ev: _Evaluation, controller: NNESController, seed: int,
-               workspace: Workspace) -> dict:
-    """NN-ES single-query and batched per-query wall times (s)."""
-    q, a0 = ev.targets_L0, ev.alpha0
-
-    def block() -> None:
-        for k in range(NNES_SINGLE_CALLS):
-            i = k % q.shape[0]
-            controller.solve(q[i], a0[i])
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # one query, one thread: as single ES calls (and no idle spinning)
-    try:
-        block()
-        best, walls = _best_block(block, NNES_SINGLE_REPEATS)
-    finally:
-        torch.set_num_threads(threads)
-    batch_q = workspace.sample_uniform(np.random.default_rng(seed + 1), NNES_BATCH)
-    batch_a0 = np.zeros((NNES_BATCH, 3, ev.arm.n_voronoi))
-    controller.solve(batch_q, batch_a0)
-    best_batch, _ = _best_block(lambda: controller.solve(batch_q, batch_a0), NNES_BATCH_REPEATS)
-    torch.set_num_threads(1)
-    try:
-        best_batch_one, _ = _best_block(lambda: controller.solve(batch_q, batch_a0),
-                                        NNES_BATCH_REPEATS)
-    finally:
-        torch.set_num_threads(threads)
-    return {"single_s": best / NNES_SINGLE_CALLS,
-            "single_samples_s": np.array(walls) / NNES_SINGLE_CALLS,
-            "batched_s": best_batch / NNES_BATCH, "batched_one_thread_s": best_batch_one / NNES_BATCH}
-
-
-def dynamic_capture(arm: ArmConfig, targets_L0: np.ndarray, alpha: np.ndarray,
-                    alpha0: np.ndarray | None = None, duration_s: float = DYNAMIC_DURATION_S,
-                    chunk_s: float = DYNAMIC_CHUNK_S) -> dict[str, np.ndarray]:
-    """Execute activations (B, 3, P) in the dynamic simulator, one batch of B arms at rest (in the
-    static equilibrium of ``alpha0`` (3, P) if given, else straight), sampling the tip every
-    ``chunk_s``. Returns per-arm ``min_distance_L0``, ``final_distance_L0`` to the targets and
-    ``final_tip_L0`` (B, 2)."""
-    b = targets_L0.shape[0]
-    arms = ArmBatch(arm, n_arms=b)
-    if alpha0 is not None and np.any(alpha0):
-        arms.set_activations(alpha0, ramp_time=0.0)
-        arms.set_static_equilibrium()
-    arms.set_activations(alpha)
-    closest = np.full(b, np.inf)
-    distance = closest
-    for _ in range(max(1, round(duration_s / chunk_s))):
-        arms.advance(chunk_s)
-        distance = np.linalg.norm(arms.tip_positions / arm.length - targets_L0, axis=1)
-        closest = np.minimum(closest, distance)
-    return {"min_distance_L0": closest, "final_distance_L0": distance,
-            "final_tip_L0": arms.tip_positions / arm.length}
 
 
 def _energy_map(controller: NNESController, workspace: Workspace, starts: dict[str, np.ndarray],
@@ -281,7 +131,7 @@ def _outline(workspace: Workspace) -> pd.DataFrame:
                       for k, line in enumerate(workspace.boundary())], ignore_index=True)
 
 
-def _shapes(ev: _Evaluation, alphas: dict[str, np.ndarray],
+def _shapes(ev: Problems, alphas: dict[str, np.ndarray],
             similarity: np.ndarray) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Centrelines of each method in ``alphas`` for N_SHAPES straight-start targets chosen at
     spread quantiles of the distance from the base, and those targets."""
@@ -300,7 +150,7 @@ def _shapes(ev: _Evaluation, alphas: dict[str, np.ndarray],
     return pd.concat(rows, ignore_index=True), targets
 
 
-def _write_plots(plots: Path, ev: _Evaluation, controller: NNESController, workspace: Workspace,
+def _write_plots(plots: Path, ev: Problems, controller: NNESController, workspace: Workspace,
                  alphas: dict[str, np.ndarray], similarity: np.ndarray,
                  metrics: pd.DataFrame) -> dict[str, str]:
     import matplotlib
@@ -358,15 +208,15 @@ def evaluate_nnes(arm: ArmConfig, n_targets: int = 100, seed: int = 0, plots: Pa
         controller = NNESController.load(data_path("nnes.pt"), arm)
     caps = tuple(sorted(es_caps))
     reference = caps[-1]
-    ev = _Evaluation(arm, workspace.sample_uniform(np.random.default_rng(seed), n_targets))
-    _warm_up(ev, controller)
+    ev = Problems(arm, workspace.sample_uniform(np.random.default_rng(seed), n_targets))
+    warm_up(ev, controller)
 
     alphas = {NNES: controller.solve(ev.targets_L0, ev.alpha0)}
-    es = _run_es(ev, caps)
+    es = run_es(ev, caps)
     for cap in caps:
         alphas[es_label(cap)] = es[cap]["result"].alpha
-    alphas[LBFGSB], lbfgsb_s = _run_lbfgsb(ev)
-    nnes_time = _time_nnes(ev, controller, seed, workspace)
+    alphas[LBFGSB], lbfgsb_s = run_lbfgsb(ev)
+    nnes_time = time_nnes(ev, controller, seed, workspace)
     reference_x = ev.shapes_L0(alphas[es_label(reference)])
     scores = {m: ev.scores(a, reference_x) for m, a in alphas.items()}
 
@@ -450,7 +300,7 @@ def evaluate_nnes(arm: ArmConfig, n_targets: int = 100, seed: int = 0, plots: Pa
     return result
 
 
-def _metrics_frame(ev: _Evaluation, scores: dict[str, dict[str, np.ndarray]], es: dict[int, dict],
+def _metrics_frame(ev: Problems, scores: dict[str, dict[str, np.ndarray]], es: dict[int, dict],
                    lbfgsb_s: np.ndarray, nnes_time: dict, ref_label: str) -> pd.DataFrame:
     """Long table (method, metric, value) of the box plots: per-problem tip error, energy and D
     (the reference ES is left out of D), and per-solution single-call wall time in ms."""
