@@ -1,4 +1,10 @@
+"""Fixtures of the benchmark's tests."""
+
+from pathlib import Path
+
 import pytest
+
+from octobench.bench.report.leaderboard import committed_leaderboards, committed_run
 
 
 @pytest.fixture(scope="module")
@@ -9,3 +15,11 @@ def cluster():
              configure_logging=False)
     yield
     ray.shutdown()
+
+
+@pytest.fixture(scope="session")
+def committed_runs() -> list[Path]:
+    """The committed runs behind the committed leaderboards (``committed_run`` of each board's
+    id), each once."""
+    ids = [path.stem.replace("__", "/") for path in sorted(committed_leaderboards().glob("*.csv"))]
+    return sorted({committed_run(env_id) for env_id in ids})

@@ -1,8 +1,6 @@
 """Oracle references (octobench/studies/oracle_build.py) and the normalised scores
 (octobench/bench/report/normalised.py)."""
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -10,10 +8,10 @@ import pytest
 from octobench.bench.core.metrics import LONG_COLUMNS
 from octobench.bench.core.results import EpisodeStore
 from octobench.bench.report import normalised
+from octobench.bench.report.leaderboard import committed_run
 from octobench.bench.report.normalised import add_normalised, reference, reference_id, reference_path
 from octobench.studies.oracle_build import oracle_episodes
 
-REPO = Path(__file__).resolve().parents[2]
 TWO_ARMS = "octobench/forage-2arm-v0"
 
 
@@ -67,7 +65,7 @@ def test_the_shipped_reference_is_what_the_command_rebuilds():
     oracle = oracle_episodes(TWO_ARMS, [0, 1, 2])
     shipped = pd.read_csv(reference_path(TWO_ARMS))
     pd.testing.assert_frame_equal(oracle, shipped[oracle.columns].iloc[:3], check_dtype=False)
-    run = EpisodeStore(REPO / "results" / "leaderboard-v7").frame()
+    run = EpisodeStore(committed_run(TWO_ARMS, "random")).frame()
     random = run[(run["env_id"] == TWO_ARMS) & (run["policy"] == "random")
                  & (run["metric"] == "net_energy")].sort_values("episode_seed")
     np.testing.assert_allclose(random["value"].to_numpy(), shipped["random_net_energy"].to_numpy())
@@ -84,12 +82,13 @@ def test_the_executed_oracle_collects_its_bound_and_beats_random(env_id):
     assert table["oracle_net_energy"].mean() > table["random_net_energy"].mean()
 
 
-def test_no_committed_episode_beats_the_food_bound():
-    # the bound is an upper bound on every policy's food: the committed runs' records of every
-    # id with a reference (dynamic and obstacle ids included) stay at or below 100%
+def test_no_committed_episode_beats_the_food_bound(committed_runs):
+    # the bound is an upper bound on every policy's food: the records of every committed
+    # leaderboard's run, of every id with a reference (dynamic and obstacle ids included), stay
+    # at or below 100%
     checked = 0
-    for run in ("leaderboard-v7", "obstacles-closed-loop"):
-        df = add_normalised(EpisodeStore(REPO / "results" / run).frame())
+    for run in committed_runs:
+        df = add_normalised(EpisodeStore(run).frame())
         values = df.loc[df["metric"] == "food_vs_oracle_pct", "value"]
         assert values.max() <= 100.0 + 1e-9
         checked += len(values)

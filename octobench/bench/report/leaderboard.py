@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from octobench.bench.core.metrics import LONG_COLUMNS, shown_in
+from octobench.bench.core.results import committed_results
 from octobench.bench.report.normalised import normalisation_note
 from octobench.bench.report.tables import (
     episode_summary,
@@ -58,6 +59,28 @@ def committed_leaderboards() -> Path:
     of its ``.csv`` files and ``reference.json`` (pyproject.toml package-data), so an editable
     install and a wheel read the same files from any working directory."""
     return Path(str(importlib.resources.files("octobench") / "data" / "leaderboards")).resolve()
+
+
+def committed_run(env_id: str, policy: str | None = None) -> Path:
+    """The committed run directory (``results/<run_id>/``, through :func:`committed_results`) whose
+    records produced ``env_id``'s committed leaderboard, as its rows' ``run_id`` names it; with
+    ``policy``, the run of that policy's row. FileNotFoundError when the id has no committed
+    board, ValueError when the rows name several runs (pass ``policy``) or the policy has no row.
+    A wheel holds each committed run's manifest only, a source checkout its episodes too."""
+    path = leaderboard_file(committed_leaderboards(), env_id)
+    if not path.is_file():
+        boards = sorted(p.stem.replace("__", "/") for p in path.parent.glob("*.csv"))
+        raise FileNotFoundError(f"{env_id} has no committed leaderboard {path.name}; the committed "
+                                f"boards are {boards}")
+    board = validate_leaderboard(path)
+    rows = board if policy is None else board[board["policy"] == policy]
+    if rows.empty:
+        raise ValueError(f"{path.name} has no row of policy {policy!r}; its policies are "
+                         f"{sorted(board['policy'])}")
+    runs = sorted(set(rows["run_id"]))
+    if len(runs) > 1:
+        raise ValueError(f"the rows of {path.name} name several runs {runs}; pass the policy")
+    return committed_results() / runs[0]
 
 
 def leaderboard_file(directory: str | os.PathLike[str], env_id: str) -> Path:
