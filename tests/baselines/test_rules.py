@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from baselines.checkpoints import CHECKPOINTS
 from baselines.greedy import GreedyPolicy
 from baselines.q_policy import QPolicy
 from baselines.random_policy import RandomConfig, RandomPolicy
@@ -261,12 +262,19 @@ def test_compatible_four_arms_excludes_q_policy_and_e2e():
     assert {"random", "greedy", "ppo-central", "ppo-decentral"} <= set(names)
 
 
-def test_compatible_one_and_two_arms_include_q_policy():
-    rules_and_ppo = {"random", "greedy", "q-policy", "ppo-central", "ppo-decentral"}
-    assert set(compatible(ONE)) == rules_and_ppo
+def shipped_on(env_id: str) -> set[str]:
+    """The registered trained baselines with shipped checkpoints for ``env_id``."""
+    return {name for name, spec in registered().items()
+            if spec.trains and spec.shipped_seeds(spec.checkpoint_env(env_id))}
+
+
+def test_compatible_one_and_two_arms_are_the_rules_and_what_is_shipped_there():
+    rules = {"random", "greedy", "q-policy"}   # docs/protocol.md 7: each acts on 1 and 2 arms
+    assert set(compatible(ONE)) == rules | shipped_on(ONE)
+    assert set(compatible(TWO)) == rules | shipped_on(TWO)
+    assert {"ppo-central", "ppo-decentral"} <= shipped_on(ONE)
     # 2 arms also has shipped BenchMARL checkpoints (those baselines support ids that have them)
-    assert set(compatible(TWO)) == rules_and_ppo | {"benchmarl-mappo", "benchmarl-ippo",
-                                                    "benchmarl-qmix"}
+    assert {name for name in registered() if name.startswith("benchmarl-")} <= shipped_on(TWO)
 
 
 def test_compatible_e2e_is_random_and_e2e_only():
@@ -287,9 +295,9 @@ def test_registry_builds_the_rule_policies(infos):
     assert isinstance(policy, RandomPolicy) and policy.config.seed == 5
     with pytest.raises(ValueError, match="checkpoint"):
         baseline("ppo-central").build(infos[ONE], None, 0)
-    trained = ["ppo-central", "ppo-decentral", "e2e", "ppo-central-obstacles",
-               "ppo-decentral-obstacles"]
-    # the BenchMARL baselines train too (`octobench train`, or python -m octobench.integrations.benchmarl)
-    benchmarl = ["benchmarl-mappo", "benchmarl-ippo", "benchmarl-qmix"]
-    assert [n for n, s in registered().items() if s.trains] == trained + benchmarl
-    assert [n for n, s in registered().items() if s.train is not None] == trained + benchmarl
+    # the trained baselines are those that ship checkpoints, and octobench trains each of them
+    # (`octobench train`; the BenchMARL ones also python -m octobench.integrations.benchmarl)
+    trained = [n for n, s in registered().items() if s.trains]
+    assert sorted(trained) == sorted(p.name for p in CHECKPOINTS.iterdir() if p.is_dir())
+    assert [n for n, s in registered().items() if s.train is not None] == trained
+    assert {"ppo-central", "ppo-decentral", "e2e"} <= set(trained)
