@@ -14,12 +14,13 @@ import pandas as pd
 import pytest
 
 import octobench
-from octobench import cli, provenance
+from octobench import cli
 from octobench.bench.core.metrics import long_format
 from octobench.bench.core.outside import act_form
 from octobench.bench.core.results import EpisodeStore
 from octobench.bench.core.runner import Unit, evaluate
 from octobench.bench.report.leaderboard import validate_leaderboard
+from octobench.testing import CheckError, check_policy
 
 ONE, TWO, E2E = "octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-1arm-e2e-v0"
 HERE = "tests.bench.test_outside"
@@ -108,12 +109,7 @@ class _PerAgent(_Returns):
     act_form = "dict"
 
 
-# ---- fixtures ------------------------------------------------------------------------------------
-
-@pytest.fixture(autouse=True)
-def _in_tmp(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(provenance, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
+pytestmark = pytest.mark.usefixtures("in_tmp")   # each test in its own directory (tests/conftest.py)
 
 
 def _without_wall(df: pd.DataFrame) -> pd.DataFrame:
@@ -262,6 +258,32 @@ def test_bad_outside_policies_exit_naming_what_was_given_and_what_is_allowed(pol
     assert policy.partition(":")[0] in message or "policy" in message
     import re
     assert re.search(match, message), message
+
+
+@pytest.mark.parametrize("policy", [NearFood(), NearFoodPerAgent(), Declared(), make_policy,
+                                    f"{HERE}:make_policy", "greedy"])
+def test_the_good_policies_pass_the_protocol_check(policy):
+    check_policy(policy, ONE)
+    check_policy(policy, TWO, batch_sizes=(2,))
+
+
+@pytest.mark.parametrize(("factory", "match"), [
+    (no_act, "has no act method"),
+    (wrong_shape, r"returned actions of shape \(1,\).*expected \(1, 1\)"),
+    (wrong_values, r"a batch of 1, step 0: action .*2.* of arm_0 \(episode 0\) is not in Discrete\(2\)"),
+    (wrong_agents, r"returned \{'arm_9': 0\}; expected a dict with one action for each agent"),
+    (unannotated_dict_policy, "act_form = 'dict'"),
+    (lambda: _Returns(lambda obs: np.zeros(obs.shape[:2])), "dtype float64; expected integers"),
+])
+def test_the_protocol_check_names_what_a_bad_policy_gets_wrong(factory, match):
+    with pytest.raises(CheckError, match=match):
+        check_policy(factory, ONE)
+
+
+def test_the_protocol_check_runs_only_where_supports_says():
+    check_policy(HierarchicalOnly(), ONE)
+    with pytest.raises(CheckError, match="supports"):
+        check_policy(HierarchicalOnly(), E2E)
 
 
 def test_eval_resume_needs_a_run_id():

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import octobench
-from octobench import cli, provenance
+from octobench import cli
 from octobench.bench.core import baselines
 
 README = Path(__file__).resolve().parents[2] / "README.md"
@@ -36,14 +36,12 @@ def block(language: str, marker: str) -> str:
 
 
 @pytest.fixture
-def team_greedy(monkeypatch, tmp_path):
+def team_greedy(monkeypatch, in_tmp):
     """The example module, registered beside octobench's baselines in a fresh registry."""
     module = types.ModuleType("baselines.team_greedy")
     exec(compile(block("python", "BaselineSpec("), "baselines/team_greedy.py", "exec"), module.__dict__)
     monkeypatch.setattr(baselines, "REGISTRY", baselines.BaselineRegistry())
     baselines.register(module.SPEC)
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(provenance, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
     return module
 
 

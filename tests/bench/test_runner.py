@@ -14,27 +14,12 @@ from octobench import provenance
 from octobench.bench.core import baselines, results, runner
 from octobench.bench.core.metrics import METRIC_NAMES, RECORD_KEYS
 from octobench.bench.core.runner import BenchConfig, Unit, evaluate, run_bench, units
+from octobench.testing import assert_same_records, check_batch_independence, check_seed
 
 ONE, TWO, FOUR, E2E = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0",
                        "octobench/forage-4arm-v0", "octobench/forage-1arm-e2e-v0")
-FAKE_GIT = {"commit": "0123abc", "dirty": False}
-
-
-@pytest.fixture(autouse=True)
-def _no_git(monkeypatch):
-    """The manifest's git entry comes from ``provenance.git_info``; never run git on the work tree."""
-    monkeypatch.setattr(provenance, "git_info", lambda repo_dir=None: dict(FAKE_GIT))
-
-
-def _without_wall(records: list[dict]) -> list[dict]:
-    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in records]
-
-
-def _same(a: list[dict], b: list[dict]) -> bool:
-    """Record lists equal, NaN equal to NaN."""
-    def norm(r):
-        return {k: ("nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
-    return [norm(r) for r in _without_wall(a)] == [norm(r) for r in _without_wall(b)]
+#: The manifests' git entry comes from the fake (tests/conftest.py): git never runs on the work tree.
+pytestmark = pytest.mark.usefixtures("fake_git")
 
 
 # ---- BenchConfig -------------------------------------------------------------------------------
@@ -131,8 +116,7 @@ def test_evaluate_gives_one_record_per_episode_seed_with_the_metrics(env_id, pol
 
 def test_evaluate_is_deterministic():
     for policy in ("greedy", "random"):
-        unit = Unit(TWO, policy, -1, None)
-        assert _same(evaluate(unit, list(range(6))), evaluate(unit, list(range(6))))
+        check_seed(policy, TWO, episodes=6)
 
 
 def test_greedy_one_arm_records_are_sensible():
@@ -145,9 +129,9 @@ def test_greedy_one_arm_records_are_sensible():
 def test_an_episode_record_does_not_depend_on_the_batch_size_greedy(env_id):
     unit = Unit(env_id, "greedy", -1, None)
     seeds = list(range(10))
-    assert _same(evaluate(unit, seeds, batch_size=3), evaluate(unit, seeds, batch_size=10))
+    assert_same_records(evaluate(unit, seeds, batch_size=3), evaluate(unit, seeds, batch_size=10))
     # and an episode evaluated alone matches it in a batch
-    assert _same(evaluate(unit, [7], batch_size=1), evaluate(unit, seeds, batch_size=10)[7:8])
+    check_batch_independence("greedy", env_id, episodes=10)
 
 
 def test_a_random_episode_repeats_for_the_same_batch_size():
@@ -155,7 +139,7 @@ def test_a_random_episode_repeats_for_the_same_batch_size():
     # episode repeats exactly for the same batch size and seeds, not across batch sizes.
     unit = Unit(ONE, "random", -1, None)
     seeds = list(range(10))
-    assert _same(evaluate(unit, seeds, batch_size=3), evaluate(unit, seeds, batch_size=3))
+    assert_same_records(evaluate(unit, seeds, batch_size=3), evaluate(unit, seeds, batch_size=3))
 
 
 # ---- run_bench ---------------------------------------------------------------------------------
@@ -163,7 +147,7 @@ def test_a_random_episode_repeats_for_the_same_batch_size():
 CONFIG = BenchConfig(envs=(ONE,), policies=("greedy", "random"), episodes=6, batch_size=4)
 
 
-def test_run_bench_writes_records_and_manifest(tmp_path):
+def test_run_bench_writes_records_and_manifest(tmp_path, fake_git):
     run_dir = tmp_path / "run"
     store, manifest, skipped = run_bench(CONFIG, run_dir, progress=False)
     assert skipped == []
@@ -178,14 +162,14 @@ def test_run_bench_writes_records_and_manifest(tmp_path):
     assert manifest["config"]["policies"] == ["greedy", "random"]
     assert manifest["config"]["episode_seeds"] == list(range(6))
     assert isinstance(manifest["wall_time_s"], float) and manifest["wall_time_s"] > 0
-    assert manifest["git"] == FAKE_GIT
+    assert manifest["git"] == fake_git
     assert manifest["run_id"] == "run"
     assert {u["policy"] for u in manifest["units"]} == {"greedy", "random"}
     # the stored records are the evaluation's records
     greedy = [r for r in records if r["policy"] == "greedy"]
-    assert _same(greedy, evaluate(Unit(ONE, "greedy", -1, None), list(range(6)), 4))
+    assert_same_records(greedy, evaluate(Unit(ONE, "greedy", -1, None), list(range(6)), 4))
     # a fresh store reads the same records back
-    assert _same(results.EpisodeStore(run_dir).records(), records)
+    assert_same_records(results.EpisodeStore(run_dir).records(), records)
 
 
 def test_the_manifest_keeps_the_commit_the_run_started_from(tmp_path, monkeypatch):
@@ -241,7 +225,7 @@ def test_an_interrupted_run_resumes_without_reevaluating_stored_units(tmp_path, 
     # the same records as an uninterrupted run
     monkeypatch.setattr(runner, "evaluate", real)
     fresh, _, _ = run_bench(CONFIG, tmp_path / "fresh", progress=False)
-    assert _same(store.records(), fresh.records())
+    assert_same_records(store.records(), fresh.records())
 
     # resuming a finished run evaluates nothing
     resumed.clear()

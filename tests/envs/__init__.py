@@ -1,19 +1,10 @@
-"""Shared helpers of the env tests."""
+"""Shared helpers of the env tests (``random_actions``: octobench.testing's)."""
 
 import numpy as np
-from gymnasium import spaces
 
+from octobench.testing import random_actions
 
-def random_actions(env, rng: np.random.Generator) -> dict:
-    """A random valid action for every live agent, drawn from ``rng`` (not the spaces' own)."""
-    actions = {}
-    for agent in env.agents:
-        space = env.action_space(agent)
-        if isinstance(space, spaces.Discrete):
-            actions[agent] = int(rng.integers(2))
-        else:
-            actions[agent] = rng.uniform(space.low, space.high).astype(np.float32)
-    return actions
+__all__ = ["assert_dicts_equal", "assert_step_outputs_equal", "random_actions"]
 
 
 def assert_dicts_equal(a: dict, b: dict) -> None:

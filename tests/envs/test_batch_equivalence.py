@@ -11,7 +11,9 @@ import pytest
 from gymnasium import spaces
 
 from baselines.greedy import GreedyPolicy
+from octobench.bench.core.baselines import compatible
 from octobench.envs import REGISTRY, EnvInfo, make, make_batch
+from octobench.testing import check_batch_independence
 
 STATIC_IDS = sorted(i for i in REGISTRY if REGISTRY[i].config().physics == "static")
 HIERARCHICAL_STATIC_IDS = [i for i in STATIC_IDS if REGISTRY[i].control == "hierarchical"]
@@ -121,6 +123,14 @@ def test_a_batch_of_one_equals_a_row_of_a_larger_batch():
         out_big, out_one = big.step(actions), one.step(actions[2:3])
         assert np.array_equal(out_big.rewards[2], out_one.rewards[0])
         assert np.array_equal(big.observations()[2], one.observations()[0])
+
+
+@pytest.mark.parametrize("env_id", HIERARCHICAL_STATIC_IDS)
+def test_the_deterministic_rules_records_do_not_depend_on_their_batch(env_id):
+    # what the rows' equivalence gives the benchmark: greedy's and q-policy's records of a batch
+    # are those of one batch per episode (octobench.testing's check, as an outside author runs it)
+    for policy in {"greedy", "q-policy"} & set(compatible(env_id)):
+        check_batch_independence(policy, env_id)
 
 
 DYNAMIC_ID = "octobench/forage-4arm-dynamic-v0"

@@ -1,7 +1,9 @@
 """Same seed, same episode: observations, rewards, infos and episode statistics repeat bit for bit,
 within a process and across fresh processes (with different hash seeds); different seeds differ.
 
-PettingZoo 1.27's ``parallel_seed_test`` compares only one step (docs/protocol.md 10), hence this file.
+PettingZoo 1.27's ``parallel_seed_test`` compares only one step (docs/protocol.md 10), hence this file;
+its rollouts are ``octobench.testing``'s (``env_rollout``, ``check_env_seed``), which an env's author
+runs the same way.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import pytest
 from baselines.greedy import GreedyPolicy
 from octobench.bench.core.baselines import act_on_dict
 from octobench.envs import REGISTRY, EnvInfo, make
-from tests.envs import random_actions
+from octobench.testing import assert_same_rollouts, check_env_seed, env_rollout
 
 STATIC_IDS = sorted(i for i in REGISTRY if REGISTRY[i].config().physics == "static")
 REPO = Path(__file__).resolve().parents[2]
@@ -26,44 +28,13 @@ REPO = Path(__file__).resolve().parents[2]
 N_STEPS = 250
 
 
-def rollout(env_id: str, seed: int, n_steps: int = N_STEPS, policy_seed: int = 123,
-            max_cycles: int = 250) -> list:
-    """Everything the env returns over ``n_steps`` steps of a seeded random policy, as a flat list
-    of arrays and dicts. A finished episode is followed by one reset with the next seed."""
-    env = make(env_id, max_cycles=max_cycles)
-    rng = np.random.default_rng(policy_seed)
-    obs, infos = env.reset(seed=seed)
-    record: list = [_stack(env, obs), infos, env.state()]
-    episode = 0
-    for _ in range(n_steps):
-        if not env.agents:
-            episode += 1
-            obs, infos = env.reset(seed=seed + episode)
-            record += [_stack(env, obs), infos, env.state()]
-        actions = random_actions(env, rng)
-        obs, rewards, terminations, truncations, infos = env.step(actions)
-        record += [_stack(env, obs), rewards, terminations, truncations, infos, env.state()]
-    return record
-
-
 def _stack(env, obs: dict) -> np.ndarray:
     return np.stack([obs[a] for a in env.possible_agents])
 
 
-def assert_same(a: list, b: list) -> None:
-    assert len(a) == len(b)
-    for k, (x, y) in enumerate(zip(a, b, strict=True)):
-        if isinstance(x, np.ndarray):
-            assert x.dtype == y.dtype and np.array_equal(x, y), f"item {k} differs"
-        else:
-            assert x == y, f"item {k} differs: {x} != {y}"
-
-
 @pytest.mark.parametrize("env_id", STATIC_IDS)
 def test_same_seed_same_run(env_id):
-    first = rollout(env_id, seed=5)
-    second = rollout(env_id, seed=5)
-    assert_same(first, second)
+    first = check_env_seed(env_id, seed=5, steps=N_STEPS)
     # The run covered N_STEPS >= 200 steps and ended at least one episode with its stats.
     n_stepped = sum(1 for item in first if isinstance(item, dict) and item  # the reward dicts
                     and all(type(v) is float for v in item.values()))
@@ -101,17 +72,17 @@ def test_dynamic_greedy_is_deterministic():
     first = run()
     assert sum(info["collected"] for item in first[1:] if isinstance(item, dict)
                for info in item.values() if isinstance(info, dict) and "collected" in info) > 0
-    assert_same(first, run())
+    assert_same_rollouts(first, run())
 
 
 # ---- across processes -------------------------------------------------------------------------
 HASH_SCRIPT = """
 import hashlib, sys
 import numpy as np
-from tests.envs.test_determinism import rollout
+from octobench.testing import env_rollout
 digest = hashlib.sha256()
 for env_id in sys.argv[1:]:
-    for item in rollout(env_id, seed=5):
+    for item in env_rollout(env_id, seed=5):
         digest.update(repr(item).encode() if not isinstance(item, np.ndarray) else item.tobytes())
 print(digest.hexdigest())
 """
@@ -128,7 +99,7 @@ def run_hash(env_ids: list[str], hash_seed: str) -> str:
 def local_hash(env_ids: list[str]) -> str:
     digest = hashlib.sha256()
     for env_id in env_ids:
-        for item in rollout(env_id, seed=5):
+        for item in env_rollout(env_id, seed=5):
             digest.update(repr(item).encode() if not isinstance(item, np.ndarray) else item.tobytes())
     return digest.hexdigest()
 
