@@ -10,7 +10,11 @@ for PettingZoo's API (docs/submit.md, "Test your policy"):
   independence");
 - :func:`check_env_seed`: a registered env reset with the same seed and stepped with the same
   actions returns the same observations, rewards, infos and states, over whole episodes (PettingZoo's
-  ``parallel_seed_test`` compares one step).
+  ``parallel_seed_test`` compares one step);
+
+and what they are built on: :func:`first_difference` and :func:`assert_same_records` (episode
+records bit for bit, wall time aside), :func:`env_rollout`, :func:`assert_same_rollouts` and
+:func:`random_actions`.
 
 A ``policy`` is what ``octobench.evaluate`` takes: an object with ``act`` (either form of
 docs/submit.md), a registered baseline's name or an import path ``module:factory``; here also a
@@ -122,14 +126,13 @@ def _records(policy: Any, env_id: str, episodes: int, batch_size: int) -> list[d
         raise _failure(_name(policy), env_id, exc) from exc
 
 
-def _batched(policy: Any, env_id: str) -> tuple[Any, str]:
-    """The batched policy the runner acts with on ``env_id``, and its name."""
+def _batched(policy: Any, env_id: str) -> Any:
+    """The batched policy the runner acts with on ``env_id``."""
     policy = _fresh(policy)
     info = EnvInfo.of(env_id)
     if isinstance(policy, str):
         unit = eval_unit(policy, env_id)
-        return resolve(policy).build(info, unit.checkpoint, 0), policy
-    name = _name(policy)
+        return resolve(policy).build(info, unit.checkpoint, 0)
     supports = getattr(policy, "supports", None)
     if supports is not None:
         if not callable(supports):
@@ -140,7 +143,7 @@ def _batched(policy: Any, env_id: str) -> tuple[Any, str]:
             raise ValueError(f"supports(info) returned {answer!r}; expected True or False")
         if not answer:
             raise ValueError("its supports(info) is false: the benchmark does not run it there")
-    return OutsidePolicy(policy, info, name), name
+    return OutsidePolicy(policy, info, _name(policy))
 
 
 def check_policy(policy: Any, env_id: str, *, batch_sizes: Sequence[int] = (1, 3), steps: int = 8,
@@ -155,7 +158,7 @@ def check_policy(policy: Any, env_id: str, *, batch_sizes: Sequence[int] = (1, 3
     for size in batch_sizes:
         where = f"policy {name!r} on {env_id}, a batch of {size}"
         try:
-            batched, name = _batched(policy, env_id)
+            batched = _batched(policy, env_id)
         except (ValueError, KeyError, FileNotFoundError) as exc:
             raise _failure(name, env_id, exc) from exc
         batch = make_batch(env_id, size)
@@ -181,7 +184,7 @@ def check_seed(policy: Any, env_id: str, episodes: int = 4, *, batch_size: int =
     if difference is not None:
         hint = "" if not _is_policy(policy) else \
             " (the same object was evaluated twice: pass a callable that builds a fresh policy)"
-        raise CheckError(f"policy {_name(_fresh(policy))!r} on {env_id}: two evaluations on the same "
+        raise CheckError(f"policy {_name(policy)!r} on {env_id}: two evaluations on the same "
                          f"episode seeds differ{hint}: {difference}. A policy's records repeat for "
                          f"the same seeds when its own generator is seeded when it is built")
     return first
@@ -197,7 +200,7 @@ def check_batch_independence(policy: Any, env_id: str, episodes: int = 4) -> lis
     alone = _records(policy, env_id, episodes, 1)
     difference = first_difference(together, alone)
     if difference is not None:
-        raise CheckError(f"policy {_name(_fresh(policy))!r} on {env_id}: a batch of {episodes} "
+        raise CheckError(f"policy {_name(policy)!r} on {env_id}: a batch of {episodes} "
                          f"episodes and {episodes} batches of one differ: {difference}. A "
                          f"batch-independent policy acts on each episode from its own "
                          f"observations (and its own generator) only")
