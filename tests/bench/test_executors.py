@@ -6,7 +6,6 @@ test_ray_cluster.py, each without another cluster alive beside it."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import sys
@@ -27,6 +26,7 @@ from octobench.bench.core.executors import (  # noqa: E402
 )
 from octobench.bench.core.results import EpisodeStore, read_manifest  # noqa: E402
 from octobench.bench.core.runner import BenchConfig, run_bench  # noqa: E402
+from octobench.testing import assert_same_records  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 FAULTS = "tests.bench.fault_policies"
@@ -35,17 +35,12 @@ CONFIG = BenchConfig(envs=ENVS, policies=("greedy", "random", "ppo-central"), ep
                      train_seeds=(0, 1))
 
 
-def records(store: EpisodeStore) -> str:
-    """The records without wall time, as JSON (NaN compares equal to NaN there)."""
-    return json.dumps([{k: v for k, v in r.items() if k != "wall_time_s"} for r in store.records()])
-
-
 def test_ray_gives_the_local_records(cluster, tmp_path):
     local, _, _ = run_bench(CONFIG, tmp_path / "local", progress=False)
     remote, manifest, _ = run_bench(CONFIG, tmp_path / "ray", progress=False,
                                     executor=RayExecutor())
     assert len(local.records()) == 10 * 8
-    assert records(remote) == records(local)
+    assert_same_records(remote.records(), local.records())
     assert manifest["executor"] == "ray" and manifest["cluster_cpus"] == 2
     assert manifest["failed"] == []
     assert read_manifest(tmp_path / "local")["executor"] == "local"
@@ -74,7 +69,7 @@ def test_a_run_started_locally_finishes_on_ray(cluster, tmp_path):
                             executor=RayExecutor())
     assert {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in files} == before  # not redone
     full, _, _ = run_bench(CONFIG, tmp_path / "full", progress=False)
-    assert records(store) == records(full)
+    assert_same_records(store.records(), full.records())
 
 
 @pytest.mark.parametrize("executor", ["local", "ray"])
@@ -117,7 +112,8 @@ def test_a_killed_worker_is_retried_and_the_records_are_unchanged(cluster, tmp_p
     assert killed and killed[0] != os.getpid()                   # a Ray worker, not this process
     assert manifest["failed"] == []
     local, _, _ = run_bench(config, tmp_path / "local", progress=False)  # marker exists: no block
-    assert len(store.records()) == 5 and records(store) == records(local)
+    assert len(store.records()) == 5
+    assert_same_records(store.records(), local.records())
 
 
 def test_executor_arguments_are_checked():

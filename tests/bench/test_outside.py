@@ -19,12 +19,12 @@ from octobench.bench.core.metrics import long_format
 from octobench.bench.core.outside import act_form
 from octobench.bench.core.results import EpisodeStore
 from octobench.bench.core.runner import Unit, evaluate
-from octobench.bench.report.leaderboard import validate_leaderboard
+from octobench.bench.report.leaderboard import committed_leaderboards, leaderboard_file, validate_leaderboard
 from octobench.testing import CheckError, check_policy
 
 ONE, TWO, E2E = "octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-1arm-e2e-v0"
 HERE = "tests.bench.test_outside"
-LEADERBOARDS = Path(__file__).resolve().parents[2] / "leaderboards"
+BOARD = leaderboard_file(committed_leaderboards(), ONE)
 
 
 # ---- outside policies ----------------------------------------------------------------------------
@@ -184,7 +184,7 @@ def test_eval_into_a_run_and_compare_with_the_leaderboard(tmp_path, capsys):
     cli.main(["leaderboard", "compare", "mine"])
     out = capsys.readouterr().out
     table = [" ".join(line.split()) for line in out.splitlines() if line.startswith("| ")]
-    board = validate_leaderboard(LEADERBOARDS / "octobench__forage-1arm-v0.csv")
+    board = validate_leaderboard(BOARD)
     assert len(table) == 1 + len(board) + 1          # header, committed rows, ours
     ours = next(line for line in table if HERE in line)
     assert "| run mine | 4 |" in ours
@@ -197,7 +197,7 @@ def test_eval_into_a_run_and_compare_with_the_leaderboard(tmp_path, capsys):
     wide = capsys.readouterr().out
     assert "net_energy IQM [95% CI]" in wide and "net_energy IQM [95% CI]" not in out
     # the committed leaderboard is untouched
-    assert validate_leaderboard(LEADERBOARDS / "octobench__forage-1arm-v0.csv").equals(board)
+    assert validate_leaderboard(BOARD).equals(board)
     assert not (tmp_path / "leaderboards").exists()
 
 

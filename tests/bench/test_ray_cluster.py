@@ -5,7 +5,6 @@ cluster (``ray stop``)."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import socket
@@ -21,6 +20,7 @@ pytest.importorskip("ray")
 
 from octobench.bench.core.results import EpisodeStore, read_manifest  # noqa: E402
 from octobench.bench.core.runner import BenchConfig, run_bench  # noqa: E402
+from octobench.testing import assert_same_records  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
@@ -80,9 +80,5 @@ def test_two_nodes_and_a_killed_worker_give_the_local_records(tmp_path):
     finally:
         del os.environ["OCTOBENCH_TEST_MARKER"]
 
-    def without_wall_time(store: EpisodeStore) -> str:
-        return json.dumps([{k: v for k, v in r.items() if k != "wall_time_s"}
-                           for r in store.records()])
-
     assert len(local.records()) == 15
-    assert without_wall_time(EpisodeStore(run)) == without_wall_time(local)
+    assert_same_records(EpisodeStore(run).records(), local.records())
