@@ -3,8 +3,6 @@ gives, on Ray as locally; settings are labelled rows; a resumed sweep does not r
 
 from __future__ import annotations
 
-import json
-
 import pytest
 import torch
 
@@ -20,17 +18,11 @@ from octobench.bench.commands.sweep import (
 )
 from octobench.bench.commands.train import train_run
 from octobench.bench.core.executors import RayExecutor
-from octobench.bench.core.metrics import validate_record
 from octobench.bench.core.results import EpisodeStore, read_manifest
 from octobench.bench.core.runner import evaluate
+from octobench.testing import assert_same_records
 
 ONE = "octobench/forage-1arm-v0"
-
-
-def without_wall_time(records: list[dict]) -> str:
-    """The records as the store holds them, as JSON (NaN equals NaN there), wall time dropped."""
-    return json.dumps([{k: v for k, v in validate_record(r).items() if k != "wall_time_s"}
-                       for r in records])
 
 
 def weights(path):
@@ -52,7 +44,7 @@ def test_a_sweep_on_ray_trains_what_octobench_train_trains(cluster, tmp_path):
     assert all(torch.equal(value, weights(swept)[key]) for key, value in expected.items())
     stored = [r for r in EpisodeStore(run).records() if r["train_seed"] == 1]
     direct = evaluate(Training("ppo-central", ONE, 1).unit(swept), [0, 1, 2])
-    assert without_wall_time(stored) == without_wall_time(direct)
+    assert_same_records(stored, direct)
     assert (run / "plots" / "learning-curves.png").is_file()
     (run / "plots" / "learning-curves.png").unlink()
     cli.main(["plot", str(run)])                                # octobench plot: the same curves
