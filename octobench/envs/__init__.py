@@ -13,6 +13,8 @@ from octobench.envs.registry import (
     OBSTACLES_STATIC_V1,
     REGISTRY,
     EnvSpec,
+    benchmarked_ids,
+    figure_labels,
     make,
     make_batch,
     register,
@@ -26,7 +28,8 @@ _LAZY = {"ForagingBatch": "octobench.envs.core", "EndToEndBatch": "octobench.env
 
 __all__ = [
     "OBSTACLES_STATIC_V1", "REGISTRY", "EndToEndBatch", "EnvInfo", "EnvSpec", "ForagingBatch",
-    "OctopusParallelEnv", "RslRlVecEnv", "make", "make_batch", "register", "spec",
+    "OctopusParallelEnv", "RslRlVecEnv", "benchmarked_ids", "figure_labels", "make", "make_batch",
+    "register", "spec",
 ]
 
 

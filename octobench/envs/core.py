@@ -45,10 +45,13 @@ from octobench.tasks import (
     ReachCandidates,
     ReachResult,
     StepOutput,
+    conditions,
+    episode_stats,
 )
 
-#: The episode stats of the stuck reaches (module docstring), obstacle envs only.
-STUCK_STATS = ("stuck_reaches", "stuck_final_shape")
+#: The episode stats the batch keeps (:data:`octobench.tasks.STATS`, keeper ``"batch"``): the
+#: stuck reaches of the module docstring, obstacle envs only.
+STUCK_STATS = tuple(s.name for s in episode_stats(keeper="batch"))
 #: The head position of a stuck reach's identity, rounded to this many decimals of L0 (the
 #: grid's sums of unit directions times the crawl step may differ in the last bits).
 HEAD_DECIMALS = 9
@@ -115,6 +118,9 @@ def fill_shapes(shapes, kinds, actions, extended, idle, differs, env, arm, centr
 class ForagingBatch:
     """B foraging episodes with the shipped controller (or ``controller``/``workspace`` given)."""
 
+    #: How the arms are driven (``EnvSpec.control``).
+    control = "hierarchical"
+
     def __init__(self, config: ForagingConfig, num_envs: int = 1,
                  controller: NNESController | None = None, workspace: Workspace | None = None
                  ) -> None:
@@ -146,9 +152,12 @@ class ForagingBatch:
         self.stuck_final_shape = np.zeros((num_envs, config.n_arms), np.int64)
         #: Per row, the (arm, head (x, z), food item) of its episode's stuck reaches.
         self._stuck_keys: list[set[tuple]] = [set() for _ in range(num_envs)]
-        if config.n_obstacles:
-            for name in STUCK_STATS:
-                self.task.add_episode_stat(name)
+        #: The batch-kept episode stats of this env (its :func:`~octobench.tasks.conditions`),
+        #: each the sum over arms of a StepOutput field.
+        self._summed = episode_stats(conditions(config.n_obstacles, config.physics,
+                                                self.control), keeper="batch")
+        for summed in self._summed:
+            self.task.add_episode_stat(summed.name)
         #: (B, I) bool: the arm's reach diverged in the simulator in the last step.
         self.diverged = np.zeros((num_envs, config.n_arms), dtype=bool)
         #: (B, I) int8 which constant shape each row of ``shapes`` holds (``fill_shapes``).
@@ -227,13 +236,20 @@ class ForagingBatch:
         if self._shapes_view.base is not self.shapes:  # a copy of the batch: view its own
             self._shapes_view = self.shapes.view()
             self._shapes_view.flags.writeable = False
-        return out._replace(contact=self.contact, shapes=self._shapes_view,
-                            diverged=self.diverged, stuck=self.stuck,
-                            stuck_final_shape=self.stuck_final_shape)
+        out = out._replace(contact=self.contact, shapes=self._shapes_view,
+                           diverged=self.diverged, stuck=self.stuck,
+                           stuck_final_shape=self.stuck_final_shape)
+        if not self._summed:
+            return out
+        stats = self.task.extra_stats
+        for summed in self._summed:
+            stats[summed.name] += getattr(out, summed.summed_from).sum(axis=1)
+        return out._replace(episode=self.task.episode_stats())
 
     def _count_stuck(self, candidates: ReachCandidates, outcome: BatchOutcome) -> None:
-        """The step's new distinct stuck reaches (module docstring) into ``stuck``,
-        ``stuck_final_shape`` and the rows' episode stats; call before the heads move."""
+        """The step's new distinct stuck reaches (module docstring) into ``stuck`` and
+        ``stuck_final_shape`` (their episode stats add them up in :meth:`_output`); call before
+        the heads move."""
         self.stuck = np.zeros((self.num_envs, self.n_arms), np.int64)
         self.stuck_final_shape = np.zeros((self.num_envs, self.n_arms), np.int64)
         contact = outcome.contact
@@ -250,9 +266,6 @@ class ForagingBatch:
                 self._stuck_keys[row].add(key)
                 self.stuck[row, arm] += 1
                 self.stuck_final_shape[row, arm] += bool(contact.final_blocked[k, j])
-        stats = self.task.extra_stats
-        for name, counts in zip(STUCK_STATS, (self.stuck, self.stuck_final_shape), strict=True):
-            stats[name] += counts.sum(axis=1)
 
     def _reach(self, candidates: ReachCandidates) -> BatchOutcome:
         cfg = self.config

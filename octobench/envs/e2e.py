@@ -28,6 +28,8 @@ from octobench.tasks import CRAWL, REACH, ForagingConfig, ReachResult, StepOutpu
 class EndToEndBatch(ForagingBatch):
     """B end-to-end episodes; actions (B, I, 3K + 1) float32."""
 
+    control = "end-to-end"
+
     def __init__(self, config: ForagingConfig, num_envs: int = 1,
                  controller: NNESController | None = None, workspace: Workspace | None = None
                  ) -> None:

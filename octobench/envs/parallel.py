@@ -15,19 +15,20 @@ from pettingzoo import ParallelEnv
 from octobench.control.primitives import ReachContact
 from octobench.envs.core import ForagingBatch
 from octobench.envs.e2e import EndToEndBatch
-from octobench.tasks import ForagingConfig, StepOutput, forage_1arm
+from octobench.tasks import STATS, ForagingConfig, StepOutput, conditions, episode_stats, forage_1arm
 
 RENDER_MODES = ("rgb_array", "human")
 CONTROLS = ("hierarchical", "end-to-end")
 #: ``ForagingTask.episode`` stat -> Python type of its running total ``episode_<stat>`` in the
-#: infos (every env; the obstacle stats only in obstacle envs). Together they are EPISODE_STATS
-#: and the batch's ``STUCK_STATS`` (:mod:`octobench.envs.core`).
-SUMMARY_TYPES: dict[str, type] = {"return": float, "food_collected": int, "muscle_energy": float,
-                                  "crawl_steps": int, "steps": int}
-OBSTACLE_SUMMARY_TYPES: dict[str, type] = {"obstacle_encounters": int, "encounters_overcome": int,
-                                            "stuck_reaches": int, "stuck_final_shape": int}
-#: The running totals of dynamic-physics envs only (obstacle envs are dynamic).
-DYNAMIC_SUMMARY_TYPES: dict[str, type] = {"diverged_reaches": int}
+#: infos, from the declaration (:data:`octobench.tasks.STATS`): every env's, the obstacle
+#: envs', and the dynamic-physics envs' (obstacle envs are dynamic). The infos of an env hold
+#: the stats that apply to it (:func:`~octobench.tasks.conditions`).
+SUMMARY_TYPES: dict[str, type] = {s.name: s.kind for s in STATS
+                                  if s.scope == "episode" and not s.applies}
+OBSTACLE_SUMMARY_TYPES: dict[str, type] = {s.name: s.kind for s in STATS
+                                           if s.applies == ("obstacles",)}
+DYNAMIC_SUMMARY_TYPES: dict[str, type] = {s.name: s.kind for s in STATS
+                                          if s.applies == ("dynamic",)}
 #: ``infos[agent]["contact_s"]`` when the arm touched nothing this step (a real contact point is
 #: in [0, 1] L0). Not NaN: NaN != NaN, so PettingZoo's ``parallel_seed_test`` and every ``==``
 #: determinism check would call two identical runs different.
@@ -174,10 +175,11 @@ class OctopusParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.state_space = self.batch.state_space
         self._agent_spaces: dict[str, tuple[spaces.Space, spaces.Space]] = {}
-        summary = dict(SUMMARY_TYPES, **(OBSTACLE_SUMMARY_TYPES if self.config.n_obstacles else {}),
-                       **(DYNAMIC_SUMMARY_TYPES if self._dynamic else {}))
+        met = conditions(self.config.n_obstacles, self.config.physics, control)
+        # every env's first, then the obstacle envs', then the dynamic ones' (the key order)
+        totals = sorted(episode_stats(met), key=lambda s: ("dynamic" in s.applies, bool(s.applies)))
         #: (info key, ``ForagingTask.episode`` stat, Python type) of the running totals.
-        self._totals = tuple((f"episode_{k}", k, kind) for k, kind in summary.items())
+        self._totals = tuple((s.info_key, s.name, s.kind) for s in totals)
         self._renderer = None
 
     # ---- spaces (one cached object per agent, PettingZoo convention) -------------------------

@@ -24,10 +24,6 @@ if TYPE_CHECKING:
     from octobench.envs.parallel import OctopusParallelEnv
     from octobench.tasks import ForagingConfig
 
-#: Scenario name -> the :mod:`octobench.tasks` function that builds its config (docs/protocol.md 5.2).
-SCENARIOS = {"1arm": "forage_1arm", "2arm": "forage_2arm", "4arm": "forage_4arm",
-             "8arm": "forage_8arm", "2arm-sparse": "forage_2arm_sparse",
-             "4arm-obstacles": "forage_4arm_obstacles"}
 #: The v1 obstacle ids' changes to the v0 scenario (docs/model.md 6, "The v1 obstacle ids"):
 #: spheres across the arms' reaches for food, footprints that do not block crawls, and the
 #: reflex as the paper draws it (the contact-side muscle at its maximum, docs/obstacles-and-reflex.md).
@@ -45,9 +41,14 @@ ENV_ARGUMENTS = ("render_mode", "max_cycles", "episode_dict")
 
 @dataclass(frozen=True)
 class EnvSpec:
+    """A registered id: its scenario and what the benchmark, the baselines and the figures
+    derive from it (a new id is its scenario in :mod:`octobench.tasks.scenarios` and its spec
+    here)."""
+
     id: str
     scenario: str
-    """A key of :data:`SCENARIOS`."""
+    """A key of :data:`octobench.tasks.SCENARIOS` (checked when the config is first built:
+    this module loads no scenario)."""
     control: str = "hierarchical"
     """``"hierarchical"`` (reach all / crawl) or ``"end-to-end"``."""
     config_overrides: dict = field(default_factory=dict)
@@ -56,14 +57,26 @@ class EnvSpec:
     """The id whose trained checkpoints are evaluated here (same observation and action
     spaces): the static ids for their dynamic and obstacle variants, which are for evaluation
     (docs/model.md 6: PPO is trained without obstacles). Empty: the id itself."""
+    benchmarked: bool = False
+    """Among the ids ``octobench bench`` and ``octobench check`` run by default
+    (:func:`benchmarked_ids`): the static ones (a dynamic 4-arm episode takes seconds)."""
+    tuned_like: str = ""
+    """The id whose tuned PPO settings it trains with (``baselines.ppo_settings``, on top of
+    its own, if it has any); empty: its own (docs/experiments.md, "PPO settings per
+    scenario")."""
+    figure_labels: tuple[str, str] = ()
+    """(panel, condition) of the obstacle experiment's box plot (docs/model.md 6, the paper's
+    Fig. 4arm-demo b), panel "" for every panel; () not in it."""
 
     @property
     def checkpoint_env(self) -> str:
         return self.policies_from or self.id
 
     def config(self, **overrides: object) -> ForagingConfig:
-        scenario = getattr(importlib.import_module("octobench.tasks"), SCENARIOS[self.scenario])
-        return scenario(**{**self.config_overrides, **overrides})
+        scenarios = importlib.import_module("octobench.tasks").SCENARIOS
+        if self.scenario not in scenarios:
+            raise KeyError(f"{self.id}: scenario {self.scenario!r} is not one of {sorted(scenarios)}")
+        return scenarios[self.scenario](**{**self.config_overrides, **overrides})
 
 
 REGISTRY: dict[str, EnvSpec] = {}
@@ -73,11 +86,20 @@ def register(spec: EnvSpec) -> None:
     """Add an id (duplicates raise) and mirror it into ``pettingzoo.parallel_registry``."""
     if spec.id in REGISTRY:
         raise ValueError(f"env id {spec.id!r} is already registered")
-    if spec.scenario not in SCENARIOS:
-        raise ValueError(f"scenario {spec.scenario!r} is not one of {sorted(SCENARIOS)}")
     REGISTRY[spec.id] = spec
     pettingzoo.register("parallel", spec.id, entry_point=f"{__name__}:make",
                         kwargs={"env_id": spec.id})
+
+
+def benchmarked_ids() -> tuple[str, ...]:
+    """The ids of :attr:`EnvSpec.benchmarked`, in registration order."""
+    return tuple(env_id for env_id, env_spec in REGISTRY.items() if env_spec.benchmarked)
+
+
+def figure_labels() -> dict[str, tuple[str, str]]:
+    """Id -> (panel, condition) of the ids in the obstacle experiment's box plot
+    (:attr:`EnvSpec.figure_labels`), in registration order (left to right)."""
+    return {env_id: s.figure_labels for env_id, s in REGISTRY.items() if s.figure_labels}
 
 
 def spec(env_id: str) -> EnvSpec:
@@ -135,36 +157,46 @@ def make_batch(env_id: str, num_envs: int, **overrides: object) -> ForagingBatch
 
 def _register_defaults() -> None:
     for arms in ("1arm", "2arm", "4arm", "8arm"):
-        register(EnvSpec(f"octobench/forage-{arms}-v0", arms,
+        register(EnvSpec(f"octobench/forage-{arms}-v0", arms, benchmarked=True,
+                         tuned_like="octobench/forage-4arm-v0" if arms == "8arm" else "",
+                         figure_labels=("", "no obstacles (static)") if arms == "4arm" else (),
                          description=f"{arms[0]} arm(s), static physics (docs/protocol.md 5.2)"))
-    register(EnvSpec("octobench/forage-2arm-sparse-v0", "2arm-sparse",
+    register(EnvSpec("octobench/forage-2arm-sparse-v0", "2arm-sparse", benchmarked=True,
+                     tuned_like="octobench/forage-2arm-v0",
                      description="2 arms, 20 items in the hexagon scaled by 2, static "
                                  "physics (docs/experiments.md, \"A tier with headroom\")"))
     for arms in ("1arm", "2arm", "4arm"):
         register(EnvSpec(f"octobench/forage-{arms}-dynamic-v0", arms,
                          config_overrides={"physics": "dynamic"},
                          policies_from=f"octobench/forage-{arms}-v0",
+                         figure_labels=("", "no obstacles") if arms == "4arm" else (),
                          description=f"{arms[0]} arm(s), every motion in the simulator "
                                      "(docs/protocol.md 5.6)"))
+    v0 = "v0: uniform, crawls blocked"
     register(EnvSpec("octobench/forage-4arm-obstacles-v0", "4arm-obstacles",
                      policies_from="octobench/forage-4arm-v0",
+                     figure_labels=(v0, "obstacles, no reflex"),
                      description="4 arms among obstacles, dynamic physics, no reflex (docs/model.md 6)"))
     register(EnvSpec("octobench/forage-4arm-obstacles-reflex-v0", "4arm-obstacles",
                      config_overrides={"reflex": True}, policies_from="octobench/forage-4arm-v0",
+                     figure_labels=(v0, "obstacles + reflex"),
                      description="4 arms among obstacles, dynamic physics, sensory reflex (docs/model.md 6)"))
     for suffix, reflex in (("", False), ("-reflex", True)):
         register(EnvSpec(f"octobench/forage-4arm-obstacles{suffix}-v1", "4arm-obstacles",
                          config_overrides={**OBSTACLES_V1, "reflex": reflex},
                          policies_from="octobench/forage-4arm-v0",
+                         figure_labels=("v1: in the arms' way",
+                                        "obstacles + reflex" if reflex else "obstacles, no reflex"),
                          description="4 arms, obstacles in the arms' way that do not block crawls, "
                                      f"dynamic physics, {'sensory reflex' if reflex else 'no reflex'}"
                                      " (docs/model.md 6)"))
     register(EnvSpec(OBSTACLES_STATIC_V1, "4arm-obstacles",
                      config_overrides={**OBSTACLES_V1, "physics": "static"},
+                     tuned_like="octobench/forage-4arm-v0",
                      description="the v1 obstacles in static physics, for training: they hide "
                                  "food, and a target whose static shape overlaps one is missed "
                                  "(docs/model.md 6)"))
-    register(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end",
+    register(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end", benchmarked=True,
                      description="1 arm, end-to-end: muscle-activation coefficients + crawl "
                                  "(docs/protocol.md 7)"))
 

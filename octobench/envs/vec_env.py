@@ -19,12 +19,14 @@ unbounded; clipping is this adapter's job); NaN or inf raises. Finished rows are
 
 ``extras["log"]`` is what rsl-rl-lib's logger averages and writes (keys with "/" as given): on a
 step where episodes end, one float32 tensor per key with one value per finished episode (not
-per row), the team statistics of the :class:`~octobench.envs.parallel.OctopusParallelEnv`'s
-``episode_*`` infos: ``Episode/team_return``, ``Episode/food_collected``,
-``Episode/food_collected_pct``, ``Episode/net_energy`` (gamma x food - muscle energy, without
-Phi), ``Episode/muscle_energy``, ``Episode/crawl_steps``, ``Episode/steps``, and in obstacle envs
+per row): ``Episode/food_collected_pct``, ``Episode/net_energy`` (gamma x food - muscle
+energy, without Phi), and every declared episode stat that applies to the env
+(:data:`octobench.tasks.STATS`, the :class:`~octobench.envs.parallel.OctopusParallelEnv`'s
+``episode_*`` infos): ``Episode/team_return``, ``Episode/food_collected``,
+``Episode/muscle_energy``, ``Episode/crawl_steps``, ``Episode/steps``, in obstacle envs
 ``Episode/obstacle_encounters``, ``Episode/encounters_overcome``, ``Episode/stuck_reaches`` and
-``Episode/stuck_final_shape`` (distinct stuck reaches, :mod:`octobench.envs.core`); ``{}`` on
+``Episode/stuck_final_shape`` (distinct stuck reaches, :mod:`octobench.envs.core`), in dynamic
+ones ``Episode/diverged_reaches``; ``{}`` on
 other steps (rsl-rl skips it). There is no per-arm return: rsl-rl's own ``Training/mean_reward``
 is already each row's return (the arm's own in ``per_arm`` rows, the team's in ``joint`` rows), as
 ``info["episode"]["r"]`` is for SB3. No nested ``extras["episode"]`` either: rsl-rl would read
@@ -47,7 +49,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from octobench.envs.registry import make_batch
-from octobench.tasks import net_energy
+from octobench.tasks import conditions, episode_stats, net_energy
 
 ROW_LAYOUTS = ("joint", "per_arm")
 REWARDS = ("own", "team")
@@ -76,6 +78,9 @@ class RslRlVecEnv(VecEnv):
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=device)
         self.cfg = {"env_id": env_id, "rows": rows, "seed": seed, "reward": reward,
                     "config": dataclasses.asdict(self.batch.config)}
+        #: The episode stats of ``extras["log"]``: those that apply to the env (octobench.tasks.STATS).
+        self._logged = episode_stats(conditions(self.batch.config.n_obstacles,
+                                                self.batch.config.physics, self.batch.control))
         self.batch.reset(seeds=[seed + k for k in range(num_envs)])
 
     # ---- observations ------------------------------------------------------------------------
@@ -136,15 +141,6 @@ class RslRlVecEnv(VecEnv):
         values = {
             "Episode/food_collected_pct": 100.0 * ep["food_collected"] / cfg.n_food,
             "Episode/net_energy": net_energy(ep["food_collected"], ep["muscle_energy"], cfg.gamma),
-            "Episode/team_return": ep["return"],
-            "Episode/food_collected": ep["food_collected"],
-            "Episode/steps": ep["steps"],
-            "Episode/crawl_steps": ep["crawl_steps"],
-            "Episode/muscle_energy": ep["muscle_energy"],
         }
-        if cfg.n_obstacles:
-            values["Episode/obstacle_encounters"] = ep["obstacle_encounters"]
-            values["Episode/encounters_overcome"] = ep["encounters_overcome"]
-            values["Episode/stuck_reaches"] = ep["stuck_reaches"]
-            values["Episode/stuck_final_shape"] = ep["stuck_final_shape"]
+        values.update((s.log_key, ep[s.name]) for s in self._logged)
         return {k: torch.as_tensor(v, dtype=torch.float32) for k, v in values.items()}

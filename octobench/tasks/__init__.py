@@ -27,6 +27,7 @@ from octobench.tasks.obstacles import (
     sample_obstacles,
 )
 from octobench.tasks.scenarios import (
+    SCENARIOS,
     forage_1arm,
     forage_2arm,
     forage_2arm_sparse,
@@ -34,13 +35,15 @@ from octobench.tasks.scenarios import (
     forage_4arm_obstacles,
     forage_8arm,
     sample_food,
+    scenario,
 )
+from octobench.tasks.stats import STATS, Stat, conditions, episode_stats
 
 __all__ = [
     "CIRCLE", "CRAWL", "EPISODE_STATS", "NO_SECTION", "OBSTACLE_SHAPES", "REACH", "RECTANGLE",
-    "ForagingConfig", "ForagingTask", "ObservationLayout", "Obstacles", "ReachCandidates",
-    "ReachResult", "StepOutput", "forage_1arm", "forage_2arm", "forage_2arm_sparse", "forage_4arm",
-    "forage_4arm_obstacles", "forage_8arm", "in_footprint", "net_energy", "occluded",
-    "plane_sections", "sample_food",
-    "sample_obstacles",
+    "SCENARIOS", "STATS", "ForagingConfig", "ForagingTask", "ObservationLayout", "Obstacles",
+    "ReachCandidates", "ReachResult", "Stat", "StepOutput", "conditions", "episode_stats",
+    "forage_1arm", "forage_2arm", "forage_2arm_sparse", "forage_4arm", "forage_4arm_obstacles",
+    "forage_8arm", "in_footprint", "net_energy", "occluded", "plane_sections", "sample_food",
+    "sample_obstacles", "scenario",
 ]

@@ -33,6 +33,15 @@ from octobench.tasks.pointwise import (
     plane_section,
 )
 from octobench.tasks.records import CRAWL
+from octobench.tasks.stats import (
+    CRAWL_SLOT,
+    ENCOUNTERS_SLOT,
+    ENERGY_SLOT,
+    FOOD_SLOT,
+    OVERCOME_SLOT,
+    RETURN_SLOT,
+    STEPS_SLOT,
+)
 
 
 @njit(cache=True)
@@ -146,8 +155,9 @@ def step(actions, env, arm, index, captured, reach_energy, encounters, overcome,
                 collected[env[a], arm[a]] += 1
         energy[env[a], arm[a]] = reach_energy[a]
     counts = np.empty(n_arms, np.int64)
-    ep_return, ep_food, ep_energy = stats[0], stats[1], stats[2]  # in EPISODE_STATS order
-    ep_crawl_steps, ep_steps, ep_encounters, ep_overcome = stats[3], stats[4], stats[5], stats[6]
+    ep_return, ep_food, ep_energy = stats[RETURN_SLOT], stats[FOOD_SLOT], stats[ENERGY_SLOT]
+    ep_crawl_steps, ep_steps = stats[CRAWL_SLOT], stats[STEPS_SLOT]
+    ep_encounters, ep_overcome = stats[ENCOUNTERS_SLOT], stats[OVERCOME_SLOT]
     for b in range(n_envs):
         any_crawl = False
         shift0 = 0.0

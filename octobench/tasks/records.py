@@ -7,6 +7,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from octobench.tasks.stats import EPISODE_STATS
+
+__all__ = ["CRAWL", "EPISODE_STATS", "REACH", "ReachCandidates", "ReachResult", "StepOutput"]
+
 REACH, CRAWL = 0, 1
 
 
@@ -82,6 +86,3 @@ class StepOutput(NamedTuple):
     """Filled by the env's batch: (B, I) int64, of those, the final-shape blocked ones."""
 
 
-#: Per-episode accumulators kept in ``ForagingTask.episode``.
-EPISODE_STATS = ("return", "food_collected", "muscle_energy", "crawl_steps", "steps",
-                 "obstacle_encounters", "encounters_overcome", "diverged_reaches")

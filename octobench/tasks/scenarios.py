@@ -11,6 +11,7 @@ the start with replacement and redraws items reachable at the start.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
@@ -20,6 +21,19 @@ from octobench.tasks.geometry import inside_polygon
 
 #: Most draws of one food item before the sampler gives up (a config with no valid placement).
 MAX_DRAWS = 10_000
+#: Scenario name -> the function that builds its config from overrides (docs/protocol.md 5.2):
+#: what ``EnvSpec.scenario`` names. :func:`scenario` fills it.
+SCENARIOS: dict[str, Callable[..., ForagingConfig]] = {}
+
+
+def scenario(name: str) -> Callable[[Callable[..., ForagingConfig]], Callable[..., ForagingConfig]]:
+    """Register the decorated config builder as scenario ``name`` (duplicates raise)."""
+    def add(build: Callable[..., ForagingConfig]) -> Callable[..., ForagingConfig]:
+        if name in SCENARIOS:
+            raise ValueError(f"scenario {name!r} is already registered")
+        SCENARIOS[name] = build
+        return build
+    return add
 
 
 class Region(Protocol):
@@ -40,6 +54,7 @@ class FixedRegion:
         self.extent = region.extent
 
 
+@scenario("1arm")
 def forage_1arm(**overrides: object) -> ForagingConfig:
     """1 arm along +x, 20 food in its plane up to 8 L0 ahead, none reachable at start, F = 5."""
     return ForagingConfig(**{"arm_directions_deg": (0.0,), "n_food": 20, "food_layout": "band",
@@ -50,6 +65,7 @@ def forage_1arm(**overrides: object) -> ForagingConfig:
 HEXAGON = ((0.0, 0.0), (2.0, 0.0), (6.0, 4.0), (6.0, 6.0), (4.0, 6.0), (0.0, 2.0))
 
 
+@scenario("2arm")
 def forage_2arm(**overrides: object) -> ForagingConfig:
     """2 arms (+x, +z), 20 food in the hexagon arena, start at its corner (0, 0), F = 10."""
     return ForagingConfig(**{"arm_directions_deg": (0.0, 90.0), "n_food": 20,
@@ -57,12 +73,14 @@ def forage_2arm(**overrides: object) -> ForagingConfig:
                              **overrides})
 
 
+@scenario("2arm-sparse")
 def forage_2arm_sparse(**overrides: object) -> ForagingConfig:
     """:func:`forage_2arm` in the hexagon scaled by 2 (4 times the area, still 20 items): the
     harder tier chosen by measurement (docs/experiments.md, "A tier with headroom")."""
     return forage_2arm(**{"arena": tuple((2.0 * x, 2.0 * z) for x, z in HEXAGON), **overrides})
 
 
+@scenario("4arm")
 def forage_4arm(**overrides: object) -> ForagingConfig:
     """4 arms (+x, +z, -x, -z), 40 food in the square [-3, 3]^2, start at the centre, F = 5."""
     square = ((-3.0, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0))
@@ -71,6 +89,7 @@ def forage_4arm(**overrides: object) -> ForagingConfig:
                              **overrides})
 
 
+@scenario("8arm")
 def forage_8arm(**overrides: object) -> ForagingConfig:
     """8 arms at 45 degrees (all eight arms of an octopus), 40 food in the square [-3, 3]^2,
     start at the centre, F = 5. A diagonal arm's crawl moves the head off the food grid; its
@@ -78,6 +97,7 @@ def forage_8arm(**overrides: object) -> ForagingConfig:
     return forage_4arm(**{"arm_directions_deg": tuple(45.0 * k for k in range(8)), **overrides})
 
 
+@scenario("4arm-obstacles")
 def forage_4arm_obstacles(**overrides: object) -> ForagingConfig:
     """:func:`forage_4arm` with 8 obstacles (docs/model.md 6), in dynamic physics (the default 8 s motor
     step budget: reaches to the edge of W take up to about 7 s; a 5 s budget halved the food

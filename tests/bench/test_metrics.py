@@ -121,9 +121,9 @@ def test_every_view_derives_its_metrics_from_the_declarations():
 def test_the_dynamic_counts_are_optional_metrics():
     """``diverged_reaches`` is in the records of dynamic ids made since it was added, on its
     own: records without it (the check's references, the committed runs) still validate."""
-    from octobench.bench.core.metrics import DYNAMIC_METRIC_NAMES, episode_metrics, validate_record
+    from octobench.bench.core.metrics import OPTIONAL_METRIC_NAMES, episode_metrics, validate_record
 
-    assert "diverged_reaches" in DYNAMIC_METRIC_NAMES
+    assert "diverged_reaches" in OPTIONAL_METRIC_NAMES
     values = episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1, 2, 1, diverged_reaches=2)
     assert values["diverged_reaches"] == 2 and values["obstacle_encounters"] == 2
     assert "diverged_reaches" not in episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1)
@@ -140,17 +140,17 @@ def test_the_stuck_reaches_are_optional_obstacle_metrics():
     obstacle ids made since they were added: not among the metrics every obstacle record holds
     (the committed leaderboard-v3 records lack them), each optional, listed after the others."""
     from octobench.bench.core.metrics import (
-        DYNAMIC_METRIC_NAMES,
         METRIC_BY_NAME,
         OBSTACLE_METRIC_NAMES,
+        OPTIONAL_METRIC_NAMES,
         episode_metrics,
         long_format,
         validate_record,
     )
 
     assert OBSTACLE_METRIC_NAMES == ("obstacle_encounters", "encounters_overcome")
-    assert {"stuck_reaches", "stuck_final_shape"} <= set(DYNAMIC_METRIC_NAMES)
-    assert METRIC_BY_NAME["stuck_reaches"].obstacle and METRIC_BY_NAME["stuck_final_shape"].obstacle
+    assert {"stuck_reaches", "stuck_final_shape"} <= set(OPTIONAL_METRIC_NAMES)
+    assert all("obstacles" in METRIC_BY_NAME[n].applies for n in ("stuck_reaches", "stuck_final_shape"))
     values = episode_metrics(3, 10, 1.0, 20, 5, 2.0, 1.0, 0.1, 7, 1, diverged_reaches=0,
                              stuck_reaches=4, stuck_final_shape=1)
     assert (values["stuck_reaches"], values["stuck_final_shape"]) == (4, 1)

@@ -329,11 +329,12 @@ def test_termination_auto_resets(rows: str) -> None:
 
 
 def test_obstacle_envs_log_their_encounters() -> None:
-    """The obstacle ids add the encounter counts to the log, as the PettingZoo env's infos do."""
+    """The obstacle ids add the encounter counts to the log, as the PettingZoo env's infos do,
+    and, in dynamic physics, the diverged reaches (every declared stat that applies)."""
     env = RslRlVecEnv("octobench/forage-4arm-obstacles-v0", 1, seed=1, max_cycles=1)
     _, _, dones, extras = env.step(torch.zeros(1, 4))   # every arm reaches; the episode truncates
     assert dones.tolist() == [1] and extras["time_outs"].tolist() == [True]
-    assert set(extras["log"]) == LOG_KEYS | OBSTACLE_LOG_KEYS
+    assert set(extras["log"]) == LOG_KEYS | OBSTACLE_LOG_KEYS | {"Episode/diverged_reaches"}
     assert all(v.shape == (1,) for v in extras["log"].values())
     assert extras["log"]["Episode/encounters_overcome"] <= extras["log"]["Episode/obstacle_encounters"]
     assert extras["log"]["Episode/stuck_final_shape"] <= extras["log"]["Episode/stuck_reaches"]

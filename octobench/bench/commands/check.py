@@ -24,7 +24,7 @@ import numpy as np
 
 from octobench.bench.core.metrics import METRICS, OBSTACLE_METRIC_NAMES
 from octobench.bench.core.results import committed_results, read_manifest
-from octobench.bench.core.runner import DEFAULT_ENVS, BenchConfig, Unit, evaluate_detailed, units
+from octobench.bench.core.runner import BenchConfig, Unit, default_envs, evaluate_detailed, units
 from octobench.bench.report.leaderboard import committed_leaderboards, compact_ranges, leaderboard_file
 from octobench.files import atomic_write_text
 from octobench.provenance import MANIFEST_NAME, checkout_root, package_versions
@@ -82,7 +82,7 @@ def check_units(only: Iterable[str] | None = None, policies: Iterable[str] | Non
     or baselines) the units are theirs on ``envs`` (default: the static ids) where supported, on
     episode seeds 0..CHECK_EPISODES-1."""
     policies = None if policies is None else tuple(policies)
-    config = BenchConfig(envs=DEFAULT_ENVS if envs is None else tuple(envs), policies=policies,
+    config = BenchConfig(envs=default_envs() if envs is None else tuple(envs), policies=policies,
                          episodes=CHECK_EPISODES)
     todo = [CheckUnit(u, tuple(range(EPISODES.get(_key(u), CHECK_EPISODES))))
             for u in units(config)[0]]
@@ -284,7 +284,7 @@ def check(update: bool = False, reference: Path | None = None, only: Iterable[st
     if not selected:
         everything = [u.key for u in check_units(None, policies, envs)]
         raise ValueError(f"--only {only} matches no unit; units are {everything}" if only is not None
-                         else f"no unit to check: {policies} support none of {envs or DEFAULT_ENVS}")
+                         else f"no unit to check: {policies} support none of {envs or default_envs()}")
     now = current_values(only, overrides, policies, envs)
     warnings = version_warnings(now, leaderboards, results)
     if update:

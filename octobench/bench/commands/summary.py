@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 
+import octobench.envs
 from octobench.bench.core.baselines import registered
 from octobench.bench.core.metrics import OBSTACLE_METRIC_NAMES
 from octobench.bench.core.results import RESULTS, EpisodeStore, find_run, read_manifest
@@ -62,7 +63,7 @@ def write_plots(df: pd.DataFrame, directory: Path, curves: pd.DataFrame | None =
         path = directory / f"{env_id.split('/', 1)[-1]}-box.png"
         fig.savefig(path, dpi=110, bbox_inches="tight")
         written.append(path)
-    if df.loc[df["env_id"].isin(plots.OBSTACLE_CONDITIONS), "env_id"].nunique() >= 2:
+    if df.loc[df["env_id"].isin(octobench.envs.figure_labels()), "env_id"].nunique() >= 2:
         path = directory / "obstacles-food.png"
         plots.obstacle_boxes(df).savefig(path, dpi=110, bbox_inches="tight")
         written.append(path)

@@ -16,34 +16,30 @@ import numpy as np
 import pandas as pd
 
 from octobench.tasks import net_energy
+from octobench.tasks.stats import FIRST_REVISION, stat
 
 #: Where a metric can appear; a Metric's ``shown`` maps each of its views to its position there.
 VIEWS = ("table", "leaderboard", "seeds", "box")
 
 @dataclass(frozen=True, slots=True)
 class EpisodeStats:
-    """What one finished episode accumulated (``StepOutput.episode`` of its row), plus the
-    scenario's constants the formulas need."""
+    """What one finished episode accumulated, plus the scenario's constants the formulas need:
+    ``stats[name]`` is the declared episode stat ``name`` (:data:`octobench.tasks.STATS`, its
+    row of ``StepOutput.episode``) as its type, for the stats the episode's env has."""
 
-    food_collected: int
-    muscle_energy: float
-    steps: int
-    crawl_steps: int
-    ret: float
+    counts: Mapping[str, float | int]
     wall_time_s: float
     n_food: int
     gamma: float
-    obstacle_encounters: int = 0
-    encounters_overcome: int = 0
-    diverged_reaches: int = 0
-    stuck_reaches: int = 0
-    stuck_final_shape: int = 0
+
+    def __getitem__(self, name: str) -> float | int:
+        return self.counts[name]
 
 
 def _per_food(count: float, e: EpisodeStats) -> float:
     """NaN when nothing was collected (undefined: the aggregations skip NaN rather than count
     it as 0 or infinity)."""
-    return float(count) / e.food_collected if e.food_collected > 0 else math.nan
+    return float(count) / e["food_collected"] if e["food_collected"] > 0 else math.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,12 +56,14 @@ class Metric:
             median [IQR] columns, its IQM over training seeds, the box plot.
         label: short name for figure titles.
         checked: ``octobench check`` compares its mean over a unit's episodes, exactly.
-        obstacle: only the obstacle envs have it. Without ``dynamic``, a record holds all of
-            these or none (:data:`OBSTACLE_METRICS`).
-        dynamic: only the dynamic-physics envs have it (obstacle envs included; with
-            ``obstacle``, the obstacle envs only), and only in records made since it was added:
-            optional, each on its own (older records, the references of ``octobench check`` and
-            the committed runs lack it; :data:`DYNAMIC_METRICS`).
+        applies: the conditions (:data:`octobench.tasks.stats.CONDITIONS`) an env must meet
+            for its records to hold it: ``("obstacles",)`` the obstacle envs, ``("dynamic",)``
+            the dynamic-physics ones; () every env.
+        since: the revision of the records it appeared in
+            (:data:`octobench.tasks.stats.FIRST_REVISION` for the first): a later one is optional,
+            each on its own (older records, the references of ``octobench check`` and the
+            committed runs lack it; :data:`OPTIONAL_METRICS`); a first-revision metric of the
+            obstacle envs is in all their records or none (:data:`OBSTACLE_METRICS`).
         derived: not in the records: computed from them and the oracle references by
             :func:`octobench.bench.report.normalised.add_normalised` for the tables and leaderboards
             (``formula`` is not used; :data:`DERIVED_METRIC_NAMES`).
@@ -78,9 +76,23 @@ class Metric:
     shown: Mapping[str, int] = field(default_factory=dict)
     label: str = ""
     checked: bool = False
-    obstacle: bool = False
-    dynamic: bool = False
+    applies: tuple[str, ...] = ()
+    since: int = FIRST_REVISION
     derived: bool = False
+
+    @property
+    def optional(self) -> bool:
+        return self.since > FIRST_REVISION
+
+    def applies_to(self, met: Iterable[str]) -> bool:
+        """Whether the records of an env that meets ``met`` (:func:`octobench.tasks.conditions`)
+        hold it."""
+        return not self.derived and set(self.applies) <= set(met)
+
+
+def _stat(name: str) -> Callable[[EpisodeStats], float]:
+    """The formula of a metric that is one episode stat, as its declared type."""
+    return lambda e: e[name]
 
 
 def _derived(e: EpisodeStats) -> float:
@@ -89,12 +101,12 @@ def _derived(e: EpisodeStats) -> float:
 
 METRICS_DECLARED: tuple[Metric, ...] = (
     Metric("net_energy", "gamma x food collected - muscle energy spent (energy units)", True,
-           lambda e: net_energy(e.food_collected, e.muscle_energy, e.gamma),
+           lambda e: net_energy(e["food_collected"], e["muscle_energy"], e.gamma),
            {"table": 2, "leaderboard": 2, "seeds": 2, "box": 0}, "net energy", True),
     Metric("food_collected", "food items collected in the episode (count)", True,
-           lambda e: int(e.food_collected)),
+           _stat("food_collected")),
     Metric("food_collected_pct", "food items collected, % of the items in the scenario", True,
-           lambda e: 100.0 * e.food_collected / e.n_food,
+           lambda e: 100.0 * e["food_collected"] / e.n_food,
            {"table": 0, "leaderboard": 0, "seeds": 0, "box": 3}, "% food collected", True),
     Metric("food_vs_oracle_pct", "food items collected, % of the episode's oracle food bound "
            "(docs/protocol.md 8.1)", True, _derived, {"table": 1, "leaderboard": 1, "seeds": 1},
@@ -102,48 +114,52 @@ METRICS_DECLARED: tuple[Metric, ...] = (
     Metric("net_energy_normalised", "net energy on the id's scale random = 0, oracle = 1 "
            "(docs/protocol.md 8.1)", True, _derived, {"table": 3, "leaderboard": 3, "seeds": 3},
            "normalised net energy", derived=True),
-    Metric("steps", "decision steps until the episode ended", False, lambda e: int(e.steps),
+    Metric("steps", "decision steps until the episode ended", False, _stat("steps"),
            checked=True),
     Metric("steps_per_food", "steps / food collected; NaN when nothing was collected", False,
-           lambda e: _per_food(e.steps, e), {"table": 4, "leaderboard": 4, "box": 1},
+           lambda e: _per_food(e["steps"], e), {"table": 4, "leaderboard": 4, "box": 1},
            "steps per food", True),
     Metric("crawl_steps", "decision steps in which some arm crawled", False,
-           lambda e: int(e.crawl_steps), checked=True),
+           _stat("crawl_steps"), checked=True),
     Metric("crawl_steps_per_food", "crawl steps / food collected; NaN when nothing was collected",
-           False, lambda e: _per_food(e.crawl_steps, e), {"table": 5, "leaderboard": 5, "box": 2},
+           False, lambda e: _per_food(e["crawl_steps"], e), {"table": 5, "leaderboard": 5, "box": 2},
            "crawl steps per food"),
     Metric("muscle_energy", "muscle energy spent over the episode (energy units)", False,
-           lambda e: float(e.muscle_energy), {"leaderboard": 6}, checked=True),
-    Metric("return", "undiscounted sum of team rewards", True, lambda e: float(e.ret),
+           _stat("muscle_energy"), {"leaderboard": 6}, checked=True),
+    Metric("return", "undiscounted sum of team rewards", True, _stat("return"),
            checked=True),
     Metric("wall_time_s", "wall-clock time of the episode (s)", False,
            lambda e: float(e.wall_time_s)),
     Metric("obstacle_encounters", "motor steps in which an arm touched an obstacle (count)", False,
-           lambda e: int(e.obstacle_encounters), checked=True, obstacle=True),
+           _stat("obstacle_encounters"), checked=True,
+           applies=("obstacles",)),
     Metric("encounters_overcome", "of those, motor steps that still captured their target (count)",
-           True, lambda e: int(e.encounters_overcome), checked=True, obstacle=True),
+           True, _stat("encounters_overcome"), checked=True,
+           applies=("obstacles",)),
     Metric("diverged_reaches", "reaches (arm-steps) whose simulation diverged and failed (count)",
-           False, lambda e: int(e.diverged_reaches), dynamic=True),
+           False, _stat("diverged_reaches"), applies=("dynamic",), since=2),
     Metric("stuck_reaches", "distinct stuck reaches: targets whose motor step touched an obstacle "
            "and missed, once per (arm, head position, item) in the episode (count)", False,
-           lambda e: int(e.stuck_reaches), obstacle=True, dynamic=True),
+           _stat("stuck_reaches"), applies=("obstacles", "dynamic"), since=3),
     Metric("stuck_final_shape", "of those, the ones whose commanded activation's static shape "
            "overlaps an obstacle (final-shape blocked; the rest are path-only) (count)", False,
-           lambda e: int(e.stuck_final_shape), obstacle=True, dynamic=True),
+           _stat("stuck_final_shape"), applies=("obstacles", "dynamic"), since=3),
 )
 METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED
-                                    if not (m.obstacle or m.dynamic or m.derived))
+                                    if not (m.applies or m.optional or m.derived))
 #: Metrics computed from the records for the tables and leaderboards (:attr:`Metric.derived`).
 DERIVED_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS_DECLARED if m.derived)
 #: Metrics every record of an obstacle env holds (docs/model.md 6); a record holds all or none.
 OBSTACLE_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED
-                                             if m.obstacle and not m.dynamic)
+                                             if m.applies == ("obstacles",) and not m.optional)
 METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS)
 OBSTACLE_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in OBSTACLE_METRICS)
-#: Metrics of the dynamic-physics envs (:attr:`Metric.dynamic`; the stuck reaches of the obstacle
-#: envs among them): optional, each on its own.
-DYNAMIC_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED if m.dynamic)
-DYNAMIC_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in DYNAMIC_METRICS)
+#: Metrics of a later revision of the records than the first (:attr:`Metric.since`; the
+#: divergences of the dynamic envs and the stuck reaches of the obstacle envs among them):
+#: optional, each on its own.
+OPTIONAL_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS_DECLARED
+                                             if m.optional and not m.derived)
+OPTIONAL_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in OPTIONAL_METRICS)
 METRIC_BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS_DECLARED}
 KEY_COLUMNS: tuple[str, ...] = ("env_id", "policy", "train_seed", "episode_seed")
 LONG_COLUMNS: tuple[str, ...] = (*KEY_COLUMNS, "metric", "value")
@@ -158,6 +174,34 @@ def shown_in(view: str) -> tuple[str, ...]:
     return tuple(m.name for m in sorted(shown, key=lambda m: m.shown[view]))
 
 
+def record_metrics(counts: Mapping[str, float], n_food: int, gamma: float, wall_time_s: float,
+                   met: Iterable[str] = ()) -> dict[str, float | int]:
+    """The metrics a record of an env that meets the conditions ``met``
+    (:func:`octobench.tasks.conditions`) holds, in declared order, from one episode's stats
+    ``counts`` (name -> value, as ``StepOutput.episode``'s row; each taken as its declared type)
+    and the scenario's constants; ValueError naming an invalid value."""
+    met = tuple(met)
+    return _formulas(counts, n_food, gamma, wall_time_s,
+                     [m for m in METRICS_DECLARED if m.applies_to(met)])
+
+
+def _formulas(counts: Mapping[str, float], n_food: int, gamma: float, wall_time_s: float,
+              metrics: Iterable[Metric]) -> dict[str, float | int]:
+    """The ``metrics``' values of one episode; ValueError naming an invalid value."""
+    if n_food <= 0:
+        raise ValueError(f"n_food must be > 0, got {n_food}")
+    values = {name: stat(name).kind(value) for name, value in counts.items()}
+    food = values["food_collected"]
+    if not 0 <= food <= n_food:
+        raise ValueError(f"food_collected must be in [0, n_food={n_food}], got {food}")
+    for name, value in (*((k, values[k]) for k in ("muscle_energy", "steps", "crawl_steps")),
+                        ("wall_time_s", wall_time_s)):
+        if not value >= 0:
+            raise ValueError(f"{name} must be >= 0, got {value}")
+    episode = EpisodeStats(values, float(wall_time_s), int(n_food), float(gamma))
+    return {m.name: m.formula(episode) for m in metrics}
+
+
 def episode_metrics(
     food_collected: int,
     n_food: int,
@@ -169,11 +213,11 @@ def episode_metrics(
     wall_time_s: float,
     obstacle_encounters: int | None = None,
     encounters_overcome: int | None = None,
-    **dynamic_counts: int,
+    **optional_counts: int,
 ) -> dict[str, float | int]:
-    """The metrics of one episode, keyed by `METRIC_NAMES` (each :attr:`Metric.formula`), by
+    """:func:`record_metrics` with the stats as arguments: keyed by `METRIC_NAMES`, by
     `OBSTACLE_METRIC_NAMES` too when the obstacle counts are given (obstacle envs), and by the
-    `DYNAMIC_METRIC_NAMES` given in ``dynamic_counts`` (dynamic physics).
+    `OPTIONAL_METRIC_NAMES` given in ``optional_counts``.
 
     Args:
         food_collected: items collected, 0 <= food_collected <= n_food.
@@ -185,32 +229,25 @@ def episode_metrics(
         gamma: energy value of one food item (the reward's gamma).
         wall_time_s: wall-clock seconds, >= 0.
         obstacle_encounters, encounters_overcome: the obstacle counts, both or neither.
-        dynamic_counts: counts of :data:`DYNAMIC_METRIC_NAMES`, by name (e.g.
+        optional_counts: counts of :data:`OPTIONAL_METRIC_NAMES`, by name (e.g.
             ``diverged_reaches``, in obstacle envs ``stuck_reaches``); those given are returned.
     """
-    if n_food <= 0:
-        raise ValueError(f"n_food must be > 0, got {n_food}")
-    if not 0 <= food_collected <= n_food:
-        raise ValueError(f"food_collected must be in [0, n_food={n_food}], got {food_collected}")
-    for name, value in (("muscle_energy", muscle_energy), ("steps", steps), ("crawl_steps", crawl_steps),
-                        ("wall_time_s", wall_time_s)):
-        if not value >= 0:
-            raise ValueError(f"{name} must be >= 0, got {value}")
     obstacles = (obstacle_encounters, encounters_overcome)
     if (obstacles[0] is None) != (obstacles[1] is None):
         raise ValueError("obstacle_encounters and encounters_overcome go together: give both or neither")
-    unknown = sorted(set(dynamic_counts) - set(DYNAMIC_METRIC_NAMES))
+    unknown = sorted(set(optional_counts) - set(OPTIONAL_METRIC_NAMES))
     if unknown:
-        raise TypeError(f"episode_metrics got unknown counts {unknown}; dynamic counts are "
-                        f"{list(DYNAMIC_METRIC_NAMES)}")
-    stats = EpisodeStats(int(food_collected), float(muscle_energy), int(steps), int(crawl_steps),
-                         float(ret), float(wall_time_s), int(n_food), float(gamma),
-                         *(int(n) for n in obstacles if n is not None),
-                         **{k: int(v) for k, v in dynamic_counts.items()})
-    declared = [*METRICS, *(m for m in METRICS_DECLARED
-                            if (m in OBSTACLE_METRICS and obstacles[0] is not None)
-                            or m.name in dynamic_counts)]
-    return {m.name: m.formula(stats) for m in declared}
+        raise TypeError(f"episode_metrics got unknown counts {unknown}; optional counts are "
+                        f"{list(OPTIONAL_METRIC_NAMES)}")
+    counts = {"return": ret, "food_collected": food_collected, "muscle_energy": muscle_energy,
+              "crawl_steps": crawl_steps, "steps": steps}
+    if obstacles[0] is not None:
+        counts.update(obstacle_encounters=obstacles[0], encounters_overcome=obstacles[1])
+    counts.update(optional_counts)
+    given = {*METRIC_NAMES, *(OBSTACLE_METRIC_NAMES if obstacles[0] is not None else ()),
+             *optional_counts}
+    return _formulas(counts, n_food, gamma, wall_time_s,
+                     [m for m in METRICS_DECLARED if m.name in given])
 
 
 def validate_record(record: Mapping[str, Any]) -> dict[str, Any]:
@@ -219,11 +256,11 @@ def validate_record(record: Mapping[str, Any]) -> dict[str, Any]:
     if missing:
         raise KeyError(f"episode record lacks {missing} (has {sorted(record)})")
     unknown = sorted(set(record) - set(RECORD_KEYS) - set(OBSTACLE_METRIC_NAMES)
-                     - set(DYNAMIC_METRIC_NAMES))
+                     - set(OPTIONAL_METRIC_NAMES))
     if unknown:
         raise KeyError(f"episode record has unknown keys {unknown}; allowed: {list(RECORD_KEYS)}, "
-                       f"in obstacle envs {list(OBSTACLE_METRIC_NAMES)} and in dynamic ones "
-                       f"{list(DYNAMIC_METRIC_NAMES)}")
+                       f"in obstacle envs {list(OBSTACLE_METRIC_NAMES)} and, optional, "
+                       f"{list(OPTIONAL_METRIC_NAMES)}")
     optional = [k for k in OBSTACLE_METRIC_NAMES if k in record]
     if optional and len(optional) != len(OBSTACLE_METRIC_NAMES):
         raise KeyError(f"episode record has {optional} but not all of {list(OBSTACLE_METRIC_NAMES)}")
@@ -237,7 +274,7 @@ def validate_record(record: Mapping[str, Any]) -> dict[str, Any]:
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
             raise TypeError(f"episode record {key} must be an int, got {value!r}")
         out[key] = int(value)
-    for key in (*METRIC_NAMES, *optional, *(k for k in DYNAMIC_METRIC_NAMES if k in record)):
+    for key in (*METRIC_NAMES, *optional, *(k for k in OPTIONAL_METRIC_NAMES if k in record)):
         try:
             out[key] = float(record[key])
         except (TypeError, ValueError) as err:
@@ -250,7 +287,7 @@ def _metric_order(column: pd.Series) -> pd.Series:
     if column.name != "metric":
         return column
     order = {name: i for i, name in enumerate((*METRIC_NAMES, *OBSTACLE_METRIC_NAMES,
-                                               *DYNAMIC_METRIC_NAMES, *DERIVED_METRIC_NAMES))}
+                                               *OPTIONAL_METRIC_NAMES, *DERIVED_METRIC_NAMES))}
     return column.map(lambda m: order.get(m, len(order)))
 
 
@@ -268,7 +305,7 @@ def long_format(records: Iterable[Mapping[str, Any]]) -> pd.DataFrame:
             "train_seed": pd.Series(dtype="int64"), "episode_seed": pd.Series(dtype="int64"),
             "metric": pd.Series(dtype=str), "value": pd.Series(dtype="float64"),
         })
-    optional = [k for k in (*OBSTACLE_METRIC_NAMES, *DYNAMIC_METRIC_NAMES)
+    optional = [k for k in (*OBSTACLE_METRIC_NAMES, *OPTIONAL_METRIC_NAMES)
                 if any(k in r for r in rows)]
     wide = pd.DataFrame(rows, columns=[*RECORD_KEYS, *optional])
     if wide.duplicated(list(KEY_COLUMNS)).any():

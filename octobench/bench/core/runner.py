@@ -31,23 +31,26 @@ from tqdm import tqdm
 import octobench.envs
 from octobench.bench.core.baselines import Policy, registered
 from octobench.bench.core.executors import Executor, LocalExecutor
-from octobench.bench.core.metrics import DYNAMIC_METRIC_NAMES, OBSTACLE_METRIC_NAMES, episode_metrics
+from octobench.bench.core.metrics import record_metrics
 from octobench.bench.core.outside import OutsidePolicy, resolve
 from octobench.bench.core.results import EpisodeStore, read_manifest
 from octobench.envs import EnvInfo
 from octobench.provenance import write_manifest
+from octobench.tasks import conditions
 
 EPISODE_SEED_BASE = 0
-#: What ``octobench bench`` runs with no arguments: the static benchmark ids (dynamic ids are
-#: opt-in: a 4-arm dynamic episode takes seconds, not milliseconds).
-DEFAULT_ENVS = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-4arm-v0",
-                "octobench/forage-8arm-v0", "octobench/forage-2arm-sparse-v0",
-                "octobench/forage-1arm-e2e-v0")
+
+
+def default_envs() -> tuple[str, ...]:
+    """What ``octobench bench`` runs with no arguments: the benchmarked ids
+    (``EnvSpec.benchmarked``, the static ones: dynamic ids are opt-in, a 4-arm dynamic episode
+    takes seconds, not milliseconds)."""
+    return octobench.envs.benchmarked_ids()
 
 
 @dataclass(frozen=True)
 class BenchConfig:
-    envs: tuple[str, ...] = DEFAULT_ENVS
+    envs: tuple[str, ...] = field(default_factory=default_envs)
     policies: tuple[str, ...] | None = None
     """Registered baselines and outside policies (``module:factory``) to run where compatible
     (incompatible pairs are skipped); None: every registered baseline."""
@@ -253,18 +256,11 @@ def _run_batch(unit: Unit, info: EnvInfo, policy: Policy, seeds: list[int],
         arm_returns[newly] = out.episode["arm_return"][newly]
         done |= newly
     wall = (time.perf_counter() - start) / len(seeds)
-    obstacle_metrics = OBSTACLE_METRIC_NAMES if cfg.n_obstacles else ()
-    # the dynamic ids' counts the episode stats hold (all of them in obstacle ids)
-    dynamic_metrics = [name for name in DYNAMIC_METRIC_NAMES if name in stats] \
-        if cfg.physics == "dynamic" else []
+    met = conditions(cfg.n_obstacles, cfg.physics, batch.control)
     records = [{"env_id": unit.env_id, "policy": unit.name, "train_seed": unit.train_seed,
                 "episode_seed": int(seed),
-                **episode_metrics(int(stats["food_collected"][k]), cfg.n_food,
-                                  float(stats["muscle_energy"][k]), int(stats["steps"][k]),
-                                  int(stats["crawl_steps"][k]), float(stats["return"][k]),
-                                  cfg.gamma, wall,
-                                  **{name: int(stats[name][k])
-                                     for name in (*obstacle_metrics, *dynamic_metrics)})}
+                **record_metrics({name: values[k] for name, values in stats.items()},
+                                 cfg.n_food, cfg.gamma, wall, met)}
                for k, seed in enumerate(seeds)]
     return records, {"arm_returns": arm_returns, "tip_distance": tip_distance}
 

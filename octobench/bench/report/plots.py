@@ -14,6 +14,7 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
 
+import octobench.envs
 from octobench.bench.core.metrics import METRICS_DECLARED, shown_in
 
 BOX_METRICS: tuple[str, ...] = shown_in("box")
@@ -83,36 +84,27 @@ def learning_curves(curves_df: pd.DataFrame, metrics: Sequence[str] | None = Non
     return fig
 
 
-#: The conditions of the obstacle experiment (docs/model.md 6, the paper's Fig. 4arm-demo b):
-#: env id -> (panel, condition), left to right; the obstacle-free ids appear in every panel.
-OBSTACLE_CONDITIONS: dict[str, tuple[str, str]] = {
-    "octobench/forage-4arm-v0": ("", "no obstacles (static)"),
-    "octobench/forage-4arm-dynamic-v0": ("", "no obstacles"),
-    "octobench/forage-4arm-obstacles-v0": ("v0: uniform, crawls blocked", "obstacles, no reflex"),
-    "octobench/forage-4arm-obstacles-reflex-v0": ("v0: uniform, crawls blocked", "obstacles + reflex"),
-    "octobench/forage-4arm-obstacles-v1": ("v1: in the arms' way", "obstacles, no reflex"),
-    "octobench/forage-4arm-obstacles-reflex-v1": ("v1: in the arms' way", "obstacles + reflex"),
-}
-
-
 def obstacle_boxes(df: pd.DataFrame, metric: str = "food_collected_pct",
                    panel_size: tuple[float, float] = (6.4, 3.4)) -> Figure:
-    """The paper-style box plot of `metric` per policy under each condition of
-    :data:`OBSTACLE_CONDITIONS` present in `df`, one panel per obstacle layout (all episodes of
-    all training seeds pooled; the obstacle-free conditions repeated in each panel)."""
-    sub = df[df["env_id"].isin(OBSTACLE_CONDITIONS) & (df["metric"] == metric)]
+    """The paper-style box plot of `metric` per policy under each condition of the obstacle
+    experiment present in `df`, one panel per obstacle layout (all episodes of all training
+    seeds pooled; the obstacle-free conditions repeated in each panel). The conditions are the
+    registry's (``EnvSpec.figure_labels``: env id -> (panel, condition),
+    left to right; docs/model.md 6, the paper's Fig. 4arm-demo b)."""
+    conditions = octobench.envs.figure_labels()
+    sub = df[df["env_id"].isin(conditions) & (df["metric"] == metric)]
     if sub["env_id"].nunique() < 2:
-        raise ValueError(f"need at least two of {list(OBSTACLE_CONDITIONS)} in df")
-    present = [e for e in OBSTACLE_CONDITIONS if e in set(sub["env_id"])]
-    panels = list(dict.fromkeys(OBSTACLE_CONDITIONS[e][0] for e in present if OBSTACLE_CONDITIONS[e][0]))
+        raise ValueError(f"need at least two of {list(conditions)} in df")
+    present = [e for e in conditions if e in set(sub["env_id"])]
+    panels = list(dict.fromkeys(conditions[e][0] for e in present if conditions[e][0]))
     panels = panels or [""]
-    order = list(dict.fromkeys(OBSTACLE_CONDITIONS[e][1] for e in present))
+    order = list(dict.fromkeys(conditions[e][1] for e in present))
     fig = Figure(figsize=(panel_size[0], panel_size[1] * len(panels)), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharey=True))
     for ax, panel in zip(axes, panels, strict=True):
-        ids = [e for e in present if OBSTACLE_CONDITIONS[e][0] in ("", panel)]
+        ids = [e for e in present if conditions[e][0] in ("", panel)]
         part = sub[sub["env_id"].isin(ids)]
-        part = part.assign(condition=part["env_id"].map({e: c for e, (_, c) in OBSTACLE_CONDITIONS.items()}))
+        part = part.assign(condition=part["env_id"].map({e: c for e, (_, c) in conditions.items()}))
         hue = [c for c in order if c in set(part["condition"])]
         sns.boxplot(data=part, x="policy", y="value", hue="condition", hue_order=hue, ax=ax,
                     fliersize=2)

@@ -25,7 +25,8 @@ TABLE_METRICS: tuple[str, ...] = shown_in("table")
 #: The metrics of the tables over training seeds (the leaderboards' IQM columns).
 SEED_TABLE_METRICS: tuple[str, ...] = shown_in("seeds")
 #: The distinct stuck reaches of :func:`obstacle_totals`: the optional metrics of obstacle envs.
-STUCK_METRICS: tuple[str, ...] = tuple(m.name for m in METRICS_DECLARED if m.obstacle and m.dynamic)
+STUCK_METRICS: tuple[str, ...] = tuple(m.name for m in METRICS_DECLARED
+                                        if "obstacles" in m.applies and m.optional)
 EPISODE_SUMMARY_COLUMNS: tuple[str, ...] = (
     "env_id", "policy", "metric", "episodes", "n", "median", "q25", "q75", "min", "max",
 )
