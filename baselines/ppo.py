@@ -45,121 +45,23 @@ from tensordict import TensorDict
 from tqdm import tqdm
 
 import octobench.envs
+from baselines.ppo_settings import (  # noqa: F401  (baselines.ppo's names, as before the split)
+    CONTROL,
+    POLICIES,
+    SCENARIO_SETTINGS,
+    PPOConfig,
+    check_supported,
+    settings_for,
+    supports,
+)
 from octobench import numeric_mode
 from octobench.bench.baselines import TrainResult as BaselineTrainResult
-from octobench.envs import EnvInfo, RslRlVecEnv
+from octobench.envs import RslRlVecEnv
 from octobench.files import atomic_write_bytes, load_versioned
 from octobench.fixed_order import FixedOrderMLP, sample_categorical, standard_normal
 
 FORMAT_VERSION = 1
 TRAIN_SEED_BASE = 1_000_003
-POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
-#: The control each policy acts with: the ids it supports (``EnvSpec.control``).
-CONTROL = {"ppo-central": "hierarchical", "ppo-decentral": "hierarchical", "e2e": "end-to-end"}
-
-
-#: Per (policy, env id) settings that differ from the :class:`PPOConfig` defaults, applied by
-#: :meth:`PPOConfig.for_env` (what ``octobench train`` uses). How each was chosen, with the
-#: settings tried and their measurements: docs/experiments.md, "PPO settings per scenario".
-SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
-    ("ppo-central", "octobench/forage-1arm-v0"): {"shared_trunk": False},
-    ("ppo-central", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
-                                                  "shared_trunk": False},
-    ("ppo-central", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
-                                                  "shared_trunk": False},
-    ("ppo-decentral", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
-    ("ppo-decentral", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
-                                                    "team_reward": True},
-}
-# The obstacle-trained track (baselines.registry.OBSTACLE_TRACK) and 8 arms train with their kind's
-# 4-arm settings, the sparse 2-arm tier with its 2-arm settings; ppo-decentral there also on the
-# team reward, which its own share trains to idle (docs/experiments.md, "A tier with headroom").
-for _kind in ("ppo-central", "ppo-decentral"):
-    for _env_id, _like in (("octobench/forage-4arm-obstacles-static-v1", "octobench/forage-4arm-v0"),
-                           ("octobench/forage-8arm-v0", "octobench/forage-4arm-v0"),
-                           ("octobench/forage-2arm-sparse-v0", "octobench/forage-2arm-v0")):
-        SCENARIO_SETTINGS[(_kind, _env_id)] = SCENARIO_SETTINGS[(_kind, _like)]
-SCENARIO_SETTINGS[("ppo-decentral", "octobench/forage-2arm-sparse-v0")] = {
-    **SCENARIO_SETTINGS[("ppo-decentral", "octobench/forage-2arm-v0")], "team_reward": True}
-
-
-@dataclass(frozen=True)
-class PPOConfig:
-    """One PPO training run; the defaults are the paper's network with rsl-rl's PPO defaults."""
-
-    policy: str = "ppo-central"
-    """``ppo-central``, ``ppo-decentral`` or ``e2e``."""
-    env_id: str = "octobench/forage-1arm-v0"
-    iterations: int = 500
-    """PPO iterations (rollout + update)."""
-    num_envs: int = 64
-    """Parallel episodes."""
-    num_steps_per_env: int = 32
-    """Rollout length per iteration."""
-    actor_hidden: tuple[int, ...] = (32, 32, 16)
-    critic_hidden: tuple[int, ...] = (32, 32, 16)
-    shared_trunk: bool = True
-    """Critic shares the actor's first two layers (the paper); only with ``ppo-central``."""
-    learning_rate: float = 3e-4
-    """Adam learning rate (rsl-rl adapts it to the KL target); 1e-3 learnt worse on 1 arm."""
-    entropy_coef: float = 0.001
-    """rsl-rl's default 0.01 kept the 1-arm policy near 50/50 where reaching and crawling cost
-    the same (an empty reach pays Phi = 1 = E_c)."""
-    value_loss_coef: float = 1.0
-    """Weight of the value loss (rsl-rl's default 1.0)."""
-    gamma: float = 0.99
-    lam: float = 0.95
-    num_learning_epochs: int = 5
-    num_mini_batches: int = 4
-    obs_normalization: bool = False
-    """Running mean/std normalisation of the actor's and critic's inputs (rsl-rl's)."""
-    team_reward: bool = False
-    """``ppo-decentral``: train every arm's row on the team reward instead of its own share
-    (:class:`~octobench.envs.vec_env.RslRlVecEnv` ``reward="team"``)."""
-    init_std: float = 1.0
-    """Initial action std of the Gaussian (e2e only)."""
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        """Checks the fields alone (builds no env); whether ``policy`` can act in ``env_id`` is
-        checked where training starts (:func:`check_supported`)."""
-        if self.policy not in POLICIES:
-            raise ValueError(f"PPOConfig.policy = {self.policy!r} is invalid: expected one of "
-                             f"{sorted(POLICIES)}")
-        for name in ("iterations", "num_envs", "num_steps_per_env"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"PPOConfig.{name} = {getattr(self, name)!r} is invalid: "
-                                 f"expected an integer >= 1")
-
-    @classmethod
-    def for_env(cls, policy: str, env_id: str, **overrides: object) -> PPOConfig:
-        """The config ``octobench train`` uses: the defaults, then :data:`SCENARIO_SETTINGS`
-        for (``policy``, ``env_id``), then ``overrides``."""
-        settings = SCENARIO_SETTINGS.get((policy, env_id), {})
-        return cls(policy=policy, env_id=env_id, **{**settings, **overrides})
-
-    @property
-    def rows(self) -> str:
-        return POLICIES[self.policy]
-
-    @property
-    def discrete(self) -> bool:
-        return self.policy != "e2e"
-
-
-def supports(policy: str, info: EnvInfo) -> bool:
-    """Whether ``policy`` can act in the env ``info`` describes (the registry's predicate)."""
-    return info.control == CONTROL[policy]
-
-
-def check_supported(config: PPOConfig) -> None:
-    """ValueError unless ``config.policy`` can act in ``config.env_id`` (KeyError naming the
-    registered ids for an unknown id); builds no env."""
-    control = octobench.envs.spec(config.env_id).control
-    if control != CONTROL[config.policy]:
-        raise ValueError(f"PPOConfig: {config.policy} does not support {config.env_id} "
-                         f"({config.policy} acts on {CONTROL[config.policy]} ids, "
-                         f"{config.env_id} is {control})")
 
 
 def _train_cfg(config: PPOConfig, critic_group: str) -> dict:
