@@ -100,3 +100,20 @@ def test_validate_names_the_bad_column(tmp_path, rows, edit, column):
     edit(pd.read_csv(path)).to_csv(path, index=False)
     with pytest.raises(LeaderboardSchemaError, match=column):
         validate_leaderboard(path)
+
+
+def test_rebuild_reproduces_the_committed_boards_byte_for_byte(tmp_path):
+    """``leaderboard_rebuild`` re-aggregates each committed board from the runs it cites: with
+    the schema unchanged, every CSV and .md comes out as committed (after a new leaderboard
+    column it rewrites them all in the new schema)."""
+    from octobench.bench.commands.boards import leaderboard_rebuild
+    from octobench.bench.report.leaderboard import committed_leaderboards
+
+    committed = sorted([*committed_leaderboards().glob("*.csv"),
+                        *committed_leaderboards().glob("*.md")])
+    for path in committed:
+        (tmp_path / path.name).write_bytes(path.read_bytes())
+    (tmp_path / committed[-1].name).write_text("stale\n")  # a .md: rewritten, not kept
+    leaderboard_rebuild(directory=tmp_path)
+    for path in committed:
+        assert (tmp_path / path.name).read_bytes() == path.read_bytes(), path.name

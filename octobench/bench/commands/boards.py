@@ -1,33 +1,46 @@
 """``octobench leaderboard update`` and ``leaderboard compare``: a run's rows merged into the
-leaderboards, or an outside policy's rows set beside the committed ones (docs/protocol.md 8).
-Each returns what it printed.
+leaderboards, or an outside policy's rows set beside the committed ones (docs/protocol.md 8);
+:func:`leaderboard_rebuild`: every board re-aggregated from the committed runs it cites (after
+a change of :data:`~octobench.bench.report.leaderboard.LEADERBOARD_COLUMNS`). Each returns
+what it printed.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import pandas as pd
+
 from octobench.bench.core.baselines import registered
 from octobench.bench.core.results import RESULTS, EpisodeStore, find_run, read_manifest
 from octobench.bench.report.leaderboard import (
+    cited_rows,
     committed_leaderboards,
     compare_rows,
     leaderboard_rows,
     update_leaderboard,
+    write_leaderboards,
 )
 from octobench.bench.report.normalised import add_normalised
 from octobench.provenance import checkout_root
 
 
+def _writable(directory: Path | None, command: str) -> Path:
+    """``directory``, or None: the committed leaderboards, which only a source checkout may
+    rewrite (a wheel's copies are not the repository's files)."""
+    if directory is not None:
+        return directory
+    if checkout_root() is None:
+        raise ValueError(f"leaderboard {command} would rewrite the leaderboards installed with "
+                         f"the package ({committed_leaderboards()}), not a checkout's; give "
+                         f"the directory to write: --leaderboards DIR")
+    return committed_leaderboards()
+
+
 def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path | None = None) -> str:
     """Merge a run's rows into the leaderboards in ``directory``; None: the committed ones, which
     only a source checkout may rewrite (a wheel's copies are not the repository's files)."""
-    if directory is None:
-        if checkout_root() is None:
-            raise ValueError(f"leaderboard update would rewrite the leaderboards installed with "
-                             f"the package ({committed_leaderboards()}), not a checkout's; give "
-                             f"the directory to write: --leaderboards DIR")
-        directory = committed_leaderboards()
+    directory = _writable(directory, "update")
     run_dir = find_run(run_id, root)
     rows = leaderboard_rows(add_normalised(EpisodeStore(run_dir).frame()), read_manifest(run_dir))
     paths = update_leaderboard(directory, rows)
@@ -49,3 +62,29 @@ def leaderboard_compare(run_id: str, root: Path = RESULTS, directory: Path | Non
                 f"--run-id {run_id}` or `octobench bench --policies module:factory --run-id ...`")
     rows = leaderboard_rows(add_normalised(df[df["policy"].isin(outside)]), read_manifest(run_dir))
     return compare_rows(rows, directory, run_id, wide=wide)
+
+
+def leaderboard_rebuild(root: Path = RESULTS, directory: Path | None = None) -> str:
+    """Every leaderboard in ``directory`` (None: the committed ones, in a source checkout)
+    written anew in the current schema: each row re-aggregated from the run it cites
+    (``run_id``, under ``root``), as ``leaderboard update`` of that run made it. With the schema
+    unchanged, the files come out byte for byte as they were."""
+    directory = _writable(directory, "rebuild")
+    cited = cited_rows(directory)
+    rows = []
+    for run_id, wanted in cited.groupby("run_id", sort=True):
+        run_dir = find_run(str(run_id), root)
+        run_rows = leaderboard_rows(add_normalised(EpisodeStore(run_dir).frame()),
+                                    read_manifest(run_dir))
+        keys = set(zip(wanted["env_id"], wanted["policy"], strict=True))
+        found = run_rows[[key in keys for key in zip(run_rows["env_id"], run_rows["policy"],
+                                                     strict=True)]]
+        lost = sorted(keys - set(zip(found["env_id"], found["policy"], strict=True)))
+        if lost:
+            raise ValueError(f"run {run_id} has no episodes of {lost}, which the leaderboards "
+                             f"in {directory} cite it for")
+        rows.append(found)
+    if not rows:
+        return f"no leaderboard in {directory}"
+    paths = write_leaderboards(directory, pd.concat(rows, ignore_index=True))
+    return "\n".join(f"wrote {p} and {p.with_suffix('.md')}" for p in paths)

@@ -202,6 +202,35 @@ def update_leaderboard(directory: str | os.PathLike[str], rows: pd.DataFrame) ->
     return written
 
 
+def write_leaderboards(directory: str | os.PathLike[str], rows: pd.DataFrame) -> list[Path]:
+    """Each env's leaderboard CSV (and its .md) in `directory` written anew from `rows` alone,
+    ranked, atomically (what :func:`update_leaderboard` merges into); returns the CSV paths."""
+    missing = [c for c in LEADERBOARD_COLUMNS if c not in rows.columns]
+    if missing:
+        raise LeaderboardSchemaError(f"leaderboard rows lack column {missing[0]!r}")
+    if rows.duplicated(["env_id", "policy"]).any():
+        raise ValueError("leaderboard rows repeat an (env_id, policy)")
+    written = []
+    for env_id, board in _typed(rows[list(LEADERBOARD_COLUMNS)]).groupby("env_id", sort=True):
+        path = leaderboard_file(directory, str(env_id))
+        board = _ranked(board)
+        atomic_write_text(path, board.to_csv(index=False))
+        atomic_write_text(path.with_suffix(".md"), render_markdown(board, str(env_id)))
+        written.append(path)
+    return written
+
+
+def cited_rows(directory: str | os.PathLike[str]) -> pd.DataFrame:
+    """(env_id, policy, run_id) of every row of the leaderboard CSVs in `directory`, read
+    without the schema check (a board of an older schema names its runs too)."""
+    frames = [pd.read_csv(path, dtype=str, keep_default_na=False,
+                          usecols=["env_id", "policy", "run_id"])
+              for path in sorted(Path(directory).glob("*.csv"))]
+    if not frames:
+        return pd.DataFrame(columns=["env_id", "policy", "run_id"])
+    return pd.concat(frames, ignore_index=True)
+
+
 def validate_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
     """Read a leaderboard CSV and check its schema; LeaderboardSchemaError names the file and the column."""
     path = Path(path)
