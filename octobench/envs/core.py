@@ -153,7 +153,7 @@ class ForagingBatch:
         #: Per row, the (arm, head (x, z), food item) of its episode's stuck reaches.
         self._stuck_keys: list[set[tuple]] = [set() for _ in range(num_envs)]
         #: The batch-kept episode stats of this env (its :func:`~octobench.tasks.conditions`),
-        #: each the sum over arms of a StepOutput field.
+        #: each the sum of a StepOutput field's (B, ...) values over a row's arms.
         self._summed = episode_stats(conditions(config.n_obstacles, config.physics,
                                                 self.control), keeper="batch")
         for summed in self._summed:
@@ -243,7 +243,7 @@ class ForagingBatch:
             return out
         stats = self.task.extra_stats
         for summed in self._summed:
-            stats[summed.name] += getattr(out, summed.summed_from).sum(axis=1)
+            stats[summed.name] += getattr(out, summed.summed_from).reshape(self.num_envs, -1).sum(axis=1)
         return out._replace(episode=self.task.episode_stats())
 
     def _count_stuck(self, candidates: ReachCandidates, outcome: BatchOutcome) -> None:

@@ -98,8 +98,9 @@ class OctopusParallelEnv(ParallelEnv):
     the ones whose commanded activation's static shape overlaps an obstacle); dynamic-physics
     envs (the obstacle envs too) add ``diverged`` (the arm's simulation diverged this step, which
     failed its reach; see :meth:`~octobench.control.primitives.Reacher.dynamic`). Running
-    totals of the episode so far (0 at reset, the episode's statistics on its last step):
-    ``episode_return`` (team), ``episode_arm_return`` (this arm's own rewards summed),
+    totals of the episode so far (0 at reset, the episode's statistics on its last step; every
+    declared stat that applies to the env, :data:`octobench.tasks.STATS`): ``episode_return``
+    (team), ``episode_arm_return`` (this arm's own rewards summed),
     ``episode_food_collected``, ``episode_muscle_energy``, ``episode_crawl_steps``,
     ``episode_steps``, in obstacle envs ``episode_obstacle_encounters``,
     ``episode_encounters_overcome``, ``episode_stuck_reaches`` and ``episode_stuck_final_shape``,

@@ -47,8 +47,8 @@ class Stat:
     since: int = FIRST_REVISION
     """The revision of the episode records it appeared in (optional after the first)."""
     summed_from: str = ""
-    """A batch-kept stat: the ``StepOutput`` field ((B, I) per step) whose sum over arms it
-    adds up."""
+    """A batch-kept stat: the ``StepOutput`` field ((B,) or (B, I) per step) whose sum over
+    a row's arms it adds up."""
     scope: str = "episode"
     """One of :data:`SCOPES`."""
     log_name: str = ""

@@ -6,7 +6,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from octobench.bench.report.leaderboard import validate_leaderboard
+from octobench.bench.core.runner import default_envs
+from octobench.bench.report.leaderboard import leaderboard_file, validate_leaderboard
 
 ROOT = Path(__file__).resolve().parents[2]
 BOARDS = sorted((ROOT / "leaderboards").glob("*.csv"))
@@ -14,9 +15,9 @@ BOARDS = sorted((ROOT / "leaderboards").glob("*.csv"))
 
 def test_the_benchmark_ids_have_leaderboards():
     names = {p.stem for p in BOARDS}
-    for env in ("forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0", "forage-1arm-e2e-v0",
-                "forage-8arm-v0", "forage-2arm-sparse-v0"):
-        assert f"octobench__{env}" in names
+    assert len(default_envs()) == 6
+    for env_id in default_envs():
+        assert leaderboard_file(".", env_id).stem in names
 
 
 @pytest.mark.parametrize("path", BOARDS, ids=lambda p: p.stem)

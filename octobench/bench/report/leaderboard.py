@@ -33,10 +33,12 @@ STRING_COLUMNS: tuple[str, ...] = ("env_id", "policy", "checkpoints", "run_id", 
 
 
 def _metric_columns() -> list[str]:
+    """The metric columns of a board, from the declared metrics (``Metric.shown``)."""
     columns = []
-    for metric in IQR_METRICS:
+    seeds = shown_in("seeds")
+    for metric in shown_in("leaderboard"):
         columns += [f"{metric}_median", f"{metric}_q25", f"{metric}_q75"]
-        if metric in SEED_METRICS:
+        if metric in seeds:
             columns += [f"{metric}_iqm", f"{metric}_ci_low", f"{metric}_ci_high"]
     return columns
 
