@@ -7,16 +7,22 @@ import pandas as pd
 import pytest
 
 from octobench.bench.core.results import committed_results
-from octobench.bench.report.leaderboard import committed_leaderboards, committed_run, validate_leaderboard
+from octobench.bench.core.runner import default_envs
+from octobench.bench.report.leaderboard import (
+    committed_leaderboards,
+    committed_run,
+    leaderboard_file,
+    validate_leaderboard,
+)
 
 BOARDS = sorted(committed_leaderboards().glob("*.csv"))
 
 
 def test_the_benchmark_ids_have_leaderboards():
     names = {p.stem for p in BOARDS}
-    for env in ("forage-1arm-v0", "forage-2arm-v0", "forage-4arm-v0", "forage-1arm-e2e-v0",
-                "forage-8arm-v0", "forage-2arm-sparse-v0"):
-        assert f"octobench__{env}" in names
+    assert len(default_envs()) == 6
+    for env_id in default_envs():
+        assert leaderboard_file(".", env_id).stem in names
 
 
 @pytest.mark.parametrize("path", BOARDS, ids=lambda p: p.stem)
