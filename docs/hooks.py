@@ -236,11 +236,8 @@ def env_page(f: dict) -> str:
         name = f"**{field.name}**" if field.name in spec.config_overrides else field.name
         lines.append(f"| {name} | {value} |")
     lines += ["", "## Version History", "", _markdown(sections.get("Version History", ""), "../")]
-    if f["id"].endswith("-v1"):
-        lines += [f"- v1 (`{f['id']}`): obstacles in the arms' way that do not block crawls, the "
-                  "reflex at the contact-side muscle's maximum "
-                  "([The v1 obstacle ids]"
-                  "(../obstacles-and-reflex.md#the-v1-obstacle-ids-solids-in-the-arms-way))."]
+    if spec.history:
+        lines += [f"- `{f['id']}`: " + spec.history.replace("](", "](../")]
     return "\n".join(lines) + "\n"
 
 

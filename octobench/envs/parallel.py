@@ -147,7 +147,7 @@ class OctopusParallelEnv(ParallelEnv):
       observations and actions unchanged): flat infos at reset too, ``contact_s`` -1.0 instead
       of None without contact, running ``episode_*`` totals, and ``episode`` as Gymnasium's
       {r, l} (it held octobench's episode statistics, now the ``episode_*`` keys).
-    - New ids at v0: ``octobench/forage-8arm-v0`` and ``octobench/forage-2arm-sparse-v0``.
+    - Each id's own changes: ``octobench.envs.spec(id).history``.
     """
 
     metadata = {"name": "octobench_forage_v0", "render_modes": list(RENDER_MODES),

@@ -6,7 +6,8 @@ no torch and no numba: PettingZoo gets the string entry point ``octobench.envs.r
 and the scenarios and env classes load when an env is first made.
 
 Bump an id's version on any change to dynamics, reward, observation, action or termination, and
-record it in the env docstring's Version History and in the leaderboard file name.
+say what changed in its :attr:`EnvSpec.history` (its docs page's Version History); the leaderboard
+file name follows the id.
 """
 
 from __future__ import annotations
@@ -31,6 +32,11 @@ OBSTACLES_V1: dict[str, object] = {
     "obstacle_layout": "in_the_way", "footprints_block_crawls": False,
     "obstacle_shapes": ("sphere",), "obstacle_size": (0.025, 0.05), "obstacle_clearance": 0.05,
     "n_obstacles": 16, "reflex_increase": 1.0, "reflex_muscle_time": 0.7}
+#: :attr:`EnvSpec.history` of the v1 obstacle ids and of ids added after the first release.
+OBSTACLES_V1_HISTORY = ("v1: obstacles in the arms' way that do not block crawls, the reflex at the "
+                        "contact-side muscle's maximum ([The v1 obstacle ids]"
+                        "(obstacles-and-reflex.md#the-v1-obstacle-ids-solids-in-the-arms-way)).")
+ADDED_AT_V0 = "Added at v0 after the first release (octobench 0.1)."
 #: The training id of the obstacle-trained PPO track (docs/model.md 6): v1's obstacles in
 #: static physics.
 OBSTACLES_STATIC_V1 = "octobench/forage-4arm-obstacles-static-v1"
@@ -67,6 +73,9 @@ class EnvSpec:
     figure_labels: tuple[str, str] = ()
     """(panel, condition) of the obstacle experiment's box plot (docs/model.md 6, the paper's
     Fig. 4arm-demo b), panel "" for every panel; () not in it."""
+    history: str = ""
+    """What this id's version changed, or when it was added after the first release: a line of
+    its docs page's Version History, under the env class's (markdown)."""
 
     @property
     def checkpoint_env(self) -> str:
@@ -160,9 +169,10 @@ def _register_defaults() -> None:
         register(EnvSpec(f"octobench/forage-{arms}-v0", arms, benchmarked=True,
                          tuned_like="octobench/forage-4arm-v0" if arms == "8arm" else "",
                          figure_labels=("", "no obstacles (static)") if arms == "4arm" else (),
+                         history=ADDED_AT_V0 if arms == "8arm" else "",
                          description=f"{arms[0]} arm(s), static physics (docs/protocol.md 5.2)"))
     register(EnvSpec("octobench/forage-2arm-sparse-v0", "2arm-sparse", benchmarked=True,
-                     tuned_like="octobench/forage-2arm-v0",
+                     tuned_like="octobench/forage-2arm-v0", history=ADDED_AT_V0,
                      description="2 arms, 20 items in the hexagon scaled by 2, static "
                                  "physics (docs/experiments.md, \"A tier with headroom\")"))
     for arms in ("1arm", "2arm", "4arm"):
@@ -187,12 +197,13 @@ def _register_defaults() -> None:
                          policies_from="octobench/forage-4arm-v0",
                          figure_labels=("v1: in the arms' way",
                                         "obstacles + reflex" if reflex else "obstacles, no reflex"),
+                         history=OBSTACLES_V1_HISTORY,
                          description="4 arms, obstacles in the arms' way that do not block crawls, "
                                      f"dynamic physics, {'sensory reflex' if reflex else 'no reflex'}"
                                      " (docs/model.md 6)"))
     register(EnvSpec(OBSTACLES_STATIC_V1, "4arm-obstacles",
                      config_overrides={**OBSTACLES_V1, "physics": "static"},
-                     tuned_like="octobench/forage-4arm-v0",
+                     tuned_like="octobench/forage-4arm-v0", history=OBSTACLES_V1_HISTORY,
                      description="the v1 obstacles in static physics, for training: they hide "
                                  "food, and a target whose static shape overlaps one is missed "
                                  "(docs/model.md 6)"))
