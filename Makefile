@@ -29,11 +29,11 @@ demo: $(STAMP)
 	$(BIN)/octobench bench
 
 # CI regression on metrics (leaderboards/reference.json, every metric exact), then the same
-# commands from a wheel install in a temporary directory (tests/test_cli_wheel.py, about 1 minute),
+# commands from a wheel install in a temporary directory (tests/cli/test_wheel.py, about 1 minute),
 # then every kind of record under forced CPU code paths (tests/test_portability.py, about 4 minutes).
 check: $(STAMP)
 	$(BIN)/octobench check
-	$(BIN)/python -m pytest -q -m slow tests/test_cli_wheel.py
+	$(BIN)/python -m pytest -q -m slow tests/cli/test_wheel.py
 	$(BIN)/python -m pytest -q -m portability tests/test_portability.py
 
 test: $(STAMP)

@@ -5,31 +5,34 @@
     octobench demo sim [--out FILE]     one arm reaching; saves a PNG of its centreline over time
     octobench control workspace         rebuild the shipped workspace W (and plot W and V)
     octobench control basis             rebuild the shipped activation basis from ES solutions
-    octobench control train-nnes        retrain the shipped NN-ES weights (deterministic from --seed)
+    octobench control train-nnes        retrain the shipped NN-ES weights (deterministic from --build-seed)
     octobench control eval [--json]     NN-ES against iterative ES and L-BFGS-B (docs/model.md 3.4)
     octobench envs [--json]             every registered env id: scenario, control, physics, spaces
-    octobench render ID [--policy random|greedy] [--seed S] [--out FILE.gif|.mp4] [--max-steps N]
-                                        one episode rendered to an animation (.mp4 needs ffmpeg)
+    octobench render --env ID [--policy NAME [--train-seed S]] [--episode-seed S]
+                     [--out FILE.gif|.mp4] [--max-steps N]
+                                        one episode of any policy rendered to an animation
+                                        (.mp4 needs ffmpeg)
     octobench speed env [--json]        env throughput: batched, PettingZoo, dynamic reach/episode
-    octobench bench [--envs ...] [--policies ...] [--episodes N] [--seeds ...] [--resume]
+    octobench bench [--envs ...] [--policies ...] [--episodes N] [--train-seeds ...] [--resume]
                     [--executor local|ray [--address auto|HOST:PORT] [--num-cpus N]]
                                         the benchmark: tables, plots and results/<run id>/
-    octobench sweep --policies ... --envs ... [--seeds 0-4] [--set FIELD=V1,V2 ...] [--ship]
+    octobench sweep --policies ... --envs ... [--train-seeds 0-4] [--set FIELD=V1,V2 ...] [--ship]
                                         train every combination and evaluate each checkpoint
                                         (the executor flags of bench): one run in results/
     octobench speed bench [--json]      the default benchmark locally and on a 2-CPU Ray cluster
-    octobench train POLICY ID --seed S  train a trainable baseline (--ship: into its shipped checkpoints;
-                                        --set FIELD=VALUE: a training setting)
-    octobench eval POLICY ID [--checkpoint FILE] [--episodes N] [--run-id RUN]
+    octobench train --policy NAME --env ID --train-seed S
+                                        train a trainable baseline (--ship: into its shipped
+                                        checkpoints; --set FIELD=VALUE: a training setting)
+    octobench eval --policy NAME --env ID [--checkpoint FILE] [--episodes N] [--run-id RUN]
                                         one policy on one env id: a registered baseline, or an
                                         outside policy's import path module:factory
     octobench table|plot RUN            the tables / figures of a run
     octobench leaderboard update RUN    leaderboards/<env id>.csv and .md from a run
     octobench leaderboard compare RUN   a run's outside policies beside the committed leaderboards
-    octobench reflex replay [--radius LO HI] [--episodes N] [--json]
+    octobench reflex replay [--radius LO HI] [--episodes N] [--sample-seed S] [--json]
                                         the paper's reflex experiment, open loop: PPO's reach-all
                                         batches with one cylinder each, without and with the reflex
-    octobench oracle build|show --env ID ... [--episodes N]
+    octobench oracle build|show --envs ID ... [--episodes N]
                                         the oracle food bounds of an id (docs/protocol.md 8.1)
     octobench reflex losses --env ID --out CSV
                                         the food lost to each obstacle effect, one at a time
@@ -44,7 +47,9 @@ is a name. The committed leaderboards and references are found through the packa
 Progress bars are drawn only on a terminal (a redirected log gets none).
 
 Arm parameters are overridden with ``--set FIELD=VALUE`` (fields of ``ArmConfig``), e.g.
-``octobench demo sim --set damping_rate=5 --set drag=true``.
+``octobench demo sim --set damping_rate=5 --set drag=true``. One flag per meaning, the same in
+every command (docs/cli.md): --env ID / --envs ID ..., --policy NAME / --policies NAME ...,
+--train-seed, --episode-seed, --build-seed, --sample-seed, --set FIELD=VALUE.
 
 One module per command group (``sim``, ``control``, ``envs``, ``bench``, ``reflex``), each turning its
 arguments into typed calls of the layers below (no ``argparse.Namespace`` below the CLI).
@@ -57,15 +62,15 @@ import sys
 
 from octobench import __version__, numeric_mode
 from octobench.cli import bench, control, envs, reflex, sim
-from octobench.cli.common import parse_overrides
+from octobench.cli.common import Parser, parse_overrides
 
 __all__ = ["build_parser", "main", "parse_overrides"]
 
 
 def build_parser() -> argparse.ArgumentParser:
     summary, _, commands_and_notes = __doc__.partition("\n")
-    parser = argparse.ArgumentParser(prog="octobench", description=summary, epilog=commands_and_notes,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = Parser(prog="octobench", description=summary, epilog=commands_and_notes,
+                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"octobench {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     for group in (sim, control, envs, bench, reflex):

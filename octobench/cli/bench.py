@@ -11,7 +11,16 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-from octobench.cli.common import message
+from octobench.cli.common import (
+    add_env,
+    add_envs,
+    add_policies,
+    add_policy,
+    add_seed,
+    add_set,
+    add_train_seeds,
+    message,
+)
 
 #: Errors that are the user's to fix: printed as the message alone, exit status 1.
 USER_ERRORS = (KeyError, ValueError, FileNotFoundError, FileExistsError)
@@ -52,7 +61,7 @@ def _bench(args: argparse.Namespace) -> None:
 
     with _user_errors():
         kwargs = {k: tuple(v) for k, v in (("envs", args.envs), ("policies", args.policies),
-                                           ("train_seeds", args.seeds)) if v}
+                                           ("train_seeds", args.train_seeds)) if v}
         config = BenchConfig(episodes=args.episodes, **kwargs)
         with _executor(args) as executor:
             print(run.bench(config, run_id=args.run_id, resume=args.resume,
@@ -64,7 +73,8 @@ def _sweep(args: argparse.Namespace) -> None:
 
     with _user_errors():
         config = SweepConfig(policies=tuple(args.policies), envs=tuple(args.envs),
-                             seeds=parse_seeds(args.seeds), grid=parse_grid(args.set),
+                             seeds=parse_seeds(args.train_seeds or ["0-2"]),
+                             grid=parse_grid(args.set),
                              iterations=args.iterations, episodes=args.episodes)
         with _executor(args) as executor:
             print(sweep(config, run_id=args.run_id, resume=args.resume, ship=args.ship,
@@ -110,7 +120,7 @@ def _train(args: argparse.Namespace) -> None:
     with _user_errors():
         out = Path(args.out) if args.out else None
         overrides = parse_settings(args.set)
-        print(train(args.policy, args.env_id, args.seed, args.iterations, out, args.ship,
+        print(train(args.policy, args.env, args.train_seed, args.iterations, out, args.ship,
                     overrides=overrides))
 
 
@@ -118,7 +128,7 @@ def _eval(args: argparse.Namespace) -> None:
     from octobench.bench.commands.run import eval_policy
 
     with _user_errors():
-        print(eval_policy(args.policy, args.env_id, args.checkpoint, args.episodes, args.seed,
+        print(eval_policy(args.policy, args.env, args.checkpoint, args.episodes, args.train_seed,
                           run_id=args.run_id, resume=args.resume, root=Path(args.results)))
 
 
@@ -154,9 +164,9 @@ def _oracle(args: argparse.Namespace) -> None:
 
     with _user_errors():
         if args.action == "build":
-            print("\n".join(write_reference(env_id, args.episodes) for env_id in args.env))
+            print("\n".join(write_reference(env_id, args.episodes) for env_id in args.envs))
             return
-        for env_id in args.env:
+        for env_id in args.envs:
             table = reference(env_id)
             print(f"{env_id}: no oracle reference" if table is None else reference_summary(table))
 
@@ -175,11 +185,10 @@ def _check(args: argparse.Namespace) -> None:
 
 def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("bench", help="evaluate policies on env ids; tables, plots, results/RUN")
-    sub.add_argument("--envs", nargs="+", help="env ids (default: the static benchmark ids)")
-    sub.add_argument("--policies", nargs="+", help="registered baselines and outside policies "
-                     "(module:factory) (default: every registered baseline, where compatible)")
+    add_envs(sub, default="the static benchmark ids")
+    add_policies(sub, default="every registered baseline, where compatible")
     sub.add_argument("--episodes", type=int, default=100, help="episodes per (env, policy, seed)")
-    sub.add_argument("--seeds", nargs="+", type=int, help="training seeds (default: all shipped)")
+    add_train_seeds(sub, default="all shipped")
     _add_run_arguments(sub)
     sub.add_argument("--resume", action="store_true", help="continue an interrupted run "
                      "(whichever executor started it)")
@@ -187,13 +196,11 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(handler=_bench)
     sub = commands.add_parser("sweep", help="train every policy x env x seed x --set combination, "
                               "evaluate each checkpoint; one run in results/RUN")
-    sub.add_argument("--policies", nargs="+", required=True, help="baselines that train")
-    sub.add_argument("--envs", nargs="+", required=True, help="env ids")
-    sub.add_argument("--seeds", nargs="+", default=["0-2"], help="training seeds: 0 1 2, or "
-                     "ranges 0-4 (default 0-2)")
-    sub.add_argument("--set", action="append", default=[], metavar="FIELD=V1,V2",
-                     help="a training setting and the values to sweep (repeatable: the grid is "
-                     "their product); values are JSON ([64,64] for a tuple), else strings")
+    add_policies(sub, required=True, note=" (baselines that train)")
+    add_envs(sub, required=True)
+    add_train_seeds(sub, default="0-2; ranges such as 0-4 are taken", parse=str)
+    add_set(sub, "a training setting and the values to sweep, V1,V2 (the grid is the product of "
+            "the --set lists)", metavar="FIELD=V1,V2")
     sub.add_argument("--iterations", type=int, default=None,
                      help="training budget (default: the baseline's)")
     sub.add_argument("--episodes", type=int, default=100, help="evaluation episodes per checkpoint")
@@ -205,29 +212,28 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(handler=_sweep)
     sub = commands.add_parser("train", help="train a baseline that trains (octobench's: ppo-central, "
                               "ppo-decentral, e2e)")
-    sub.add_argument("policy", help="a registered baseline with a train function")
-    sub.add_argument("env_id", metavar="ID")
-    sub.add_argument("--seed", type=int, default=0)
+    add_policy(sub, note=" (one with a train function)", positional_alias=True)
+    add_env(sub, positional_alias=True)
+    add_seed(sub, "train")
     sub.add_argument("--iterations", type=int, default=None,
                      help="the training budget (default: the baseline's; PPO: 500 iterations)")
     sub.add_argument("--out", default=None, help="run directory (default: results/train/... in "
                      "the working directory)")
     sub.add_argument("--ship", action="store_true", help="copy into the shipped checkpoints")
-    sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                     help="a training setting (PPO: a PPOConfig field); VALUE is JSON ([64,64] "
-                     "for a tuple), else a string")
+    add_set(sub, "a training setting (PPO: a PPOConfig field)")
     sub.set_defaults(handler=_train)
     sub = commands.add_parser("eval", help="evaluate one policy on one env id")
-    sub.add_argument("policy", help="a registered baseline, or module:factory: a callable that "
-                     "returns an object with act (called with the checkpoint path, or none)")
-    sub.add_argument("env_id", metavar="ID")
+    add_policy(sub, note=" (a callable that returns an object with act, called with the "
+               "checkpoint path, or with none)", positional_alias=True)
+    add_env(sub, positional_alias=True)
     sub.add_argument("--checkpoint", default=None, help="checkpoint (default: the shipped one; an "
                      "outside policy's factory is given it)")
     sub.add_argument("--episodes", type=int, default=100)
-    sub.add_argument("--seed", type=int, default=0, help="training seed of the checkpoint")
+    add_seed(sub, "train", note=" (a trained baseline's shipped one, or what an outside policy's "
+             "--checkpoint is recorded as)")
     sub.add_argument("--run-id", default=None, type=_run_name, metavar="NAME",
                      help="also store the records as the run NAME in the results directory (as "
-                     "`bench --envs ID --policies POLICY` would)")
+                     "`bench --envs ID --policies NAME` would)")
     _add_results_argument(sub)
     sub.add_argument("--resume", action="store_true", help="with --run-id: continue that run")
     sub.set_defaults(handler=_eval)
@@ -259,7 +265,7 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("oracle", help="build: the oracle reference of static ids "
                               "(octobench/data/oracle/); show: the reference an id uses")
     sub.add_argument("action", choices=["build", "show"])
-    sub.add_argument("--env", nargs="+", required=True, metavar="ID")
+    add_envs(sub, required=True, deprecated=("--env",))
     sub.add_argument("--episodes", type=int, default=100, help="build: episode seeds 0..N-1")
     sub.set_defaults(handler=_oracle)
     sub = commands.add_parser("check", help="re-evaluate shipped baselines (or your --policies) "
@@ -269,14 +275,11 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--reference", default=None, metavar="PATH", help="the reference file "
                      "(default: the committed leaderboards/reference.json, found through the "
                      "package from any directory); required with --policies")
-    sub.add_argument("--policies", nargs="+", metavar="MODULE:FACTORY", help="check these "
-                     "policies instead of the shipped baselines: pin an outside policy's metrics "
-                     "in a reference file of your own")
-    sub.add_argument("--envs", nargs="+", metavar="ID", help="with --policies: the env ids "
-                     "(default: the static benchmark ids the policy supports)")
+    add_policies(sub, note=" to check instead of the shipped baselines: pin an outside policy's "
+                 "metrics in a reference file of your own")
+    add_envs(sub, default="with --policies: the static benchmark ids the policy supports")
     sub.add_argument("--only", nargs="+", metavar="UNIT",
                      help="units whose key env|policy|seed matches (glob or substring)")
-    sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                     help="mutate a ForagingConfig field (arm.FIELD: ArmConfig; "
-                     "nnes.PARAM[i,j]=SHIFT: add SHIFT to an NN-ES weight) for this run")
+    add_set(sub, "mutate a ForagingConfig field for this run (arm.FIELD: ArmConfig; "
+            "nnes.PARAM[i,j]=SHIFT: add SHIFT to an NN-ES weight)")
     sub.set_defaults(handler=_check)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from octobench.cli.common import arm_config, print_result
+from octobench.cli.common import add_seed, add_set, arm_config, print_result
 
 
 def _out(args: argparse.Namespace) -> Path | None:
@@ -16,26 +16,26 @@ def _out(args: argparse.Namespace) -> Path | None:
 def _workspace(args: argparse.Namespace) -> None:
     from octobench.control.rebuild import rebuild_workspace
 
-    print_result(rebuild_workspace(arm_config(args.set), args.seed, _out(args), args.samples,
+    print_result(rebuild_workspace(arm_config(args.set), args.build_seed, _out(args), args.samples,
                                    args.plot), args.json)
 
 
 def _basis(args: argparse.Namespace) -> None:
     from octobench.control.rebuild import rebuild_basis
 
-    print_result(rebuild_basis(arm_config(args.set), args.seed, _out(args)), args.json)
+    print_result(rebuild_basis(arm_config(args.set), args.build_seed, _out(args)), args.json)
 
 
 def _train_nnes(args: argparse.Namespace) -> None:
     from octobench.control.rebuild import retrain_nnes
 
-    print_result(retrain_nnes(arm_config(args.set), args.seed, _out(args), args.steps), args.json)
+    print_result(retrain_nnes(arm_config(args.set), args.build_seed, _out(args), args.steps), args.json)
 
 
 def _eval(args: argparse.Namespace) -> None:
     from octobench.validation.controller import evaluate_nnes
 
-    print_result(evaluate_nnes(arm_config(args.set), n_targets=args.targets, seed=args.seed,
+    print_result(evaluate_nnes(arm_config(args.set), n_targets=args.targets, seed=args.sample_seed,
                                plots=Path(args.plots) if args.plots else None), args.json)
 
 
@@ -52,10 +52,12 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
         ("eval", "evaluate NN-ES against ES and L-BFGS-B"),
     ):
         act = actions.add_parser(name, help=help_text)
-        act.add_argument("--seed", type=int, default=0, help="seed of the build or evaluation")
+        if name == "eval":
+            add_seed(act, "sample", note=" (the evaluation targets)")
+        else:
+            add_seed(act, "build")
         act.add_argument("--json", action="store_true", help="print one JSON object")
-        act.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                         help="override an ArmConfig field (repeatable)")
+        add_set(act, "override an ArmConfig field")
         if name in ("workspace", "basis", "train-nnes"):
             act.add_argument("--out", default=None, help="file to write (default: the shipped one)")
         if name == "workspace":

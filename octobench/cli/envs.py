@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from octobench.cli.common import message, print_result
+from octobench.cli.common import add_env, add_policy, add_seed, message, print_result
 
 
 def _space_summary(space: object) -> dict:
@@ -46,10 +46,23 @@ def _envs(args: argparse.Namespace) -> None:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())
 
 
+def _default_out(args: argparse.Namespace) -> str:
+    """results/render/<name>-<policy>[-train<S>]-episode<S>.gif (a policy's ':' and '/' as '-')."""
+    from octobench.bench.core.outside import resolve
+
+    policy = args.policy.replace(":", "-").replace("/", "-")
+    try:
+        trained = resolve(args.policy).trains and not args.checkpoint
+    except (KeyError, ValueError):
+        trained = False   # render_episode names the error
+    train = f"-train{args.train_seed}" if trained else ""
+    return f"results/render/{args.env.rpartition('/')[2]}-{policy}{train}-episode{args.episode_seed}.gif"
+
+
 def _render(args: argparse.Namespace) -> None:
     from octobench.studies.episode_render import render_episode
 
-    if args.env_id == "reflex-demo":
+    if args.env == "reflex-demo":
         from octobench.validation.reflex_demo import render_reflex_demo
 
         try:
@@ -58,11 +71,12 @@ def _render(args: argparse.Namespace) -> None:
             raise SystemExit(message(exc)) from None
         print_result(result, args.json)
         return
-    out = args.out or f"results/render/{args.env_id.rpartition('/')[2]}-{args.policy}-seed{args.seed}.gif"
+    out = args.out or _default_out(args)
     try:
-        result = render_episode(args.env_id, args.policy, args.seed, Path(out),
-                                max_steps=args.max_steps, fps=args.fps)
-    except (KeyError, ValueError) as exc:
+        result = render_episode(args.env, args.policy, args.episode_seed, Path(out),
+                                max_steps=args.max_steps, fps=args.fps, train_seed=args.train_seed,
+                                checkpoint=Path(args.checkpoint) if args.checkpoint else None)
+    except (KeyError, ValueError, FileNotFoundError) as exc:
         raise SystemExit(message(exc)) from None
     print_result(result, args.json)
 
@@ -72,13 +86,15 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--json", action="store_true", help="print one JSON object")
     sub.set_defaults(handler=_envs)
     sub = commands.add_parser("render", help="render one episode of an env id to a .gif or .mp4")
-    sub.add_argument("env_id", metavar="ID", help="a registered env id (see: octobench envs), or "
-                     "reflex-demo: one arm reaching past an obstacle without and with the reflex")
-    sub.add_argument("--policy", default="random", help="baseline to act: random or greedy "
-                     "(greedy: hierarchical ids only)")
-    sub.add_argument("--seed", type=int, default=0, help="reset seed (and the random policy's)")
+    add_env(sub, note=", or reflex-demo: one arm reaching past an obstacle without and with the "
+            "reflex", positional_alias=True)
+    add_policy(sub, default="random", note=", as eval takes it")
+    add_seed(sub, "train", note=" (a trained --policy's shipped one)", old_seed=False)
+    sub.add_argument("--checkpoint", default=None, help="checkpoint to act from (default: the "
+                     "shipped one; an outside policy's factory is given it)")
+    add_seed(sub, "episode", note=" (also the policy's own seed)")
     sub.add_argument("--out", default=None, help="file to write, .gif or .mp4 (default: "
-                     "results/render/<name>-<policy>-seed<S>.gif)")
+                     "results/render/<name>-<policy>[-train<S>]-episode<S>.gif)")
     sub.add_argument("--max-steps", type=int, default=None, help="stop after N steps")
     sub.add_argument("--fps", type=float, default=4.0, help="frames per second")
     sub.add_argument("--json", action="store_true", help="print one JSON object")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from octobench.cli.common import message, print_result
+from octobench.cli.common import add_env, add_policies, add_policy, add_seed, message, print_result
 
 
 def _replay(args: argparse.Namespace) -> None:
@@ -13,7 +13,7 @@ def _replay(args: argparse.Namespace) -> None:
 
     try:
         result = reflex_replay(episodes=args.episodes, radius_range=tuple(args.radius),
-                               seed=args.seed, out=Path(args.out), policy=args.policy,
+                               seed=args.sample_seed, out=Path(args.out), policy=args.policy,
                                physics_env=args.physics, clear_rest=not args.on_rest)
     except (KeyError, ValueError, FileNotFoundError) as exc:
         raise SystemExit(message(exc)) from None
@@ -45,9 +45,9 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
                      help="cylinder radius range (L0; default 0.025 0.05, the authors' range)")
     sub.add_argument("--episodes", type=int, default=50,
                      help="episodes recorded, seeds 0..N-1 (default 50)")
-    sub.add_argument("--seed", type=int, default=0, help="seed of the obstacle placement")
-    sub.add_argument("--policy", default="ppo-decentral",
-                     help="the baseline whose episodes are replayed (its training seed 0)")
+    add_seed(sub, "sample", note=" (the obstacle placement)")
+    add_policy(sub, default="ppo-decentral", note=" whose episodes are replayed (a trained "
+               "baseline: its training seed 0)")
     sub.add_argument("--physics", default="octobench/forage-4arm-obstacles-reflex-v1",
                      help="the id whose dynamic physics and reflex settings are used (default: "
                           "v1's, the contact-side muscle at its maximum; the v0 id has the "
@@ -62,10 +62,9 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
 
     sub = subs.add_parser("losses", help="where the food goes among obstacles: each unit on the "
                           "same seeds with the obstacles' effects taken away one at a time")
-    sub.add_argument("--env", default="octobench/forage-4arm-obstacles-v1",
-                     help="an obstacle id (default: octobench/forage-4arm-obstacles-v1)")
-    sub.add_argument("--policies", nargs="+", default=["greedy", "ppo-central", "ppo-decentral"],
-                     help="baselines (trained ones: their training seed 0)")
+    add_env(sub, default="octobench/forage-4arm-obstacles-v1", note=" with obstacles")
+    add_policies(sub, default=["greedy", "ppo-central", "ppo-decentral"], note=" (trained ones: their "
+                 "training seed 0)")
     sub.add_argument("--episodes", type=int, default=100, help="episode seeds 0..N-1 (default 100)")
     sub.add_argument("--out", required=True, help="CSV file of the table (written atomically)")
     sub.set_defaults(handler=_losses)

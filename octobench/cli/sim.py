@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from octobench.cli.common import arm_config, print_result
+from octobench.cli.common import add_seed, add_set, arm_config, print_result
 
 
 def _speed(args: argparse.Namespace) -> None:
@@ -29,7 +29,7 @@ def _speed(args: argparse.Namespace) -> None:
 def _validate(args: argparse.Namespace) -> None:
     from octobench.validation.sim_report import validate_sim
 
-    print_result(validate_sim(arm_config(args.set), seed=args.seed), args.json)
+    print_result(validate_sim(arm_config(args.set), seed=args.sample_seed), args.json)
 
 
 def _demo(args: argparse.Namespace) -> None:
@@ -56,10 +56,9 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
         sub.add_argument("target", choices=["sim", "env", "bench"] if name == "speed" else ["sim"],
                          help="what to run it on")
         sub.add_argument("--json", action="store_true", help="print one JSON object")
-        sub.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                         help="override an ArmConfig field (repeatable)")
+        add_set(sub, "override an ArmConfig field")
         if name == "validate":
-            sub.add_argument("--seed", type=int, default=0, help="seed of the random profiles")
+            add_seed(sub, "sample", note=" (the random activation profiles)")
         if name == "demo":
             sub.add_argument("--out", default="results/demo-sim.png", help="PNG to write")
         if name == "speed":

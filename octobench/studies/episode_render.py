@@ -2,10 +2,13 @@
 
 The env renders itself (``render_mode="rgb_array"``, :class:`~octobench.envs.render.Renderer`):
 one frame after ``reset`` and one after every step, so a file holds ``steps + 1`` frames. The
-policy is one of the registered baselines (:mod:`octobench.bench.core.baselines`): ``random`` (its
-generator seeded with ``seed``; for the end-to-end id, ``action_space.sample()`` of each arm,
-seeded by ``reset``) or ``greedy`` (hierarchical ids only). The file is
-written atomically: to a temporary file in the same directory, then renamed.
+policy is any that ``octobench eval`` takes, resolved as it resolves them
+(:func:`~octobench.bench.core.runner.eval_unit`): a registered baseline (a trained one from its
+shipped checkpoint of ``train_seed``, or from ``checkpoint``) or an outside policy's import path
+``module:factory`` (:mod:`octobench.bench.core.outside`). It is built with the episode seed as its
+own seed (the random policy's generator, a PPO actor's sampling); ``random`` on the end-to-end id
+is ``action_space.sample()`` of each arm, seeded by ``reset``. The file is written atomically: to a
+temporary file in the same directory, then renamed.
 """
 
 from __future__ import annotations
@@ -21,43 +24,48 @@ from tqdm import tqdm
 import octobench.envs
 from octobench.animation import SUFFIXES, write_frames
 
-POLICIES = ("random", "greedy")
 FFMPEG_HINT = ("writing .mp4 needs ffmpeg, which matplotlib cannot find on this machine: install "
                "ffmpeg (e.g. apt-get install ffmpeg, conda install ffmpeg) or write a .gif instead")
 
 Policy = Callable[[dict[str, np.ndarray], list[str]], dict[str, object]]
 
 
-def render_episode(env_id: str, policy: str, seed: int, out: Path, max_steps: int | None = None,
-                   fps: int = 4, progress: bool = True) -> dict:
-    """Run one episode of ``env_id`` with ``policy`` from ``reset(seed=seed)`` and write its
-    frames to ``out`` (``.gif``, or ``.mp4`` when ffmpeg is available).
+def render_episode(env_id: str, policy: str, episode_seed: int, out: Path,
+                   max_steps: int | None = None, fps: int = 4, progress: bool = True,
+                   train_seed: int = 0, checkpoint: Path | None = None) -> dict:
+    """Run one episode of ``env_id`` with ``policy`` from ``reset(seed=episode_seed)`` and write
+    its frames to ``out`` (``.gif``, or ``.mp4`` when ffmpeg is available).
 
     Args:
         env_id: a registered id (``octobench envs`` lists them).
-        policy: ``"random"`` or ``"greedy"``.
-        seed: the reset seed (food layout) and the random policy's seed.
+        policy: a registered baseline or ``module:factory`` (module docstring).
+        episode_seed: the reset seed (food layout) and the policy's own seed.
         out: the file to write; its suffix picks the format.
         max_steps: stop after this many steps (default: the episode's end).
         fps: frames per second of the animation.
         progress: show a tqdm bar over the steps.
+        train_seed: a trained baseline's shipped checkpoint (what ``checkpoint`` counts as).
+        checkpoint: the checkpoint to act from instead (an outside policy's factory is given it).
 
     Returns:
-        A summary: ``frames``, ``steps``, ``food_collected``, ``food_total``, ``return`` (team),
-        ``terminated``, ``ms_first_frame`` (building the figure included), ``ms_per_frame`` (mean
-        rendering time of the later frames) and ``path``.
+        A summary: ``episode_seed``, ``train_seed`` (-1: untrained), ``frames``, ``steps``,
+        ``food_collected``, ``food_total``, ``return`` (team), ``terminated``, ``ms_first_frame``
+        (building the figure included), ``ms_per_frame`` (mean rendering time of the later
+        frames) and ``path``.
 
     Raises:
-        ValueError: an unknown policy or suffix, greedy on an end-to-end id, ``.mp4`` without
-            ffmpeg, or an invalid ``seed``/``max_steps``/``fps``.
-        KeyError: ``env_id`` is not registered.
+        ValueError: a policy that does not support ``env_id`` (greedy on an end-to-end id) or an
+            outside policy that fails to load, a bad suffix, ``.mp4`` without ffmpeg, or an
+            invalid ``episode_seed``/``max_steps``/``fps``.
+        KeyError: ``env_id`` or ``policy`` is not registered.
+        FileNotFoundError: a trained baseline without a shipped checkpoint of ``train_seed``.
     """
     out = Path(out)
-    _check_arguments(policy, out, seed, max_steps, fps)
+    _check_arguments(out, episode_seed, max_steps, fps)
     env = octobench.envs.make(env_id, render_mode="rgb_array")
     try:
-        act = _policy(env_id, env, policy, seed)
-        observations, _ = env.reset(seed=seed)
+        act, trained_seed = _policy(env_id, env, policy, episode_seed, train_seed, checkpoint)
+        observations, _ = env.reset(seed=episode_seed)
         limit = env.max_cycles if max_steps is None else min(max_steps, env.max_cycles)
         start = time.perf_counter()
         frames = [env.render()]  # builds the figure
@@ -80,23 +88,22 @@ def render_episode(env_id: str, policy: str, seed: int, out: Path, max_steps: in
     finally:
         env.close()
     write_frames(out, frames, fps)
-    return {"env_id": env_id, "policy": policy, "seed": seed, "frames": len(frames), "steps": steps,
+    return {"env_id": env_id, "policy": policy, "episode_seed": episode_seed,
+            "train_seed": trained_seed, "frames": len(frames), "steps": steps,
             "food_collected": int(food), "food_total": total, "return": float(team_return),
             "terminated": bool(terminated), "ms_first_frame": 1e3 * first_s,
             "ms_per_frame": 1e3 * render_s / steps if steps else float("nan"), "path": str(out)}
 
 
-def _check_arguments(policy: str, out: Path, seed: int, max_steps: int | None, fps: int) -> None:
+def _check_arguments(out: Path, seed: int, max_steps: int | None, fps: int) -> None:
     """Fail before the episode runs."""
-    if policy not in POLICIES:
-        raise ValueError(f"policy = {policy!r} is unknown: expected one of {POLICIES}")
     if out.suffix.lower() not in SUFFIXES:
         raise ValueError(f"output file {str(out)!r} has suffix {out.suffix!r}: expected one of "
                          f"{SUFFIXES}")
     if out.suffix.lower() == ".mp4" and not _ffmpeg_available():
         raise ValueError(FFMPEG_HINT)
     if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
-        raise ValueError(f"seed = {seed!r} is invalid: expected an integer >= 0")
+        raise ValueError(f"episode_seed = {seed!r} is invalid: expected an integer >= 0")
     if max_steps is not None and not (isinstance(max_steps, int) and max_steps >= 0):
         raise ValueError(f"max_steps = {max_steps!r} is invalid: expected None or an integer >= 0")
     if not (isinstance(fps, (int, float)) and 0 < fps <= 100):
@@ -109,19 +116,28 @@ def _ffmpeg_available() -> bool:
     return bool(FFMpegWriter.isAvailable())
 
 
-def _policy(env_id: str, env: octobench.envs.OctopusParallelEnv, name: str, seed: int) -> Policy:
-    """``(observations, agents) -> actions`` of the named baseline for ``env``."""
-    from octobench.bench.core.baselines import act_on_dict, baseline
+def _policy(env_id: str, env: octobench.envs.OctopusParallelEnv, name: str, episode_seed: int,
+            train_seed: int, checkpoint: Path | None) -> tuple[Policy, int]:
+    """``(observations, agents) -> actions`` of the policy ``name`` for ``env``, resolved as
+    ``octobench eval`` resolves it, and the training seed it acts from (-1: untrained)."""
+    from octobench.bench.core.outside import resolve
+    from octobench.bench.core.runner import eval_unit
     from octobench.envs import EnvInfo
 
-    agent = env.possible_agents[0]
-    discrete = isinstance(env.action_space(agent), spaces.Discrete)
-    if not discrete:
+    space = env.action_space(env.possible_agents[0])
+    if not isinstance(space, spaces.Discrete) and name in ("random", "greedy"):
         if name == "greedy":
-            shape = env.action_space(agent).shape
             raise ValueError(f"policy 'greedy' is not defined for {env_id!r}: its actions are "
-                             f"Box{shape} muscle-activation coefficients (end-to-end control), "
+                             f"Box{space.shape} muscle-activation coefficients (end-to-end control), "
                              f"not reach all / crawl; use policy 'random'")
-        return lambda obs, agents: {a: env.action_space(a).sample() for a in agents}
-    policy = baseline(name).build(EnvInfo.of(env_id), None, int(seed))   # greedy or random
-    return lambda obs, agents: act_on_dict(policy, obs, agents)
+        return (lambda obs, agents: {a: env.action_space(a).sample() for a in agents}), -1
+    unit = eval_unit(name, env_id, checkpoint, train_seed)
+    policy = resolve(name).build(EnvInfo.of(env_id), unit.checkpoint, int(episode_seed))
+
+    def act(observations: dict[str, np.ndarray], agents: list[str]) -> dict[str, object]:
+        actions = np.asarray(policy.act(np.stack([observations[a] for a in agents])[None]))[0]
+        if isinstance(space, spaces.Discrete):
+            return {a: int(actions[i]) for i, a in enumerate(agents)}
+        return {a: actions[i].astype(space.dtype) for i, a in enumerate(agents)}
+
+    return act, unit.train_seed

@@ -1,22 +1,15 @@
-"""Rendering: the env's frames (`octobench.envs.render`), `render_episode` and the CLI commands
-`octobench envs` and `octobench render`."""
-
-import json
+"""Rendering: the env's frames (`octobench.envs.render`) and `render_episode` (the commands
+`octobench envs` and `octobench render`: tests/cli/test_render.py)."""
 
 import numpy as np
 import pytest
 from PIL import Image
 
 import octobench
-from octobench import cli
-from octobench.envs import REGISTRY
 from octobench.envs.render import Renderer
 from octobench.studies import episode_render as render_command
 from octobench.studies.episode_render import render_episode
 
-REGISTERED = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-4arm-v0",
-              "octobench/forage-1arm-dynamic-v0", "octobench/forage-2arm-dynamic-v0",
-              "octobench/forage-4arm-dynamic-v0", "octobench/forage-1arm-e2e-v0")
 FRAME_SHAPE = (320, 800, 3)  # 10 x 4 in at 80 dpi
 
 
@@ -81,8 +74,8 @@ def test_human_mode_runs_headless(monkeypatch):
 
 def test_render_episode_writes_a_gif_with_one_frame_per_step(tmp_path):
     out = tmp_path / "sub" / "episode.gif"
-    summary = render_episode("octobench/forage-4arm-v0", "greedy", seed=0, out=out, max_steps=3,
-                             progress=False)
+    summary = render_episode("octobench/forage-4arm-v0", "greedy", episode_seed=0, out=out,
+                             max_steps=3, progress=False)
     assert summary["steps"] == 3 and summary["frames"] == 4 and summary["path"] == str(out)
     assert 0 <= summary["food_collected"] <= summary["food_total"] == 40
     with Image.open(out) as gif:
@@ -92,11 +85,11 @@ def test_render_episode_writes_a_gif_with_one_frame_per_step(tmp_path):
 
 
 def test_render_episode_random_on_the_end_to_end_id(tmp_path):
-    summary = render_episode("octobench/forage-1arm-e2e-v0", "random", seed=1,
+    summary = render_episode("octobench/forage-1arm-e2e-v0", "random", episode_seed=1,
                              out=tmp_path / "e2e.gif", max_steps=2, progress=False)
     assert summary["frames"] == 3
     with pytest.raises(ValueError, match=r"'greedy' is not defined .* use policy 'random'"):
-        render_episode("octobench/forage-1arm-e2e-v0", "greedy", seed=1, out=tmp_path / "g.gif",
+        render_episode("octobench/forage-1arm-e2e-v0", "greedy", episode_seed=1, out=tmp_path / "g.gif",
                        progress=False)
 
 
@@ -107,31 +100,11 @@ def test_mp4_without_ffmpeg_names_ffmpeg_and_suggests_gif(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize(("policy", "name", "match"), [
-    ("sarsa", "a.gif", r"policy = 'sarsa' is unknown: expected one of \('random', 'greedy'\)"),
-    ("random", "a.png", r"suffix '.png': expected one of \('.gif', '.mp4'\)"),
+@pytest.mark.parametrize(("policy", "name", "error", "match"), [
+    ("sarsa", "a.gif", KeyError, r"sarsa"),
+    ("random", "a.png", ValueError, r"suffix '.png': expected one of \('.gif', '.mp4'\)"),
 ])
-def test_bad_policy_or_suffix_raises(tmp_path, policy, name, match):
-    with pytest.raises(ValueError, match=match):
+def test_bad_policy_or_suffix_raises(tmp_path, policy, name, error, match):
+    with pytest.raises(error, match=match):
         render_episode("octobench/forage-1arm-v0", policy, 0, tmp_path / name)
-
-
-def test_envs_json_lists_every_registered_id(capsys):
-    cli.main(["envs", "--json"])
-    result = json.loads(capsys.readouterr().out)
-    assert set(result) == set(REGISTRY) and set(REGISTERED) <= set(result)
-    four = result["octobench/forage-4arm-v0"]
-    assert (four["agents"], four["physics"], four["control"]) == (4, "static", "hierarchical")
-    assert four["action_space"] == {"type": "Discrete", "n": 2, "text": "Discrete(2)"}
-    assert four["state_space"]["shape"] == [4 * four["observation_space"]["shape"][0]]
-    assert result["octobench/forage-1arm-e2e-v0"]["action_space"]["shape"] == [34]
-
-
-def test_render_command_prints_the_summary(tmp_path, capsys):
-    out = tmp_path / "one.gif"
-    cli.main(["render", "octobench/forage-2arm-v0", "--policy", "random", "--seed", "2",
-              "--max-steps", "1", "--out", str(out), "--json"])
-    result = json.loads(capsys.readouterr().out)
-    assert result["frames"] == 2 and out.exists()
-    with pytest.raises(SystemExit, match="is not registered"):
-        cli.main(["render", "octobench/nope-v0", "--out", str(out)])
+    assert not list(tmp_path.iterdir())

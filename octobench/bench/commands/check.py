@@ -8,7 +8,6 @@ difference is a change of the result. ``--update`` rewrites the references.
 
 from __future__ import annotations
 
-import ast
 import copy
 import dataclasses
 import fnmatch
@@ -22,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from octobench.assignments import parse_assignments
 from octobench.bench.core.metrics import METRICS, OBSTACLE_METRIC_NAMES
 from octobench.bench.core.results import committed_results, read_manifest
 from octobench.bench.core.runner import BenchConfig, Unit, default_envs, evaluate_detailed, units
@@ -178,17 +178,9 @@ def shifted_controller(shifts: Mapping[str, Any]):
 
 def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
     """CLI ``FIELD=VALUE`` pairs (``arm.FIELD`` for ArmConfig fields, ``nnes.PARAM[i,j]=SHIFT``
-    for an NN-ES weight); values are Python literals."""
-    out = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        if not sep or not name:
-            raise ValueError(f"--set {item!r} is invalid: expected FIELD=VALUE")
-        try:
-            out[name] = ast.literal_eval(text)
-        except (ValueError, SyntaxError):
-            out[name] = text
-    return out
+    for an NN-ES weight), each value read as every ``--set`` value is
+    (:func:`octobench.assignments.parse_value`)."""
+    return parse_assignments(items)
 
 
 def _nanmean(values: np.ndarray) -> float:

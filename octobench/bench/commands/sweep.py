@@ -37,6 +37,7 @@ from tqdm import tqdm
 
 import octobench.envs
 from octobench import numeric_mode
+from octobench.assignments import parse_value, split_assignment, split_values
 from octobench.bench.commands import run, summary, train
 from octobench.bench.core.baselines import baseline, env_name
 from octobench.bench.core.executors import Executor, LocalExecutor
@@ -61,38 +62,16 @@ def parse_seeds(items: list[str]) -> tuple[int, ...]:
     return tuple(dict.fromkeys(seeds))
 
 
-def _split_values(text: str) -> list[str]:
-    """``1,[64,64],x`` -> ["1", "[64,64]", "x"]: commas outside brackets separate values."""
-    values, depth, current = [], 0, ""
-    for char in text:
-        depth += {"[": 1, "]": -1}.get(char, 0)
-        if char == "," and depth == 0:
-            values.append(current)
-            current = ""
-        else:
-            current += char
-    return [*values, current]
-
-
-def _value(text: str) -> object:
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
 def parse_grid(items: list[str]) -> dict[str, list]:
-    """``--set FIELD=V1,V2`` items -> {field: [values]}; a value is JSON if it parses (numbers,
-    true/false, [64,64]), else a string."""
+    """``--set FIELD=V1,V2`` items -> {field: [values]}; each value is read as every ``--set``
+    value is (:func:`octobench.assignments.parse_value`: JSON, else a Python literal, else a
+    string)."""
     grid: dict[str, list] = {}
     for item in items:
-        name, sep, text = item.partition("=")
-        if not sep or not name.strip() or not text.strip():
-            raise ValueError(f"--set {item!r} is invalid: expected FIELD=VALUE[,VALUE...]")
-        if name.strip() in grid:
-            raise ValueError(f"--set {name.strip()} is given twice; list its values once: "
-                             f"{name.strip()}=V1,V2")
-        grid[name.strip()] = [_value(v.strip()) for v in _split_values(text)]
+        name, text = split_assignment(item, "FIELD=VALUE[,VALUE...]")
+        if name in grid:
+            raise ValueError(f"--set {name} is given twice; list its values once: {name}=V1,V2")
+        grid[name] = [parse_value(v) for v in split_values(text)]
     return grid
 
 

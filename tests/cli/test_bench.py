@@ -109,27 +109,28 @@ def test_bench_bad_arguments_exit_with_a_message(args, match):
 
 
 @pytest.mark.parametrize("args", [["--envs", E2E, "--policies", "greedy"],
-                                  ["--envs", ONE, "--policies", "ppo-central", "--seeds", "99"]])
+                                  ["--envs", ONE, "--policies", "ppo-central", "--train-seeds", "99"]])
 def test_bench_with_nothing_to_evaluate_says_so(args, capsys):
     cli.main(["bench", *args, "--episodes", "2", "--run-id", "empty"])
     assert "nothing to evaluate" in capsys.readouterr().out
 
 
 def test_eval_prints_a_table(capsys):
-    cli.main(["eval", "greedy", ONE, "--episodes", "2"])
+    cli.main(["eval", "--policy", "greedy", "--env", ONE, "--episodes", "2"])
     out = capsys.readouterr().out
     assert f"## {ONE}" in out and "| greedy" in out
 
 
 def test_eval_of_a_missing_checkpoint_exits_naming_the_file(tmp_path):
     with pytest.raises(SystemExit) as err:
-        cli.main(["eval", "ppo-central", ONE, "--episodes", "1", "--checkpoint", str(tmp_path / "no.pt")])
+        cli.main(["eval", "--policy", "ppo-central", "--env", ONE, "--episodes", "1", "--checkpoint",
+                  str(tmp_path / "no.pt")])
     assert "no.pt" in str(err.value.code)
 
 
 def test_eval_of_an_incompatible_pair_exits_naming_the_pair():
     with pytest.raises(SystemExit) as err:
-        cli.main(["eval", "greedy", E2E, "--episodes", "2"])
+        cli.main(["eval", "--policy", "greedy", "--env", E2E, "--episodes", "2"])
     message = str(err.value.code)
     assert "greedy" in message and E2E in message
 
@@ -181,7 +182,7 @@ def fake_trained(monkeypatch, tmp_path):
 
 
 def test_train_serves_any_trainable_baseline_and_ships_it(fake_trained, tmp_path, capsys):
-    cli.main(["train", "fake", ONE, "--seed", "3", "--ship"])
+    cli.main(["train", "--policy", "fake", "--env", ONE, "--train-seed", "3", "--ship"])
     out = capsys.readouterr().out
     run = tmp_path / "results" / "train" / "fake" / "forage-1arm-v0" / "seed_3"
     shipped = fake_trained / "fake" / "forage-1arm-v0" / "seed_3.pt"
@@ -196,15 +197,17 @@ def test_train_serves_any_trainable_baseline_and_ships_it(fake_trained, tmp_path
     assert (run / "curves.csv").is_file()
 
 
-@pytest.mark.parametrize(("args", "match"), [(["greedy", ONE], "greedy does not train"),
-                                             (["e2e", ONE], f"e2e does not train on {ONE}")])
+@pytest.mark.parametrize(("args", "match"), [
+    (["--policy", "greedy", "--env", ONE], "greedy does not train"),
+    (["--policy", "e2e", "--env", ONE], f"e2e does not train on {ONE}")])
 def test_train_of_what_cannot_train_exits_naming_it(args, match):
     with pytest.raises(SystemExit, match=match):
         cli.main(["train", *args, "--iterations", "1"])
 
 
 def test_train_of_ppo_writes_the_command_that_rebuilds_it(tmp_path, capsys):
-    cli.main(["train", "e2e", E2E, "--seed", "1", "--iterations", "1", "--out", str(tmp_path / "e2e")])
+    cli.main(["train", "--policy", "e2e", "--env", E2E, "--train-seed", "1", "--iterations", "1", "--out",
+              str(tmp_path / "e2e")])
     info = json.loads((tmp_path / "e2e" / "train.json").read_text())
     assert info["command"] == f"octobench train e2e {E2E} --seed 1 --iterations 1 --ship"
     assert info["config"]["policy"] == "e2e" and info["env_steps"] == 64 * 32
@@ -216,7 +219,7 @@ def test_train_of_ppo_writes_the_command_that_rebuilds_it(tmp_path, capsys):
 @pytest.mark.parametrize("run_id", ["../x", "/tmp/x", "a/b", "..", ".hidden", "a..b", ""])
 @pytest.mark.parametrize("command", [
     ["bench", "--envs", ONE, "--policies", "greedy", "--episodes", "1"],
-    ["eval", "greedy", ONE, "--episodes", "1"],
+    ["eval", "--policy", "greedy", "--env", ONE, "--episodes", "1"],
     ["sweep", "--policies", "ppo-central", "--envs", ONE, "--iterations", "1"],
 ])
 def test_a_run_id_with_a_path_in_it_is_refused_before_anything_is_written(command, run_id, tmp_path,

@@ -73,8 +73,9 @@ def test_a_redirected_log_gets_no_progress_bar(tmp_path):
     import sys
     from pathlib import Path
 
-    done = subprocess.run([str(Path(sys.executable).parent / "octobench"), "eval", "random",
-                           "octobench/forage-1arm-v0", "--episodes", "2", "--run-id", "quiet",
-                           "--results", str(tmp_path)], capture_output=True, text=True, cwd=tmp_path)
+    done = subprocess.run([str(Path(sys.executable).parent / "octobench"), "eval", "--policy",
+                           "random", "--env", "octobench/forage-1arm-v0", "--episodes", "2",
+                           "--run-id", "quiet", "--results", str(tmp_path)],
+                          capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "unit/s" not in done.stderr and "it/s" not in done.stderr and "%|" not in done.stderr

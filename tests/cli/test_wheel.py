@@ -21,7 +21,7 @@ import pytest
 
 pytestmark = pytest.mark.slow
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 UNITS = ["octobench/forage-1arm-v0|greedy|-1", "octobench/forage-2arm-v0|q-policy|-1"]
 POLICY = """import numpy as np
@@ -98,8 +98,8 @@ def test_the_wheel_holds_the_committed_files_as_files(wheel_env):
 def test_compare_and_check_print_the_same_from_a_wheel_as_from_the_checkout(wheel_env):
     bin_dir, env, work = wheel_env
     (work / "my_policy.py").write_text(POLICY)
-    made = _run([str(bin_dir / "octobench"), "eval", "my_policy:make_policy",
-                 "octobench/forage-1arm-v0", "--episodes", "3", "--run-id", "mine"], work, env)
+    made = _run([str(bin_dir / "octobench"), "eval", "--policy", "my_policy:make_policy",
+                 "--env", "octobench/forage-1arm-v0", "--episodes", "3", "--run-id", "mine"], work, env)
     assert made.returncode == 0, made.stdout + made.stderr
     assert (work / "results" / "mine" / "manifest.json").is_file()    # ./results of the cwd
 
