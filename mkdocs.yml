@@ -44,6 +44,7 @@ nav:
   - Baselines and results: results.md
   - Performance: performance.md
   - Run on a cluster: cluster.md
+  - The command line: cli.md
   - Development: development.md
   - Package layout: layout.md
   - Lab notes: experiments.md

@@ -170,7 +170,7 @@ def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
 def train_baseline(policy: str, *, env_id: str, seed: int, iterations: int | None, out_dir: Path,
                    progress: bool = True, overrides: Mapping[str, object] | None = None
                    ) -> BaselineTrainResult:
-    """``octobench train POLICY ID`` (the registry's ``train``): :meth:`PPOConfig.for_env` with
+    """``octobench train --policy NAME --env ID`` (the registry's ``train``): :meth:`PPOConfig.for_env` with
     ``iterations`` (None: :attr:`PPOConfig.iterations`) and ``overrides`` (PPOConfig fields,
     ``--set``; lists become tuples), trained into ``out_dir``."""
     iterations = iterations or PPOConfig.iterations

@@ -168,13 +168,13 @@ def test_import_of_octobench_stays_free_of_torch():
 # ---- the CLI, a run directory and the leaderboard comparison --------------------------------------
 
 def test_eval_of_an_outside_policy_prints_its_table(capsys):
-    cli.main(["eval", f"{HERE}:make_policy", ONE, "--episodes", "3"])
+    cli.main(["eval", "--policy", f"{HERE}:make_policy", "--env", ONE, "--episodes", "3"])
     out = capsys.readouterr().out
     assert f"## {ONE}" in out and f"| {HERE}:make_policy" in out
 
 
 def test_eval_into_a_run_and_compare_with_the_leaderboard(tmp_path, capsys):
-    cli.main(["eval", f"{HERE}:make_policy", ONE, "--episodes", "4", "--run-id", "mine"])
+    cli.main(["eval", "--policy", f"{HERE}:make_policy", "--env", ONE, "--episodes", "4", "--run-id", "mine"])
     capsys.readouterr()
     stored = EpisodeStore(tmp_path / "results" / "mine").frame()
     assert set(stored["policy"]) == {f"{HERE}:make_policy"}
@@ -215,7 +215,7 @@ def test_bench_runs_outside_policies_beside_baselines(tmp_path, capsys):
 
 def test_a_checkpoint_goes_to_the_factory(tmp_path, capsys):
     (tmp_path / "threshold.txt").write_text("0.3")
-    cli.main(["eval", f"{HERE}:make_policy", ONE, "--episodes", "2", "--checkpoint",
+    cli.main(["eval", "--policy", f"{HERE}:make_policy", "--env", ONE, "--episodes", "2", "--checkpoint",
               str(tmp_path / "threshold.txt"), "--run-id", "ckpt"])
     records = EpisodeStore(tmp_path / "results" / "ckpt").records()
     assert {r["train_seed"] for r in records} == {0}
@@ -232,7 +232,7 @@ def test_a_module_in_the_working_directory_is_found(tmp_path, capsys):
     (tmp_path / "my_policy_module.py").write_text(
         "import numpy as np\n\nclass P:\n    def act(self, obs):\n"
         "        return np.ones(obs.shape[:2], dtype=np.int64)\n")
-    cli.main(["eval", "my_policy_module:P", ONE, "--episodes", "2"])
+    cli.main(["eval", "--policy", "my_policy_module:P", "--env", ONE, "--episodes", "2"])
     assert "| my_policy_module:P" in capsys.readouterr().out
 
 
@@ -253,7 +253,7 @@ def test_a_module_in_the_working_directory_is_found(tmp_path, capsys):
 ])
 def test_bad_outside_policies_exit_naming_what_was_given_and_what_is_allowed(policy, match):
     with pytest.raises(SystemExit) as err:
-        cli.main(["eval", policy, ONE, "--episodes", "3"])
+        cli.main(["eval", "--policy", policy, "--env", ONE, "--episodes", "3"])
     message = str(err.value.code)
     assert policy.partition(":")[0] in message or "policy" in message
     import re
@@ -288,13 +288,13 @@ def test_the_protocol_check_runs_only_where_supports_says():
 
 def test_eval_resume_needs_a_run_id():
     with pytest.raises(SystemExit, match="--run-id"):
-        cli.main(["eval", f"{HERE}:make_policy", ONE, "--episodes", "1", "--resume"])
+        cli.main(["eval", "--policy", f"{HERE}:make_policy", "--env", ONE, "--episodes", "1", "--resume"])
 
 
 def test_a_factory_that_takes_no_checkpoint_is_told_so(tmp_path):
     (tmp_path / "c.pt").write_bytes(b"")
     with pytest.raises(SystemExit, match="called with the checkpoint path"):
-        cli.main(["eval", f"{HERE}:NearFood", ONE, "--episodes", "1", "--checkpoint",
+        cli.main(["eval", "--policy", f"{HERE}:NearFood", "--env", ONE, "--episodes", "1", "--checkpoint",
                   str(tmp_path / "c.pt")])
 
 

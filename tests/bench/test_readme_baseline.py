@@ -61,7 +61,7 @@ def test_the_example_baseline_registers_and_is_evaluated_by_name(team_greedy, ca
     greedy = octobench.evaluate("greedy", ONE, episodes=4)
     keep = ~df["metric"].eq("wall_time_s")
     np.testing.assert_array_equal(df.loc[keep, "value"], greedy.loc[keep, "value"])
-    cli.main(["eval", "team-greedy", FOUR, "--episodes", "2"])
+    cli.main(["eval", "--policy", "team-greedy", "--env", FOUR, "--episodes", "2"])
     assert "| team-greedy" in capsys.readouterr().out
     cli.main(["bench", "--envs", ONE, E2E, "--policies", "team-greedy", "--episodes", "2",
               "--run-id", "example"])

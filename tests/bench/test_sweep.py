@@ -82,7 +82,7 @@ def test_arguments_are_checked():
         "actor_hidden": [[64, 64], [32, 32]], "learning_rate": [0.001]}
     with pytest.raises(ValueError, match="`octobench train` takes one per setting"):
         parse_settings(["learning_rate=0.1,0.2"])
-    with pytest.raises(ValueError, match="--seeds '3-1' is invalid"):
+    with pytest.raises(ValueError, match="--train-seeds '3-1' is invalid"):
         parse_seeds(["3-1"])
     with pytest.raises(ValueError, match="expected FIELD=VALUE"):
         parse_grid(["learning_rate"])

@@ -133,7 +133,7 @@ def test_cli_eval_prints_the_evaluation_as_json(quick_controller, monkeypatch, c
                     es_caps=(10, 100), dynamic_duration_s=0.2)
 
     monkeypatch.setattr(evaluate, "evaluate_nnes", small)
-    cli.main(["control", "eval", "--json", "--targets", "2", "--seed", "1"])
+    cli.main(["control", "eval", "--json", "--targets", "2", "--sample-seed", "1"])
     result = json.loads(capsys.readouterr().out)
     assert result["n_targets"] == 2 and result["seed"] == 1 and "plots" not in result
     assert 0 < result["mean_similarity_D"] <= 1

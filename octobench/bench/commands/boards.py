@@ -58,8 +58,8 @@ def leaderboard_compare(run_id: str, root: Path = RESULTS, directory: Path | Non
     outside = sorted(set(df["policy"]) - set(registered()))
     if not outside:
         return (f"run {run_id} holds no outside policy (its policies: {sorted(set(df['policy']))}, "
-                f"all registered baselines); put one in with `octobench eval module:factory ID "
-                f"--run-id {run_id}` or `octobench bench --policies module:factory --run-id ...`")
+                f"all registered baselines); put one in with `octobench eval --policy module:factory "
+                f"--env ID --run-id {run_id}` or `octobench bench --policies module:factory --run-id ...`")
     rows = leaderboard_rows(add_normalised(df[df["policy"].isin(outside)]), read_manifest(run_dir))
     return compare_rows(rows, directory, run_id, wide=wide)
 

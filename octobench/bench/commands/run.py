@@ -9,8 +9,8 @@ directory and for an editable install or a wheel
 
 Outside policies (``module:factory``) get into a run directory through the runner's resumable
 store like the baselines: ``octobench bench --policies module:factory ... --run-id RUN``, or
-``octobench eval module:factory ID --run-id RUN`` (the same as ``bench --envs ID --policies
-module:factory``); ``leaderboard compare RUN`` then sets their rows beside the committed ones.
+``octobench eval --policy module:factory --env ID --run-id RUN`` (the same as ``bench --envs ID
+--policies module:factory``); ``leaderboard compare RUN`` then sets their rows beside the committed ones.
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def report(run_id: str, run_dir: Path, df: pd.DataFrame, manifest: dict, skipped
 def eval_policy(policy: str, env_id: str, checkpoint: str | None, episodes: int, seed: int,
                 run_id: str | None = None, resume: bool = False, root: Path = RESULTS) -> str:
     """One policy (a registered baseline or ``module:factory``) on one env id; with ``run_id``
-    its records go into ``root/run_id`` as ``bench --envs ID --policies POLICY`` would put them."""
+    its records go into ``root/run_id`` as ``bench --envs ID --policies NAME`` would put them."""
     if resume and run_id is None:
         raise ValueError("eval --resume continues a run: give its --run-id")
     if run_id is not None:

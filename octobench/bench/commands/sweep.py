@@ -57,7 +57,7 @@ def parse_seeds(items: list[str]) -> tuple[int, ...]:
     for item in items:
         match = re.fullmatch(r"(\d+)(?:-(\d+))?", str(item).strip())
         if not match or (match[2] is not None and int(match[2]) < int(match[1])):
-            raise ValueError(f"--seeds {item!r} is invalid: expected a seed (3) or a range (0-4)")
+            raise ValueError(f"--train-seeds {item!r} is invalid: expected a seed (3) or a range (0-4)")
         seeds += range(int(match[1]), int(match[2] or match[1]) + 1)
     return tuple(dict.fromkeys(seeds))
 

@@ -16,7 +16,7 @@ Outside policies may instead take PettingZoo's per-agent dict, ``act({agent: obs
 :class:`~octobench.envs.EnvInfo` (which env ids it can act in), a builder ``(info, checkpoint,
 seed) -> policy``, and for a trained baseline the root of its checkpoints (one per training seed,
 laid out as :meth:`BaselineSpec.checkpoint_path` says) and optionally ``train`` (what
-``octobench train NAME ID`` runs).
+``octobench train --policy NAME --env ID`` runs).
 
 **The registry** is filled on first consultation from the entry point group
 ``octobench.baselines`` (:data:`ENTRY_POINT_GROUP`): each entry point names a callable without

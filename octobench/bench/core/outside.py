@@ -1,7 +1,7 @@
 """Outside policies on the baseline protocol: ``module:factory`` import paths and policy objects
 (README "Put your algorithm on the board").
 
-``octobench eval module:factory ID [--checkpoint FILE]`` imports ``module`` (from ``sys.path``,
+``octobench eval --policy module:factory --env ID [--checkpoint FILE]`` imports ``module`` (from ``sys.path``,
 then the working directory: a module beside you is found without installing it), takes its
 attribute ``factory`` (dotted names reach into classes) and calls it with the checkpoint path, or
 with no argument when none is given; what it returns must have ``act``. A ``supports(info: EnvInfo) ->

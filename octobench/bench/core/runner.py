@@ -173,7 +173,7 @@ def evaluate_detailed(unit: Unit, episode_seeds: list[int], batch_size: int = 10
 
 
 def eval_unit(policy: str, env_id: str, checkpoint: str | Path | None = None, seed: int = 0) -> Unit:
-    """The unit ``octobench eval POLICY ID`` evaluates: an untrained policy with train seed -1; a
+    """The unit ``octobench eval --policy NAME --env ID`` evaluates: an untrained policy with train seed -1; a
     trained baseline from ``checkpoint``, else from its shipped checkpoint of training seed
     ``seed``; an outside policy given a ``checkpoint`` counts as training seed ``seed``."""
     spec = resolve(policy)

@@ -56,7 +56,7 @@ def _table(path: Path) -> pd.DataFrame:
     missing = [c for c in REFERENCE_COLUMNS if c not in frame.columns]
     if missing:
         raise ValueError(f"{path}: the oracle reference lacks columns {missing}; rebuild it with "
-                         "`octobench oracle build --env ID`")
+                         "`octobench oracle build --envs ID`")
     return frame
 
 
