@@ -13,10 +13,10 @@
                                         one episode of any policy rendered to an animation
                                         (.mp4 needs ffmpeg)
     octobench speed env [--json]        env throughput: batched, PettingZoo, dynamic reach/episode
-    octobench bench [--envs ...] [--policies ...] [--episodes N] [--train-seeds ...] [--resume]
+    octobench bench [--envs ...] [--policies ...] [--episodes N] [--train-seeds S ...] [--resume]
                     [--executor local|ray [--address auto|HOST:PORT] [--num-cpus N]]
                                         the benchmark: tables, plots and results/<run id>/
-    octobench sweep --policies ... --envs ... [--train-seeds 0-4] [--set FIELD=V1,V2 ...] [--ship]
+    octobench sweep --policies ... --envs ... [--train-seeds 0-4] [--set FIELD=V1,V2] [--ship]
                                         train every combination and evaluate each checkpoint
                                         (the executor flags of bench): one run in results/
     octobench speed bench [--json]      the default benchmark locally and on a 2-CPU Ray cluster
@@ -36,7 +36,7 @@
                                         the oracle food bounds of an id (docs/protocol.md 8.1)
     octobench reflex losses --env ID --out CSV
                                         the food lost to each obstacle effect, one at a time
-    octobench check [--update] [--only UNIT ...] [--set FIELD=VALUE ...]
+    octobench check [--update] [--only UNIT ...] [--set FIELD=VALUE]
                     [--policies module:factory ... --reference PATH [--envs ID ...]]
                                         CI regression of metrics, exact: against the committed
                                         leaderboards/reference.json, or your policies' own file
@@ -46,10 +46,11 @@ is a name. The committed leaderboards and references are found through the packa
 
 Progress bars are drawn only on a terminal (a redirected log gets none).
 
-Arm parameters are overridden with ``--set FIELD=VALUE`` (fields of ``ArmConfig``), e.g.
-``octobench demo sim --set damping_rate=5 --set drag=true``. One flag per meaning, the same in
-every command (docs/cli.md): --env ID / --envs ID ..., --policy NAME / --policies NAME ...,
---train-seed, --episode-seed, --build-seed, --sample-seed, --set FIELD=VALUE.
+One flag per meaning, the same in every command (docs/cli.md): --env ID / --envs ID ...,
+--policy NAME / --policies NAME ..., --train-seed, --episode-seed, --build-seed, --sample-seed, and
+--set FIELD=VALUE (repeatable; VALUE is JSON, else a Python literal, else a string). Arm
+parameters are overridden with ``--set`` (fields of ``ArmConfig``), e.g.
+``octobench demo sim --set damping_rate=5 --set drag=true``.
 
 One module per command group (``sim``, ``control``, ``envs``, ``bench``, ``reflex``), each turning its
 arguments into typed calls of the layers below (no ``argparse.Namespace`` below the CLI).

@@ -85,7 +85,8 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("envs", help="list the registered env ids with their spaces")
     sub.add_argument("--json", action="store_true", help="print one JSON object")
     sub.set_defaults(handler=_envs)
-    sub = commands.add_parser("render", help="render one episode of an env id to a .gif or .mp4")
+    sub = commands.add_parser("render", help="render one episode of any policy on an env id to a "
+                              ".gif or .mp4")
     add_env(sub, note=", or reflex-demo: one arm reaching past an obstacle without and with the "
             "reflex", positional_alias=True)
     add_policy(sub, default="random", note=", as eval takes it")

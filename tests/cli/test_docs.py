@@ -1,6 +1,6 @@
-"""The docs and the parser agree: every ``octobench ...`` command line of README.md and docs/*.md
-parses with the real parser (``parse_args``, nothing is run), and every command is on the CLI
-reference page, docs/cli.md."""
+"""The docs, the help and the parser agree: every ``octobench ...`` command line of README.md,
+docs/*.md and the top-level help (``octobench --help``) parses with the real parser
+(``parse_args``, nothing is run), and every command is on the CLI reference page, docs/cli.md."""
 
 from __future__ import annotations
 
@@ -45,26 +45,43 @@ def _blocks(page: Path) -> list[str]:
     return lines
 
 
+def _argv(synopsis: str) -> list[str] | None:
+    """A synopsis (``octobench render --env ID [--policy NAME]``) as argv: ``[optional]`` parts
+    kept, ``a|b`` as its first choice, placeholders as values (``...`` after a number dropped,
+    else a value); None for a command's bare name."""
+    words: list[str] = []
+    for word in synopsis.replace("[", " ").replace("]", " ").split()[1:]:
+        if not (word == "..." and words and words[-1] in PLACEHOLDERS.values()):  # "S ...": S
+            words.append(PLACEHOLDERS.get(word, word.split("|")[0]))
+    return None if tuple(words) in COMMANDS else words
+
+
 def _spans(page: Path) -> list[str]:
-    """The ``octobench`` code spans of a page's prose that give more than a command's name, as
-    argv: ``[optional]`` parts kept, ``a|b`` as its first choice, ``...`` dropped."""
-    prose = FENCE.sub("", page.read_text())
-    out = []
-    for span in SPAN.findall(prose):
-        words = [w.split("|")[0] for w in span.replace("[", " ").replace("]", " ").split()
-                 if w != "..."]
-        words = [PLACEHOLDERS.get(w, w) for w in words[1:]]
-        if not any(tuple(words) == command for command in COMMANDS):
-            out.append(shlex.join(["octobench", *words]))
-    return out
+    """The ``octobench`` code spans of a page's prose that give more than a command's name."""
+    argvs = (_argv(span) for span in SPAN.findall(FENCE.sub("", page.read_text())))
+    return [shlex.join(["octobench", *argv]) for argv in argvs if argv is not None]
+
+
+def _help_lines() -> list[str]:
+    """The synopses of the top-level help (its first column; indented ``[...]`` and ``--...``
+    lines continue the one above)."""
+    synopses: list[str] = []
+    for line in cli.__doc__.splitlines():
+        first = line.strip().split("  ")[0]
+        if line.startswith("    octobench "):
+            synopses.append(first)
+        elif synopses and line.startswith("     ") and first.startswith(("[", "--")):
+            synopses[-1] += " " + first
+    return [shlex.join(["octobench", *argv]) for argv in map(_argv, synopses) if argv is not None]
 
 
 LINES = sorted({(page.relative_to(ROOT).as_posix(), line) for page in PAGES
-                for line in _blocks(page) + _spans(page)})
+                for line in _blocks(page) + _spans(page)}
+               | {("octobench --help", line) for line in _help_lines()})
 
 
-def test_the_docs_give_command_lines():
-    assert len(LINES) > 40
+def test_the_docs_and_the_help_give_command_lines():
+    assert len(LINES) > 40 and sum(page == "octobench --help" for page, _ in LINES) >= 15
 
 
 @pytest.mark.parametrize(("page", "line"), LINES)
