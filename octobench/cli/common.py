@@ -64,7 +64,8 @@ class Deprecated(argparse.Action):
 
 
 def _default(default: object) -> str:
-    return "" if default is None else f" (default: {default})"
+    """The help's closing words: the default, or that the flag is required."""
+    return " (required)" if default is None else f" (default: {default})"
 
 
 def _positional_alias(sub: argparse.ArgumentParser, dest: str, flag: str, required: bool) -> None:
@@ -90,7 +91,8 @@ def add_envs(sub: argparse.ArgumentParser, default: str | None = None, required:
              deprecated: tuple[str, ...] = ()) -> None:
     """``--envs ID [ID ...]``: the env ids a command runs on (``deprecated``: old spellings)."""
     sub.add_argument("--envs", dest="envs", nargs="+", metavar="ID", required=required and not deprecated,
-                     help=f"registered env ids (octobench envs lists them){_default(default)}")
+                     help=f"registered env ids (octobench envs lists them)"
+                     f"{_default(default) if default or required else ''}")
     for old in deprecated:
         sub.add_argument(old, dest="envs", nargs="+", action=Deprecated, new="--envs ID [ID ...]")
     if required and deprecated:
@@ -117,7 +119,7 @@ def add_policies(sub: argparse.ArgumentParser, default: str | list[str] | None =
     sub.add_argument("--policies", dest="policies", nargs="+", metavar="NAME", required=required,
                      default=default if isinstance(default, list) else None,
                      help=f"registered baselines and outside policies' import paths "
-                     f"module:factory{note}{_default(shown)}")
+                     f"module:factory{note}{_default(shown) if shown or required else ''}")
 
 
 def add_seed(sub: argparse.ArgumentParser, kind: str, default: int = 0, note: str = "",

@@ -12,6 +12,8 @@ from octobench.validation import sim_report
 def test_set_overrides_are_typed_from_the_dataclass():
     assert cli.parse_overrides(ArmConfig, ["dt=1e-4", "n_elements=50", "drag=true"]) == {
         "dt": 1e-4, "n_elements": 50, "drag": True}
+    typed = cli.parse_overrides(ArmConfig, ["length=1", "drag=0"])   # an int for a float, 0 for False
+    assert typed == {"length": 1.0, "drag": False} and type(typed["length"]) is float
 
 
 @pytest.mark.parametrize(("item", "match"), [
