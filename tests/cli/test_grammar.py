@@ -103,3 +103,19 @@ def test_the_list_form_splits_outside_brackets_and_reads_each_value_alike():
         "n_food": 19, "nnes.net.0.weight[0,0]": 1e-4, "obstacle_size": (0.0245, 0.049)}
     with pytest.raises(ValueError, match="expected FIELD=VALUE"):
         parse_assignments(["n_food"])
+
+
+def test_the_commands_recorded_beside_the_shipped_checkpoints_still_parse():
+    """They predate the grammar (docs/cli.md): their old spellings parse as the new ones."""
+    import json
+    import shlex
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "baselines" / "checkpoints"
+    commands = [json.loads(path.read_text())["command"] for path in sorted(root.glob("*/*/seed_*.json"))]
+    commands = [c for c in commands if c.startswith("octobench ")]
+    assert len(commands) >= 20
+    parser = cli.build_parser()
+    for command in commands:
+        args = parser.parse_args(shlex.split(command)[1:])
+        assert args.command == "train" and args.env.startswith("octobench/") and args.train_seed >= 0
