@@ -52,7 +52,7 @@ def test_a_sweep_on_ray_trains_what_octobench_train_trains(cluster, tmp_path):
 
 
 def test_settings_are_labelled_rows_and_resume_does_not_retrain(tmp_path, capsys):
-    args = ["sweep", "--policies", "ppo-central", "--envs", ONE, "--seeds", "0",
+    args = ["sweep", "--policies", "ppo-central", "--envs", ONE, "--train-seeds", "0",
             "--set", "learning_rate=0.001,0.0003", "--iterations", "1", "--episodes", "2",
             "--run-id", "lr", "--results", str(tmp_path)]
     cli.main(args)
