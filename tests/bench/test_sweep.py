@@ -52,7 +52,7 @@ def test_a_sweep_on_ray_trains_what_octobench_train_trains(cluster, tmp_path):
 
 
 def test_settings_are_labelled_rows_and_resume_does_not_retrain(tmp_path, capsys):
-    args = ["sweep", "--policies", "ppo-central", "--envs", ONE, "--seeds", "0",
+    args = ["sweep", "--policies", "ppo-central", "--envs", ONE, "--train-seeds", "0",
             "--set", "learning_rate=0.001,0.0003", "--iterations", "1", "--episodes", "2",
             "--run-id", "lr", "--results", str(tmp_path)]
     cli.main(args)
@@ -82,7 +82,7 @@ def test_arguments_are_checked():
         "actor_hidden": [[64, 64], [32, 32]], "learning_rate": [0.001]}
     with pytest.raises(ValueError, match="`octobench train` takes one per setting"):
         parse_settings(["learning_rate=0.1,0.2"])
-    with pytest.raises(ValueError, match="--seeds '3-1' is invalid"):
+    with pytest.raises(ValueError, match="--train-seeds '3-1' is invalid"):
         parse_seeds(["3-1"])
     with pytest.raises(ValueError, match="expected FIELD=VALUE"):
         parse_grid(["learning_rate"])

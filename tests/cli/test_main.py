@@ -12,6 +12,8 @@ from octobench.validation import sim_report
 def test_set_overrides_are_typed_from_the_dataclass():
     assert cli.parse_overrides(ArmConfig, ["dt=1e-4", "n_elements=50", "drag=true"]) == {
         "dt": 1e-4, "n_elements": 50, "drag": True}
+    typed = cli.parse_overrides(ArmConfig, ["length=1", "drag=0"])   # an int for a float, 0 for False
+    assert typed == {"length": 1.0, "drag": False} and type(typed["length"]) is float
 
 
 @pytest.mark.parametrize(("item", "match"), [
@@ -73,8 +75,9 @@ def test_a_redirected_log_gets_no_progress_bar(tmp_path):
     import sys
     from pathlib import Path
 
-    done = subprocess.run([str(Path(sys.executable).parent / "octobench"), "eval", "random",
-                           "octobench/forage-1arm-v0", "--episodes", "2", "--run-id", "quiet",
-                           "--results", str(tmp_path)], capture_output=True, text=True, cwd=tmp_path)
+    done = subprocess.run([str(Path(sys.executable).parent / "octobench"), "eval", "--policy",
+                           "random", "--env", "octobench/forage-1arm-v0", "--episodes", "2",
+                           "--run-id", "quiet", "--results", str(tmp_path)],
+                          capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "unit/s" not in done.stderr and "it/s" not in done.stderr and "%|" not in done.stderr
