@@ -147,11 +147,21 @@ def _plot(args: argparse.Namespace) -> None:
 
 
 def _leaderboard(args: argparse.Namespace) -> None:
-    from octobench.bench.commands.boards import leaderboard_compare, leaderboard_update
+    from octobench.bench.commands.boards import (
+        leaderboard_compare,
+        leaderboard_rebuild,
+        leaderboard_update,
+    )
 
     with _user_errors():
         directory = Path(args.leaderboards) if args.leaderboards else None
-        if args.action == "compare":
+        if (args.run is None) != (args.action == "rebuild"):
+            raise SystemExit(f"octobench leaderboard {args.action}: "
+                             + ("takes no RUN (it rebuilds from the runs the boards cite)"
+                                if args.run else "needs a RUN"))
+        if args.action == "rebuild":
+            print(leaderboard_rebuild(root=Path(args.results), directory=directory))
+        elif args.action == "compare":
             print(leaderboard_compare(args.run, root=Path(args.results), directory=directory,
                                       wide=args.wide))
         else:
@@ -250,13 +260,14 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
                              "probability-of-improvement.csv, performance-profile.png into RUN)")
         sub.set_defaults(handler=_table if name == "table" else _plot)
     sub = commands.add_parser("leaderboard", help="update: leaderboards/<env>.csv and .md from a "
-                              "run; compare: a run's outside policies beside them")
-    sub.add_argument("action", choices=["update", "compare"])
-    sub.add_argument("run", metavar="RUN", help="a run's name in the results directory, or a run "
-                     "directory (a path with a '/')")
+                              "run; compare: a run's outside policies beside them; rebuild: every "
+                              "board from the runs it cites, in the current columns")
+    sub.add_argument("action", choices=["update", "compare", "rebuild"])
+    sub.add_argument("run", metavar="RUN", nargs="?", help="update, compare: a run's name in the "
+                     "results directory, or a run directory (a path with a '/')")
     _add_results_argument(sub)
     sub.add_argument("--leaderboards", default=None, metavar="DIR", help="the leaderboards to "
-                     "update or compare with (default: the committed ones, found through the "
+                     "update, compare with or rebuild (default: the committed ones, found through the "
                      "package from any directory; update rewrites them only in a source checkout)")
     sub.add_argument("--wide", action="store_true", help="compare: every column of the boards "
                      "(default: the medians of food %%, net energy and its normalised score, a "

@@ -2,9 +2,9 @@
 
 | file (``octobench/data/``) | rebuilt by |
 |---|---|
-| ``workspace.npz`` | ``octobench control workspace --seed 0`` |
-| ``basis.npz``     | ``octobench control basis --seed 0`` (needs the workspace) |
-| ``nnes.pt``       | ``octobench control train-nnes --seed 0`` (needs workspace and basis) |
+| ``workspace.npz`` | ``octobench control workspace --build-seed 0`` |
+| ``basis.npz``     | ``octobench control basis --build-seed 0`` (needs the workspace) |
+| ``nnes.pt``       | ``octobench control train-nnes --build-seed 0`` (needs workspace and basis) |
 """
 
 from __future__ import annotations

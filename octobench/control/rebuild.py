@@ -48,7 +48,7 @@ def rebuild_basis(arm: ArmConfig, seed: int = 0, out: Path | None = None) -> dic
     start = time.perf_counter()
     basis, summary = build_basis(default_workspace(), arm, seed=seed)
     out = _out(out, "basis.npz")
-    basis.save(out, command=f"octobench control basis --seed {seed}", **summary)
+    basis.save(out, command=f"octobench control basis --build-seed {seed}", **summary)
     return {"file": str(out), "seed": seed, **summary, "build_s": time.perf_counter() - start}
 
 
@@ -70,7 +70,7 @@ def retrain_nnes(arm: ArmConfig, seed: int = 0, out: Path | None = None,
     wall = time.perf_counter() - start
     metrics = {"wall_s": wall, "final_loss": history["loss"][-1],
                "final_median_tip_error_L0": history["median_tip_error_L0"][-1],
-               "command": f"octobench control train-nnes --seed {seed}"
+               "command": f"octobench control train-nnes --build-seed {seed}"
                           + (f" --steps {steps}" if steps else "")}
     out = _out(out, "nnes.pt")
     controller.save(out, config, {**metrics, "history": history})

@@ -7,8 +7,8 @@ only when used, and a missing one raises ImportError naming the extra. The task 
 Train one run (one torch thread, CPU), stopped by the env-step budget or the wall clock, whichever
 comes first::
 
-    python -m octobench.integrations.benchmarl --algorithm mappo --task octobench/forage-2arm-v0 --seed 0 \\
-        [--max-env-steps 1020000] [--max-minutes 30] [--out DIR] [--ship]
+    python -m octobench.integrations.benchmarl --algorithm mappo --env octobench/forage-2arm-v0 \\
+        [--train-seed 0] [--max-env-steps 1020000] [--max-minutes 30] [--out DIR] [--ship]
 
 ``DIR`` (default ``results/benchmarl/<algorithm>-<env>-seed<s>``) gets ``checkpoint.pt`` (the
 trained actor in plain torch, :func:`export_policy`), ``curves.csv`` (long format: ``step`` =
@@ -279,8 +279,8 @@ def command(config: TrainConfig) -> str:
     minutes = 0 if config.max_minutes is None else config.max_minutes
     extra = "".join(f" ({what} overrides {dict(given)})" for what, given in
                     (("octobench.make", config.env), ("ExperimentConfig", config.experiment)) if given)
-    return (f"python -m octobench.integrations.benchmarl --algorithm {config.algorithm} --task "
-            f"{config.env_id} --seed {config.seed} --max-env-steps {config.max_env_steps} "
+    return (f"python -m octobench.integrations.benchmarl --algorithm {config.algorithm} --env "
+            f"{config.env_id} --train-seed {config.seed} --max-env-steps {config.max_env_steps} "
             f"--max-minutes {minutes:g}{extra}")
 
 
@@ -306,29 +306,39 @@ def _env_id(task: str) -> str:
     return task
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The module's command line (:func:`command` writes it)."""
     parser = argparse.ArgumentParser(prog="python -m octobench.integrations.benchmarl",
                                      description="Train a BenchMARL algorithm on an octobench id.")
     parser.add_argument("--algorithm", required=True, choices=ALGORITHMS)
-    parser.add_argument("--task", required=True, help="a registered id, e.g. octobench/forage-2arm-v0")
-    parser.add_argument("--seed", type=int, default=0)
+    # octobench's flag grammar (docs/cli.md); --task and --seed, the spellings of the runs
+    # shipped before it, stay accepted
+    parser.add_argument("--env", "--task", dest="env", required=True,
+                        help="a registered id, e.g. octobench/forage-2arm-v0")
+    parser.add_argument("--train-seed", "--seed", dest="train_seed", type=int, default=0,
+                        help="the training seed (default: 0)")
     parser.add_argument("--max-env-steps", type=int, default=MAX_ENV_STEPS)
     parser.add_argument("--max-minutes", type=float, default=MAX_MINUTES,
                         help="wall-clock budget (0: none)")
     parser.add_argument("--out", type=Path, help="default results/benchmarl/<algorithm>-<env>-seed<s>")
     parser.add_argument("--ship", action="store_true",
                         help="copy the result into the benchmarl-<algorithm> baseline's checkpoints")
-    args = parser.parse_args(argv)
-    env_id = _env_id(args.task)
-    config = TrainConfig(algorithm=args.algorithm, env_id=env_id, seed=args.seed,
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    env_id = _env_id(args.env)
+    config = TrainConfig(algorithm=args.algorithm, env_id=env_id, seed=args.train_seed,
                          max_env_steps=args.max_env_steps, max_minutes=args.max_minutes or None)
-    out = args.out or Path("results/benchmarl") / f"{args.algorithm}-{env_id.split('/')[-1]}-seed{args.seed}"
+    name = f"{args.algorithm}-{env_id.split('/')[-1]}-seed{args.train_seed}"
+    out = args.out or Path("results/benchmarl") / name
     stats = train(config, out).stats
-    print(f"{args.algorithm} on {env_id} seed {args.seed}: {stats['env_steps']} env steps in "
+    print(f"{args.algorithm} on {env_id} seed {args.train_seed}: {stats['env_steps']} env steps in "
           f"{stats['iterations']} iterations, {stats['wall_s']:.0f} s, stopped by "
           f"{stats['stopped_by']}; wrote {out}")
     if args.ship:
-        print(f"shipped {ship(out, args.algorithm, env_id, args.seed)}")
+        print(f"shipped {ship(out, args.algorithm, env_id, args.train_seed)}")
     return 0
 
 

@@ -16,6 +16,7 @@ from baselines.ppo import PPOConfig, PPOPolicy, load_checkpoint
 from baselines.registry import OBSTACLE_TRACK
 from octobench.bench.core.baselines import baseline, registered, train_command
 from octobench.numeric_mode import why_not_reproducible
+from tests.commands import parsed
 from tests.portability import VARIATIONS, variation_env
 
 
@@ -71,7 +72,8 @@ def test_a_shipped_checkpoint_records_the_command_that_rebuilds_it(name, env, se
     defaults = {f.name: f.default for f in dataclasses.fields(PPOConfig)}
     assert {k: current[k] for k in current.keys() - stored.keys()} == \
         {k: defaults[k] for k in current.keys() - stored.keys()}
-    assert info["command"] == train_command(name, env_id, seed, info["iterations"])
+    # recorded before the flag grammar of docs/cli.md: the same command in its old spelling
+    assert parsed(info["command"]) == parsed(train_command(name, env_id, seed, info["iterations"]))
     assert info["env_steps"] == config.iterations * config.num_envs * config.num_steps_per_env
     assert path.with_name(f"seed_{seed}.curves.csv").is_file()
     PPOPolicy(path, env_id)  # loads against its env
@@ -86,11 +88,12 @@ def test_a_shipped_benchmarl_checkpoint_records_its_command_budget_and_curve(nam
     info = json.loads(path.with_suffix(".json").read_text())
     algorithm = name.removeprefix("benchmarl-")
     # trained by its own command or by `octobench train`/`sweep` (which record both)
-    own = f"python -m octobench.integrations.benchmarl --algorithm {algorithm} --task {env_id} " \
-          f"--seed {seed} "
-    assert info.get("benchmarl_command", info["command"]).startswith(own)
+    own = parsed(info.get("benchmarl_command", info["command"]))
+    assert (own["algorithm"], own["env"], own["train_seed"]) == (algorithm, env_id, seed)
     if "benchmarl_command" in info:
-        assert info["command"].startswith(f"octobench train {name} {env_id} --seed {seed} --iterations ")
+        train = parsed(info["command"])
+        assert (train["command"], train["policy"], train["env"], train["train_seed"]) == \
+            ("train", name, env_id, seed)
     assert (info["algorithm"], info["env_id"], info["seed"]) == (algorithm, env_id, seed)
     # stopped by the env-step budget (then it was reached) or by the clock (then it was not)
     assert info["stopped_by"] in ("max_env_steps", "max_minutes")

@@ -103,10 +103,10 @@ def test_validate_names_the_bad_column(tmp_path, rows, edit, column):
 
 
 def test_rebuild_reproduces_the_committed_boards_byte_for_byte(tmp_path):
-    """``leaderboard_rebuild`` re-aggregates each committed board from the runs it cites: with
-    the schema unchanged, every CSV and .md comes out as committed (after a new leaderboard
-    column it rewrites them all in the new schema)."""
-    from octobench.bench.commands.boards import leaderboard_rebuild
+    """``octobench leaderboard rebuild`` re-aggregates each committed board from the runs it
+    cites: with the schema unchanged, every CSV and .md comes out as committed (after a new
+    leaderboard column it rewrites them all in the new schema)."""
+    from octobench import cli
     from octobench.bench.report.leaderboard import committed_leaderboards
 
     committed = sorted([*committed_leaderboards().glob("*.csv"),
@@ -114,6 +114,8 @@ def test_rebuild_reproduces_the_committed_boards_byte_for_byte(tmp_path):
     for path in committed:
         (tmp_path / path.name).write_bytes(path.read_bytes())
     (tmp_path / committed[-1].name).write_text("stale\n")  # a .md: rewritten, not kept
-    leaderboard_rebuild(directory=tmp_path)
+    with pytest.raises(SystemExit, match="takes no RUN"):
+        cli.main(["leaderboard", "rebuild", "leaderboard-v7", "--leaderboards", str(tmp_path)])
+    cli.main(["leaderboard", "rebuild", "--leaderboards", str(tmp_path)])
     for path in committed:
         assert (tmp_path / path.name).read_bytes() == path.read_bytes(), path.name

@@ -189,7 +189,8 @@ def test_train_serves_any_trainable_baseline_and_ships_it(fake_trained, tmp_path
     assert "-> results/train/fake/forage-1arm-v0/seed_3/weights.bin" in out
     assert f"shipped as {shipped}" in out
     info = json.loads(shipped.with_suffix(".json").read_text())
-    assert info == {"iterations": 7, "command": f"octobench train fake {ONE} --seed 3 --iterations 7 --ship",
+    assert info == {"iterations": 7, "command": f"octobench train --policy fake --env {ONE} --train-seed 3 "
+                                                    "--iterations 7 --ship",
                     "config": {"env_id": ONE}, "env_steps": 11, "wall_s": 0.5}
     assert json.loads((run / "train.json").read_text()) == {**info, "checkpoint": "weights.bin"}
     assert shipped.read_bytes() == bytes([3])
@@ -209,7 +210,7 @@ def test_train_of_ppo_writes_the_command_that_rebuilds_it(tmp_path, capsys):
     cli.main(["train", "--policy", "e2e", "--env", E2E, "--train-seed", "1", "--iterations", "1", "--out",
               str(tmp_path / "e2e")])
     info = json.loads((tmp_path / "e2e" / "train.json").read_text())
-    assert info["command"] == f"octobench train e2e {E2E} --seed 1 --iterations 1 --ship"
+    assert info["command"] == f"octobench train --policy e2e --env {E2E} --train-seed 1 --iterations 1 --ship"
     assert info["config"]["policy"] == "e2e" and info["env_steps"] == 64 * 32
     assert (tmp_path / "e2e" / "checkpoint.pt").is_file() and (tmp_path / "e2e" / "curves.csv").is_file()
 

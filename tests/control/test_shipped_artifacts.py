@@ -10,6 +10,7 @@ from octobench.control.es import energy_shaping_batch
 from octobench.control.nnes import NNESController, NNESTrainConfig, train_nnes
 from octobench.control.workspace import default_workspace
 from octobench.sim import ArmConfig, static_map
+from tests.commands import parsed
 
 ARM = ArmConfig()
 
@@ -20,7 +21,7 @@ def test_the_shipped_basis_rebuilds_from_its_seed():
     np.testing.assert_allclose(rebuilt.components, shipped.components, atol=1e-10)
     np.testing.assert_allclose(rebuilt.coeff_std, shipped.coeff_std, rtol=1e-10)
     metadata = ActivationBasis.read_metadata(data_path("basis.npz"))
-    assert metadata["command"] == "octobench control basis --seed 0"
+    assert parsed(metadata["command"]) == parsed("octobench control basis --build-seed 0")
 
 
 def test_the_basis_reproduces_fresh_es_profiles():
@@ -48,7 +49,7 @@ def test_the_shipped_nnes_reaches_targets_in_w(start):
 
 @pytest.mark.slow
 def test_the_shipped_nnes_retrains_bit_for_bit_from_its_seed():
-    """`octobench control train-nnes --seed 0` (about 5 minutes on 2 cores)."""
+    """`octobench control train-nnes --build-seed 0` (about 5 minutes on 2 cores)."""
     shipped = NNESController.load(data_path("nnes.pt"), ARM)
     retrained, _ = train_nnes(shipped.basis, default_workspace().sample_uniform,
                               NNESTrainConfig(seed=0), ARM, progress=False)

@@ -158,9 +158,10 @@ def test_octobench_sweep_trains_benchmarl_and_evaluates_what_it_trained(tmp_path
     sweep(config, run_id="s", root=tmp_path, progress=False)
     [info_path] = (tmp_path / "s" / "checkpoints" / "benchmarl-mappo").glob("*/*/seed_4/train.json")
     info = json.loads(info_path.read_text())
-    assert info["command"] == f"octobench train benchmarl-mappo {ENV_ID} --seed 4 --iterations 1 --ship"
+    assert info["command"] == (f"octobench train --policy benchmarl-mappo --env {ENV_ID} "
+                               "--train-seed 4 --iterations 1 --ship")
     assert info["benchmarl_command"] == (f"python -m octobench.integrations.benchmarl --algorithm "
-                                         f"mappo --task {ENV_ID} --seed 4 --max-env-steps 6000 "
+                                         f"mappo --env {ENV_ID} --train-seed 4 --max-env-steps 6000 "
                                          f"--max-minutes 30")
     assert (info["env_steps"], info["stopped_by"], info["checkpoint"]) == (6000, "max_env_steps",
                                                                            "checkpoint.pt")

@@ -162,7 +162,8 @@ def train_command(policy: str, env_id: str, seed: int, iterations: int,
 
     settings = "".join(f" --set {name}={json.dumps(value, separators=(',', ':'))}"
                        for name, value in (overrides or {}).items())
-    return f"octobench train {policy} {env_id} --seed {seed} --iterations {iterations}{settings} --ship"
+    return (f"octobench train --policy {policy} --env {env_id} --train-seed {seed} "
+            f"--iterations {iterations}{settings} --ship")
 
 
 class PluginError(RuntimeError):
