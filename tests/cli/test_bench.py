@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from octobench import cli, provenance
+from octobench import cli
 from octobench.bench.core import results
 from octobench.bench.report.leaderboard import leaderboard_file, validate_leaderboard
 
@@ -17,10 +17,7 @@ BENCH = ["bench", "--envs", ONE, "--policies", "greedy", "random", "--episodes",
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
-@pytest.fixture(autouse=True)
-def _in_tmp(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(provenance, "git_info", lambda repo_dir=None: {"commit": "abc", "dirty": False})
+pytestmark = pytest.mark.usefixtures("in_tmp")
 
 
 @pytest.fixture

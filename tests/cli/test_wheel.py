@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from octobench.bench.report.leaderboard import committed_run
+
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -92,7 +94,8 @@ def test_the_wheel_holds_the_committed_files_as_files(wheel_env):
         p.name for p in (ROOT / "leaderboards").glob("*.csv"))
     assert (Path(boards) / "reference.json").read_bytes() == (
         ROOT / "leaderboards" / "reference.json").read_bytes()
-    assert (Path(results) / "leaderboard-v7" / "manifest.json").is_file()
+    run = committed_run("octobench/forage-1arm-v0").name  # the run behind the committed board
+    assert (Path(results) / run / "manifest.json").is_file()
 
 
 def test_compare_and_check_print_the_same_from_a_wheel_as_from_the_checkout(wheel_env):
