@@ -134,8 +134,9 @@ def test_the_docs_index_lists_every_page():
 
 def test_the_site_builds_in_strict_mode(tmp_path):
     if importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("material") is None:
-        pytest.skip("mkdocs and mkdocs-material are not installed in this venv (the dev extra and "
-                    "requirements.lock carry them: make .venv/.installed)")
+        missing = pytest.fail if os.environ.get("CI") else pytest.skip  # CI must build the site
+        missing("mkdocs and mkdocs-material are not installed in this venv (the dev extra and "
+                "requirements.lock carry them: make .venv/.installed)")
     out = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir",
                           str(tmp_path / "site")], capture_output=True, text=True, cwd=ROOT,
                          env={**_env(), "NO_MKDOCS_2_WARNING": "1"}, timeout=600)
@@ -148,5 +149,6 @@ def test_the_site_builds_in_strict_mode(tmp_path):
         assert page.exists(), page
         html = page.read_text()
         assert "Version History" in html and not re.search(r"\bissues? \d+", html, flags=re.I)
+        assert octobench.envs.spec(env_id).history.split(" (")[0] in html
     for board in (ROOT / "leaderboards").glob("*.csv"):
         assert (site / "leaderboards" / board.stem.partition("__")[2] / "index.html").exists()
