@@ -29,11 +29,11 @@ def test_import_layers_hold():
 
 def test_no_import_cycle_in_the_packages():
     """No module imports, directly or through others, a module that imports it back (lazy
-    function-level imports included; imports under ``if TYPE_CHECKING:``, for annotations only,
-    are not imports at run time): the layer contracts alone allow cycles inside a layer."""
+    function-level imports included, and imports under ``if TYPE_CHECKING:`` too: a circle of
+    annotations is a circle of concepts): the layer contracts alone allow cycles inside a layer."""
     import grimp
 
-    graph = grimp.build_graph("octobench", "baselines", exclude_type_checking_imports=True)
+    graph = grimp.build_graph("octobench", "baselines", exclude_type_checking_imports=False)
     cycles = sorted((module, imported) for module in graph.modules
                     for imported in graph.find_modules_directly_imported_by(module)
                     if imported in graph.modules and module in graph.find_upstream_modules(imported))

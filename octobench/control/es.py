@@ -33,7 +33,9 @@ until tip_error = |q - x_tip| / L0 < tol (1e-4) or ``max_iterations`` updates (t
 (``prange``) through the very same per-target kernel, so it equals the single call bit for bit.
 **L-BFGS-B** (scipy) is the optimiser a user would pick instead, on the same J and gradient.
 
-All constants reach the kernels as arguments (none is frozen into numba's on-disk cache).
+All constants reach the kernels as arguments (none is frozen into numba's on-disk cache): the
+arm's :class:`~octobench.sim.rod.RodParameters` and one :class:`ESSettings`, the cost's terms
+(docs/model.md 3.1) and the iteration's (3.2).
 """
 
 from __future__ import annotations
@@ -92,6 +94,31 @@ class ESResult(NamedTuple):
     """ES: tip_error_L0 < tol was reached; L-BFGS-B: scipy reported success."""
 
 
+class ESSettings(NamedTuple):
+    """What ES reads beside the arm: the cost J's terms (docs/model.md 3.1) and the iteration's
+    (3.2). L-BFGS-B reads only the cost's."""
+
+    weights: np.ndarray
+    """(N-1,) w = l0_v / L0, the activation cost's weights per interior point."""
+    mu_tip: float
+    """MU_TIP, the weight of the tip's miss."""
+    length: float
+    """L0, the arm's rest length (m)."""
+    max_iterations: int
+    """Cap on gradient updates."""
+    step: float
+    """The fixed step (:data:`ES_STEP`)."""
+    tol: float
+    """Stop once tip_error / L0 < tol."""
+
+
+def es_settings(p: RodParameters, max_iterations: int = ES_MAX_ITERATIONS, step: float = ES_STEP,
+                tol: float = ES_TOL) -> ESSettings:
+    """The :class:`ESSettings` of arm ``p`` (typed as the kernels take them)."""
+    return ESSettings(activation_energy_weights(p), MU_TIP, float(p.rest_length.sum()),
+                      int(max_iterations), float(step), float(tol))
+
+
 class _Work(NamedTuple):
     """Preallocated work arrays of one arm (N elements)."""
 
@@ -121,8 +148,9 @@ def _activation_cost(weights, alpha, alpha0):
 
 
 @njit(cache=True, error_model="numpy")
-def _cost(p, weights, mu_tip, length, qx, qy, alpha, alpha0, w):
+def _cost(p, settings, qx, qy, alpha, alpha0, w):
     """J and tip_error / L0 at ``alpha`` (forward sweep only)."""
+    weights, mu_tip, length = settings.weights, settings.mu_tip, settings.length
     static_arm(p, alpha, 0.0, 0.0, 0.0, w.tension, w.couple, w.dilatation, w.curvature, w.theta,
                w.centreline)
     n = w.theta.shape[0]
@@ -133,9 +161,10 @@ def _cost(p, weights, mu_tip, length, qx, qy, alpha, alpha0, w):
 
 
 @njit(cache=True, error_model="numpy")
-def _cost_gradient(p, weights, mu_tip, length, qx, qy, alpha, alpha0, grad, w):
+def _cost_gradient(p, settings, qx, qy, alpha, alpha0, grad, w):
     """J and tip_error / L0 at ``alpha``; fills ``grad`` (3, N-1) with dJ/dalpha (module docstring)."""
-    cost, tip_error = _cost(p, weights, mu_tip, length, qx, qy, alpha, alpha0, w)
+    cost, tip_error = _cost(p, settings, qx, qy, alpha, alpha0, w)
+    weights, mu_tip, length = settings.weights, settings.mu_tip, settings.length
     n = w.theta.shape[0]
     x = w.centreline
     scale = 2.0 * mu_tip / (length * length)
@@ -175,45 +204,52 @@ def _cost_gradient(p, weights, mu_tip, length, qx, qy, alpha, alpha0, grad, w):
 
 
 @njit(cache=True, error_model="numpy")
-def _descend(p, weights, mu_tip, length, qx, qy, alpha0, alpha, max_iterations, step, tol, grad, w):
+def _descend(p, settings, qx, qy, alpha0, alpha, grad, w):
     """ES from ``alpha`` (in place): returns (updates taken, converged, J, tip_error / L0)."""
+    max_iterations, step, tol = settings.max_iterations, settings.step, settings.tol
     n_points = alpha.shape[1]
     for it in range(max_iterations):
-        cost, tip_error = _cost_gradient(p, weights, mu_tip, length, qx, qy, alpha, alpha0, grad, w)
+        cost, tip_error = _cost_gradient(p, settings, qx, qy, alpha, alpha0, grad, w)
         if tip_error < tol:
             return it, True, cost, tip_error
         for m in range(3):
             for k in range(n_points):
                 a = alpha[m, k] - step * grad[m, k]
                 alpha[m, k] = min(max(a, 0.0), 1.0)
-    cost, tip_error = _cost(p, weights, mu_tip, length, qx, qy, alpha, alpha0, w)
+    cost, tip_error = _cost(p, settings, qx, qy, alpha, alpha0, w)
     return max_iterations, tip_error < tol, cost, tip_error
 
 
 @njit(cache=True, error_model="numpy")
-def _es_single(p, weights, mu_tip, length, qx, qy, alpha0, alpha, max_iterations, step, tol):
+def _es_single(p, settings, qx, qy, alpha0, alpha):
     w = _make_work(p.rest_length.shape[0])
     grad = np.empty_like(alpha0)
     alpha[:] = alpha0
-    return _descend(p, weights, mu_tip, length, qx, qy, alpha0, alpha, max_iterations, step, tol,
-                    grad, w)
+    return _descend(p, settings, qx, qy, alpha0, alpha, grad, w)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _es_batch(p, weights, mu_tip, length, targets, alpha0, alpha, max_iterations, step, tol,
-              iterations, converged, cost, tip_error):
+def _es_batch(p, settings, targets, alpha0, out):
+    """ES for every target (B, 2) from ``alpha0`` (B, 3, N-1) into ``out``, an
+    :class:`ESResult` of (B, ...) arrays."""
     for b in prange(targets.shape[0]):
-        it, ok, c, err = _es_single(p, weights, mu_tip, length, targets[b, 0], targets[b, 1],
-                                    alpha0[b], alpha[b], max_iterations, step, tol)
-        iterations[b] = it
-        converged[b] = ok
-        cost[b] = c
-        tip_error[b] = err
+        _es_row(p, settings, targets, alpha0, out, b)
 
 
 @njit(cache=True, error_model="numpy")
-def _cost_gradient_once(p, weights, mu_tip, length, qx, qy, alpha, alpha0, grad):
-    return _cost_gradient(p, weights, mu_tip, length, qx, qy, alpha, alpha0, grad,
+def _es_row(p, settings, targets, alpha0, out, b):
+    """Row ``b`` of :func:`_es_batch`, stored from a call of its own: stores made in a
+    ``prange`` body into the arrays of a tuple argument can be lost (numba 0.68 drops them)."""
+    it, ok, c, err = _es_single(p, settings, targets[b, 0], targets[b, 1], alpha0[b], out.alpha[b])
+    out.iterations[b] = it
+    out.converged[b] = ok
+    out.cost[b] = c
+    out.tip_error_L0[b] = err
+
+
+@njit(cache=True, error_model="numpy")
+def _cost_gradient_once(p, settings, qx, qy, alpha, alpha0, grad):
+    return _cost_gradient(p, settings, qx, qy, alpha, alpha0, grad,
                           _make_work(p.rest_length.shape[0]))
 
 
@@ -247,8 +283,8 @@ def cost_and_gradient(params: ArmConfig | RodParameters, target: np.ndarray, alp
     q = _target(target)
     a = _alpha(alpha, n_points, "alpha")
     grad = np.empty_like(a)
-    cost, _ = _cost_gradient_once(p, activation_energy_weights(p), MU_TIP, float(p.rest_length.sum()),
-                                  q[0], q[1], a, _alpha(alpha0, n_points, "alpha0"), grad)
+    cost, _ = _cost_gradient_once(p, es_settings(p), q[0], q[1], a,
+                                  _alpha(alpha0, n_points, "alpha0"), grad)
     return float(cost), grad
 
 
@@ -284,8 +320,8 @@ def energy_shaping(params: ArmConfig | RodParameters, target: np.ndarray, alpha0
     q = _target(target)
     a0 = _alpha(alpha0, p.rest_length.shape[0] - 1, "alpha0")
     alpha = np.empty_like(a0)
-    it, ok, cost, err = _es_single(p, activation_energy_weights(p), MU_TIP, float(p.rest_length.sum()),
-                                   q[0], q[1], a0, alpha, int(max_iterations), float(step), float(tol))
+    it, ok, cost, err = _es_single(p, es_settings(p, max_iterations, step, tol), q[0], q[1], a0,
+                                   alpha)
     return ESResult(alpha, float(err), float(cost), int(it), bool(ok))
 
 
@@ -305,14 +341,10 @@ def energy_shaping_batch(params: ArmConfig | RodParameters, targets: np.ndarray,
         a0 = check_activations(a0, p.rest_length.shape[0] - 1, b)
     except ValueError as exc:
         raise ValueError(str(exc).replace("activations", "alpha0")) from None
-    alpha = np.empty_like(a0)
-    iterations = np.empty(b, dtype=np.int64)
-    converged = np.empty(b, dtype=np.bool_)
-    cost = np.empty(b)
-    tip_error = np.empty(b)
-    _es_batch(p, activation_energy_weights(p), MU_TIP, float(p.rest_length.sum()), q, a0, alpha,
-              int(max_iterations), float(step), float(tol), iterations, converged, cost, tip_error)
-    return ESResult(alpha, tip_error, cost, iterations, converged)
+    out = ESResult(np.empty_like(a0), np.empty(b), np.empty(b), np.empty(b, dtype=np.int64),
+                   np.empty(b, dtype=np.bool_))
+    _es_batch(p, es_settings(p, max_iterations, step, tol), q, a0, out)
+    return out
 
 
 def lbfgsb(params: ArmConfig | RodParameters, target: np.ndarray, alpha0: np.ndarray,
@@ -335,14 +367,13 @@ def lbfgsb(params: ArmConfig | RodParameters, target: np.ndarray, alpha0: np.nda
     n_points = p.rest_length.shape[0] - 1
     q = _target(target)
     a0 = _alpha(alpha0, n_points, "alpha0")
-    weights = activation_energy_weights(p)
-    length = float(p.rest_length.sum())
+    settings = es_settings(p)  # its iteration terms unread: L-BFGS-B reads the cost's
     work = _make_work(p.rest_length.shape[0])
     grad = np.empty_like(a0)
 
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
         a = np.clip(x, 0.0, 1.0).reshape(3, n_points)  # scipy keeps x in bounds; clip guards round-off
-        cost, _ = _cost_gradient(p, weights, MU_TIP, length, q[0], q[1], a, a0, grad, work)
+        cost, _ = _cost_gradient(p, settings, q[0], q[1], a, a0, grad, work)
         return cost, grad.ravel().copy()
 
     bounds = Bounds(np.zeros(a0.size), np.ones(a0.size))
@@ -364,5 +395,5 @@ def lbfgsb(params: ArmConfig | RodParameters, target: np.ndarray, alpha0: np.nda
         if projected <= pgtol:
             break
     alpha = x.reshape(3, n_points)
-    cost, err = _cost(p, weights, MU_TIP, length, q[0], q[1], alpha, a0, work)
+    cost, err = _cost(p, settings, q[0], q[1], alpha, a0, work)
     return ESResult(alpha, float(err), float(cost), iterations, projected <= pgtol)

@@ -12,6 +12,8 @@ MKL's sgemm summed in this same order, so the kernel reproduces them.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import torch
 from numba import njit, prange
@@ -19,6 +21,46 @@ from numba import njit, prange
 from octobench.control.basis import ActivationBasis
 from octobench.control.nnes import NNESController
 from octobench.fixed_order import BLOCK_ROWS, PARALLEL_MIN_ROWS, chain_block
+
+
+class Float32Basis(NamedTuple):
+    """The activation basis (docs/model.md 3.3) as the kernels read it, float32 C arrays."""
+
+    point_mean: np.ndarray
+    """(P,) per-point mean of the activations."""
+    point_std: np.ndarray
+    """(P,) per-point std."""
+    components_t: np.ndarray
+    """(P, K) the components, transposed (the encode's matrix)."""
+    components: np.ndarray
+    """(K, P) the components (the decode's matrix)."""
+    coeff_mean: np.ndarray
+    """(K,) per-coefficient mean."""
+    coeff_std: np.ndarray
+    """(K,) per-coefficient std."""
+
+
+class QueryWeights(NamedTuple):
+    """What an NN-ES query reads (docs/model.md 3.4): the basis and the network's layers,
+    float32."""
+
+    basis: Float32Basis
+    """Encode and decode."""
+    weights_t: tuple[np.ndarray, ...]
+    """Each linear layer's weight, transposed: (inputs, outputs), C-contiguous."""
+    biases: tuple[np.ndarray, ...]
+    """Each linear layer's bias (outputs,)."""
+
+
+class _Scratch(NamedTuple):
+    """(BLOCK_ROWS, width) float32 work arrays of one block of rows (C-contiguous, so the chains
+    run in SIMD lanes over outputs)."""
+
+    h0: np.ndarray
+    h1: np.ndarray
+    z: np.ndarray
+    coeff: np.ndarray
+    alpha: np.ndarray
 
 
 class NNESQuery:
@@ -29,10 +71,11 @@ class NNESQuery:
 
     def __init__(self, controller: NNESController) -> None:
         self.controller = controller
-        self._basis = float32_basis(controller.basis)
         layers = [m for m in controller.network.net if isinstance(m, torch.nn.Linear)]
-        self._weights = tuple(np.ascontiguousarray(m.weight.detach().numpy().T) for m in layers)
-        self._biases = tuple(m.bias.detach().numpy().copy() for m in layers)
+        self._weights = QueryWeights(
+            float32_basis(controller.basis),
+            tuple(np.ascontiguousarray(m.weight.detach().numpy().T) for m in layers),
+            tuple(m.bias.detach().numpy().copy() for m in layers))
         self._shape = (3, controller.basis.n_points)
 
     def __call__(self, targets_L0: np.ndarray, alpha0: np.ndarray) -> np.ndarray:
@@ -40,7 +83,7 @@ class NNESQuery:
         a = np.ascontiguousarray(alpha0, dtype=np.float64)
         out = np.empty((len(q), *self._shape))
         run = _forward_parallel if len(q) >= PARALLEL_MIN_ROWS else _forward_serial
-        run(q, a, *self._basis, self._weights, self._biases, out)
+        run(q, a, self._weights, out)
         return out
 
 
@@ -56,25 +99,25 @@ class CoefficientDecoder:
     def __call__(self, coefficients: np.ndarray) -> np.ndarray:
         c = np.ascontiguousarray(coefficients, dtype=np.float32)
         out = np.empty((len(c), *self._shape))
-        _, _, _, components, coeff_mean, coeff_std = self._basis
-        if c.ndim != 2 or c.shape[1] != 3 * len(coeff_mean):
-            raise ValueError(f"coefficients of shape {c.shape}: expected (n, {3 * len(coeff_mean)})")
-        _decode_serial(c, *self._basis, out)
+        width = 3 * len(self._basis.coeff_mean)
+        if c.ndim != 2 or c.shape[1] != width:
+            raise ValueError(f"coefficients of shape {c.shape}: expected (n, {width})")
+        _decode_serial(c, self._basis, out)
         return out
 
 
-def float32_basis(basis: ActivationBasis) -> tuple[np.ndarray, ...]:
-    """The basis as the kernels read it, in float32: point mean and std, components transposed
-    (P, K) and as they are (K, P), coefficient mean and std."""
+def float32_basis(basis: ActivationBasis) -> Float32Basis:
+    """The basis as the kernels read it, in float32."""
     def f32(a):
         return np.ascontiguousarray(a, dtype=np.float32)
-    return (f32(basis.point_mean), f32(basis.point_std), f32(basis.components.T),
-            f32(basis.components), f32(basis.coeff_mean), f32(basis.coeff_std))
+    return Float32Basis(f32(basis.point_mean), f32(basis.point_std), f32(basis.components.T),
+                        f32(basis.components), f32(basis.coeff_mean), f32(basis.coeff_std))
 
 
 @njit(cache=True)
-def _decode_serial(c, point_mean, point_std, components_t, components, coeff_mean, coeff_std, out):
-    n_coeff, n_points = components.shape
+def _decode_serial(c, basis, out):
+    """Decode every row of ``c`` (n, 3K) into ``out`` (n, 3, P), :data:`BLOCK_ROWS` at a time."""
+    n_coeff, n_points = basis.components.shape
     block = np.empty((BLOCK_ROWS, 3 * n_coeff), np.float32)
     coeff = np.empty((BLOCK_ROWS, n_coeff), np.float32)
     alpha = np.empty((BLOCK_ROWS, n_points), np.float32)
@@ -84,16 +127,17 @@ def _decode_serial(c, point_mean, point_std, components_t, components, coeff_mea
             for k in range(3 * n_coeff):
                 block[r, k] = c[start + r, k]
         for m in range(3):
-            decode_rows(block, start, rows, m, coeff_std, coeff_mean, components, point_std,
-                        point_mean, coeff, alpha, out)
+            decode_rows(block, start, rows, m, basis, coeff, alpha, out)
 
 
 @njit(cache=True)
-def decode_rows(c, start, rows, m, coeff_std, coeff_mean, components, point_std, point_mean,
-                coeff, alpha, out):
+def decode_rows(c, start, rows, m, basis, coeff, alpha, out):
     """Muscle ``m`` of rows ``start..start+rows`` of ``out`` from the standardised coefficients
     ``c[r, m K : (m + 1) K]`` (block-local rows): de-standardise, project, de-standardise per
-    point, clip to [0, 1] (docs/model.md 3.3), float32."""
+    point, clip to [0, 1] (docs/model.md 3.3), float32; ``basis`` a :class:`Float32Basis`,
+    ``coeff`` and ``alpha`` scratch."""
+    point_mean, point_std = basis.point_mean, basis.point_std
+    components, coeff_mean, coeff_std = basis.components, basis.coeff_mean, basis.coeff_std
     n_coeff = coeff_mean.shape[0]
     zero, one = np.float32(0.0), np.float32(1.0)
     for r in range(rows):
@@ -113,11 +157,13 @@ def decode_rows(c, start, rows, m, coeff_std, coeff_mean, components, point_std,
 
 
 @njit(cache=True)
-def _forward_block(targets, alpha0, start, rows, point_mean, point_std, components_t, components,
-                   coeff_mean, coeff_std, weights_t, biases, out, h0, h1, z, coeff, alpha):
-    """Rows ``start..start+rows`` (at most :data:`BLOCK_ROWS`) of the query; ``h0``, ``h1``, ``z``,
-    ``coeff`` and ``alpha`` are (BLOCK_ROWS, width) scratch (C-contiguous, so the chains run in
-    SIMD lanes over outputs)."""
+def _forward_block(targets, alpha0, start, rows, weights, out, scratch):
+    """Rows ``start..start+rows`` (at most :data:`BLOCK_ROWS`) of the query (docs/model.md 3.4)
+    with the :class:`QueryWeights` ``weights`` and the :class:`_Scratch` ``scratch``."""
+    basis, weights_t, biases = weights
+    point_mean, point_std = basis.point_mean, basis.point_std
+    components_t, coeff_mean, coeff_std = basis.components_t, basis.coeff_mean, basis.coeff_std
+    h0, h1, z, coeff, alpha = scratch
     n_points = point_mean.shape[0]
     n_coeff = coeff_mean.shape[0]
     zero = np.float32(0.0)
@@ -147,41 +193,45 @@ def _forward_block(targets, alpha0, start, rows, point_mean, point_std, componen
                 y[r, j] = value
         x = y
     for m in range(3):  # decode
-        decode_rows(x, start, rows, m, coeff_std, coeff_mean, components, point_std, point_mean,
-                    coeff, alpha, out)
+        decode_rows(x, start, rows, m, basis, coeff, alpha, out)
 
 
 @njit(cache=True)
-def _scratch(weights_t, n_points, n_coeff):
+def _scratch(weights):
+    """The :class:`_Scratch` of one block of rows of a query with ``weights``."""
+    n_points, n_coeff = weights.basis.point_mean.shape[0], weights.basis.coeff_mean.shape[0]
     width = 2 + 3 * n_coeff
-    for w in weights_t:
+    for w in weights.weights_t:
         width = max(width, w.shape[1])
-    return (np.empty((BLOCK_ROWS, width), np.float32), np.empty((BLOCK_ROWS, width), np.float32),
-            np.empty((BLOCK_ROWS, n_points), np.float32),
-            np.empty((BLOCK_ROWS, n_coeff), np.float32),
-            np.empty((BLOCK_ROWS, n_points), np.float32))
+    return _Scratch(np.empty((BLOCK_ROWS, width), np.float32),
+                    np.empty((BLOCK_ROWS, width), np.float32),
+                    np.empty((BLOCK_ROWS, n_points), np.float32),
+                    np.empty((BLOCK_ROWS, n_coeff), np.float32),
+                    np.empty((BLOCK_ROWS, n_points), np.float32))
 
 
 @njit(cache=True)
-def _forward_serial(targets, alpha0, point_mean, point_std, components_t, components, coeff_mean,
-                    coeff_std, weights_t, biases, out):
+def _forward_serial(targets, alpha0, weights, out):
     """The query on one thread, :data:`BLOCK_ROWS` rows at a time."""
-    h0, h1, z, coeff, alpha = _scratch(weights_t, point_mean.shape[0], coeff_mean.shape[0])
+    scratch = _scratch(weights)
     n = targets.shape[0]
     for start in range(0, n, BLOCK_ROWS):
-        _forward_block(targets, alpha0, start, min(BLOCK_ROWS, n - start), point_mean, point_std,
-                       components_t, components, coeff_mean, coeff_std, weights_t, biases, out,
-                       h0, h1, z, coeff, alpha)
+        _forward_block(targets, alpha0, start, min(BLOCK_ROWS, n - start), weights, out, scratch)
 
 
 @njit(cache=True, parallel=True)
-def _forward_parallel(targets, alpha0, point_mean, point_std, components_t, components,
-                      coeff_mean, coeff_std, weights_t, biases, out):
-    """The query with blocks of rows on numba's threads (the same bits as on one)."""
+def _forward_parallel(targets, alpha0, weights, out):
+    """The query with blocks of rows on numba's threads (the same bits as on one). The body
+    rebuilds ``weights`` from its arrays: numba's ``prange`` takes no nested tuple in."""
     n = targets.shape[0]
+    point_mean, point_std = weights.basis.point_mean, weights.basis.point_std
+    components_t, components = weights.basis.components_t, weights.basis.components
+    coeff_mean, coeff_std = weights.basis.coeff_mean, weights.basis.coeff_std
+    weights_t, biases = weights.weights_t, weights.biases
     for block in prange((n + BLOCK_ROWS - 1) // BLOCK_ROWS):
-        h0, h1, z, coeff, alpha = _scratch(weights_t, point_mean.shape[0], coeff_mean.shape[0])
+        block_weights = QueryWeights(Float32Basis(point_mean, point_std, components_t, components,
+                                                  coeff_mean, coeff_std), weights_t, biases)
+        scratch = _scratch(block_weights)
         start = block * BLOCK_ROWS
-        _forward_block(targets, alpha0, start, min(BLOCK_ROWS, n - start), point_mean, point_std,
-                       components_t, components, coeff_mean, coeff_std, weights_t, biases, out,
-                       h0, h1, z, coeff, alpha)
+        _forward_block(targets, alpha0, start, min(BLOCK_ROWS, n - start), block_weights, out,
+                       scratch)

@@ -35,7 +35,7 @@ from octobench.sim.errors import SimulationDivergedError
 from octobench.sim.kernels import HEALTH_QUANTITIES
 from octobench.sim.muscles import muscle_loads
 from octobench.sim.rod import rod_parameters
-from octobench.sim.settle import SettleProgress, settle_batch
+from octobench.sim.settle import SettleProgress, SettleSettings, settle_batch
 from octobench.sim.statics import static_map
 from octobench.sim.stepper import (
     advance_batch,
@@ -304,10 +304,10 @@ class ArmBatch:
         status = np.zeros((self.n_arms, 4))
         backup = self._backup(rows)
         saved = [a[rows] for a in progress]
+        settings = SettleSettings(n_steps, dt, float(sample_every), int(max_samples),
+                                  int(slice_samples), float(settle_speed), float(min_duration))
         ran = settle_batch(self.params, self._rod, self._drive, self._ends, self._contact,
-                           self._reflex, n_steps, dt, float(sample_every), int(max_samples),
-                           int(slice_samples), float(settle_speed), float(min_duration), rows,
-                           self._time, progress, tips, status)
+                           self._reflex, settings, rows, self._time, progress, tips, status)
         failed = rows[status[rows, 0] != 0]
         if failed.size:
             for target, value in zip(progress, saved, strict=True):

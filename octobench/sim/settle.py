@@ -51,6 +51,26 @@ class SettleProgress(NamedTuple):
         self.done[rows] = False
 
 
+class SettleSettings(NamedTuple):
+    """How a settle run advances and when it ends (docs/model.md 4.1): scalars shared by the
+    batch."""
+
+    n_steps: int
+    """Substeps per sample."""
+    dt: float
+    """Substep (s)."""
+    sample_every: float
+    """Duration of one sample (s); ``dt`` is it over ``n_steps``."""
+    max_samples: int
+    """Samples of a whole run at most."""
+    slice_samples: int
+    """Samples one call runs at most."""
+    settle_speed: float
+    """The run ends once no node moves faster than this (m/s) ..."""
+    min_duration: float
+    """... at the end of a sample at or after this time into the run (s)."""
+
+
 @njit(cache=True, error_model="numpy")
 def max_node_speed(v):
     """Largest node speed sqrt(v_x^2 + v_y^2) of one arm's velocities (2, N+1) (m/s); NaN if any
@@ -66,20 +86,22 @@ def max_node_speed(v):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def settle_batch(p, rod, drive, ends, contact, reflex, n_steps, dt, sample_every, max_samples,
-                 slice_samples, settle_speed, min_duration, rows, clock, progress, tips, status):
+def settle_batch(p, rod, drive, ends, contact, reflex, settings, rows, clock, progress, tips,
+                 status):
     """Advance the arms ``rows`` (int64 indices) by at most ``slice_samples`` samples of
     ``n_steps`` substeps of ``dt`` (``sample_every`` s each) each, within the settle run that
     ``progress`` (:class:`SettleProgress`) records: a run ends once the arm's fastest node is no
     faster than ``settle_speed`` (m/s) at the end of a sample at or after ``min_duration`` s into
-    the run, or after ``max_samples`` samples. Returns how many samples the call ran (the most of
-    any row); an arm whose run has ended is left alone.
+    the run, or after ``max_samples`` samples (the fields of ``settings``, a
+    :class:`SettleSettings`). Returns how many samples the call ran (the most of any row); an
+    arm whose run has ended is left alone.
 
     Bundles as in :func:`~octobench.sim.stepper.advance_batch`. Per arm (B,): ``clock`` (s) and
     ``drive.ramp_elapsed`` grow by ``sample_every`` per sample, as ``progress.elapsed`` does;
     ``tips`` (slice_samples, B, 2) the tip after each sample of the call (m), repeated after the
     arm's last one up to the returned count; ``status`` (B, 4) a failed health check as (code,
     substep, value, sample of the call), code 0 if none."""
+    n_steps, dt, sample_every, max_samples, slice_samples, settle_speed, min_duration = settings
     ramp_elapsed = drive.ramp_elapsed
     samples, elapsed, done, ran = progress
     for i in prange(rows.shape[0]):

@@ -29,12 +29,11 @@ Decisions where docs/protocol.md 5 is silent (also in docs/environments.md):
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
 from octobench.fixed_order import arctan2
 from octobench.tasks import kernels, reference
+from octobench.tasks.bundles import TaskConstants, TaskState, grid_arrays, task_constants
 from octobench.tasks.config import ForagingConfig
 from octobench.tasks.observation import ObservationLayout
 from octobench.tasks.obstacles import Obstacles, sample_obstacles
@@ -52,28 +51,6 @@ __all__ = ["CRAWL", "EPISODE_STATS", "REACH", "ForagingTask", "ReachCandidates",
            "StepOutput", "net_energy"]
 
 
-class GridArrays(NamedTuple):
-    """A region given as its cell grid, for the kernels: cells [i cell, (i + 1) cell)."""
-
-    grid: np.ndarray
-    """(nx, ny) bool."""
-    origin: np.ndarray
-    """(2,) int64 integer coordinates of cell (0, 0)."""
-    cell: float
-    """Cell side (L0)."""
-
-
-def grid_arrays(region: Region) -> GridArrays | None:
-    """The cell grid of a region that has one (``grid``, ``origin_index`` and ``cell``, as the
-    workspace W and the attention space V do), else None."""
-    try:
-        grid, origin, cell = region.grid, region.origin_index, region.cell  # type: ignore[attr-defined]
-    except AttributeError:
-        return None
-    return GridArrays(np.ascontiguousarray(grid, dtype=bool),
-                      np.ascontiguousarray(origin, dtype=np.int64), float(cell))
-
-
 class ForagingTask:
     """B foraging episodes of one :class:`ForagingConfig`.
 
@@ -85,8 +62,9 @@ class ForagingTask:
     the step for the whole batch. They read W and V as cell grids; when a region has none (the
     rectangles of the hand-computed tests), or with ``compiled=False`` (the twin the equivalence
     tests compare against), the task runs the NumPy reference (:mod:`octobench.tasks.reference`)
-    instead. The state arrays are public and may be written between steps (the kernels read
-    them at every call).
+    instead. Both take the same bundles (:mod:`octobench.tasks.bundles`): :attr:`task_state`,
+    views of the state arrays, and :attr:`constants`, the config's numbers. The state arrays are
+    public and may be written or replaced between steps (the kernels read them at every call).
     """
 
     def __init__(self, config: ForagingConfig, num_envs: int, workspace: Region,
@@ -133,8 +111,22 @@ class ForagingTask:
     @property
     def head(self) -> np.ndarray:
         """(B, 2) head position (x, z) in L0: start + Delta_r sum_i (crawls of arm i) d_i."""
-        return np.asarray(self.config.start) + self.config.crawl_step * (
-            self.crawl_counts @ self.config.directions)
+        return reference.head(self.task_state, self.constants)
+
+    @property
+    def task_state(self) -> TaskState:
+        """The state arrays as the step takes them (the task's own arrays, not copies; built at
+        each access, so arrays replaced between steps are seen)."""
+        return TaskState(self.food, self.alive, self.crawl_counts, self.steps, self.prev_actions,
+                         self._stats, self.arm_returns, *self.obstacles)
+
+    @property
+    def constants(self) -> TaskConstants:
+        """The config's numbers as the step takes them, rebuilt when ``config`` is replaced."""
+        if self._constants_of is not self.config:
+            self._constant_values = task_constants(self.config)
+            self._constants_of = self.config
+        return self._constant_values
 
     def reset(self, indices: object = None, seeds: list[int | None] | None = None) -> None:
         """Start new episodes in the selected rows. Row ``k`` with seed s draws its food from
@@ -171,69 +163,51 @@ class ForagingTask:
     def arm_coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(forward, height, in_plane), each (B, I, T): food in each arm's frame (L0) and whether
         it is uncollected, in the arm's plane and ahead of its base."""
-        return reference.arm_coordinates(self)
+        return reference.arm_coordinates(self.task_state, self.constants)
 
     def reachable(self) -> np.ndarray:
         """(B, I, T) bool: uncollected food in arm i's plane inside its workspace W."""
-        return reference.reachable(self)
+        return reference.reachable(self.task_state, self.constants, self.workspace)
 
     def sections(self) -> np.ndarray:
         """(B, I, K, 5) the obstacle sections cut by each arm's plane at the current head
         (:func:`~octobench.tasks.obstacles.plane_sections`)."""
-        return reference.sections(self)
+        return reference.sections(self.task_state, self.constants)
 
     def wall_flags(self) -> np.ndarray:
         """(B, I) bool: arm i's crawl alone would leave the arena or enter an obstacle's footprint."""
-        return reference.wall_flags(self)
+        return reference.wall_flags(self.task_state, self.constants)
 
     # ---- the two halves of a step ----------------------------------------------------------
-    def _constants(self) -> tuple:
-        """The config's numbers the kernels read, rebuilt when ``config`` is replaced."""
-        cfg = self.config
-        if self._constants_of is not cfg:
-            polygon = np.zeros((0, 2)) if cfg.arena is None else np.asarray(cfg.arena, np.float64)
-            self._constant_values = (np.asarray(cfg.start, dtype=np.float64), cfg.crawl_step,
-                                     np.ascontiguousarray(cfg.directions), polygon)
-            self._constants_of = cfg
-        return self._constant_values
-
     def reach_candidates(self, reaching: np.ndarray, within_workspace: bool = True
                          ) -> ReachCandidates:
         """The food each reaching arm ((B, I) bool) goes for: the items in W (``reach all``), or
         with ``within_workspace=False`` every uncollected item in its plane (end-to-end). Every
         reaching arm has a row, in (episode, arm) order, even with no item to go for."""
         if self.grids is None:
-            return reference.reach_candidates(self, reaching, within_workspace)
-        start, crawl_step, directions, _ = self._constants()
-        w = self.grids[0]
+            return reference.reach_candidates(self.task_state, self.constants, self.workspace,
+                                              reaching, within_workspace)
         return ReachCandidates(*kernels.reach_candidates(
-            self.food, self.alive, self.crawl_counts,
-            np.ascontiguousarray(reaching, dtype=bool), start, crawl_step, directions,
-            self.config.plane_tolerance, bool(within_workspace), w.grid, w.origin, w.cell,
-            *self.obstacles))
+            self.task_state, self.constants, self.grids[0],
+            np.ascontiguousarray(reaching, dtype=bool), bool(within_workspace)))
 
     def step(self, actions: np.ndarray, candidates: ReachCandidates, result: ReachResult
              ) -> StepOutput:
         """Apply one behavioural step: reaches first (their outcome is ``result``), then the
         crawls (docs/protocol.md 5.3), then the reward (docs/protocol.md 5.4) and the episode end."""
         if self.grids is None:
-            out = reference.step(self, actions, candidates, result)
+            out = reference.step(self.task_state, self.constants, actions, candidates, result)
             self._add_reach_counts(candidates.env, result)
             return out._replace(episode=self.episode_stats())
-        cfg = self.config
-        start, crawl_step, directions, polygon = self._constants()
-        b, i = self.num_envs, cfg.n_arms
+        b, i = self.num_envs, self.config.n_arms
         out = StepOutput(np.empty((b, i)), np.empty(b), np.empty(b, bool), np.empty(b, bool),
                          np.zeros((b, i), np.int64), np.zeros((b, i)), np.empty(b, bool),
                          np.empty(b, bool), np.empty(b, bool))
-        kernels.step(
-            np.ascontiguousarray(actions, dtype=np.int64), candidates.env, candidates.arm,
-            candidates.food, np.logical_and(result.captured, candidates.valid),
-            np.asarray(result.energy, dtype=np.float64), _counts(result.encounters),
-            _counts(result.overcome), self.alive, self.crawl_counts, self.steps,
-            self.prev_actions, self._stats, self.arm_returns, start, crawl_step, directions,
-            polygon, *self.obstacles, float(cfg.crawl_energy), float(cfg.gamma), float(cfg.phi),
-            cfg.footprints_block_crawls, cfg.max_steps, *out[:9])
+        reach = ReachResult(np.logical_and(result.captured, candidates.valid),
+                            np.asarray(result.energy, dtype=np.float64),
+                            _counts(result.encounters), _counts(result.overcome), _NO_COUNTS)
+        kernels.step(self.task_state, self.constants,
+                     np.ascontiguousarray(actions, dtype=np.int64), candidates, reach, out)
         self._add_reach_counts(candidates.env, result)
         return out._replace(episode=self.episode_stats())
 
@@ -264,17 +238,12 @@ class ForagingTask:
         """(B, I, obs) float32 per-arm observations (docs/protocol.md 5.5, layout in
         :class:`ObservationLayout`)."""
         if self.grids is None:
-            return reference.observations(self)
+            return reference.observations(self.task_state, self.constants, self.attention)
         cfg = self.config
-        start, crawl_step, directions, polygon = self._constants()
-        v = self.grids[1]
         b, i, f = self.num_envs, cfg.n_arms, cfg.observed_food
         obs = np.zeros((b, i, self.layout.size), np.float32)
         elevation, forwards = np.zeros((b, i, f)), np.zeros((b, i, f))
-        kernels.observe(self.food, self.alive, self.crawl_counts, self.prev_actions, start,
-                        crawl_step, directions, cfg.plane_tolerance, v.grid, v.origin, v.cell,
-                        polygon, *self.obstacles, cfg.footprints_block_crawls,
-                        cfg.obstacles_hide_food, obs, elevation, forwards)
+        kernels.observe(self.task_state, self.constants, self.grids[1], obs, elevation, forwards)
         elevation = arctan2(elevation, forwards) / np.pi  # the reference's fixed-order arctangent
         obs[:, :, 1:self.layout.wall:2] = elevation
         return obs

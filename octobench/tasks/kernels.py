@@ -8,8 +8,9 @@ the whole batch, whatever B.
   :meth:`~octobench.tasks.ForagingTask.observations` takes from the fixed-order ``arctan2`` of
   :mod:`octobench.fixed_order`, as the reference does (NumPy's differs between CPUs).
 
-Arguments are the task's own arrays (batch axis first) and plain numbers; an unbounded arena is
-a polygon of shape (0, 2) and an episode without obstacles has K = 0. Every kernel repeats the
+Arguments are the bundles of :mod:`octobench.tasks.bundles` (the task's own arrays, batch axis
+first, and the config's numbers) and the records of :mod:`octobench.tasks.records`; an unbounded
+arena is a polygon of shape (0, 2) and an episode without obstacles has K = 0. Every kernel repeats the
 floating-point operations of :mod:`octobench.tasks.reference` in its order, so the outputs are
 bit for bit the reference's. **Decision**: the head and the nearest item's coordinates sum the
 arm terms in arm order, where the reference lets BLAS do it; the two agree exactly when the
@@ -56,12 +57,17 @@ def head_of(counts, start, crawl_step, directions):
 
 
 @njit(cache=True)
-def reach_candidates(food, alive, crawl_counts, reaching, start, crawl_step, directions,
-                     plane_tolerance, within_workspace, grid, origin, cell, obstacle_shape,
-                     obstacle_centre, obstacle_half):
+def reach_candidates(state, constants, workspace, reaching, within_workspace):
     """(env, arm, targets, food index, valid, sections) of every reaching arm ((B, I) bool), in
-    (episode, arm) order: the uncollected items of its plane (inside W, given as its cell grid,
-    with ``within_workspace``) by index, padded to the most any arm has."""
+    (episode, arm) order (docs/protocol.md 5.3 step 1): the uncollected items of its plane (inside
+    W, given as its cell grid ``workspace``, with ``within_workspace``) by index, padded to the
+    most any arm has."""
+    food, alive, crawl_counts = state.food, state.alive, state.crawl_counts
+    obstacle_shape, obstacle_centre, obstacle_half = (state.obstacle_shape, state.obstacle_centre,
+                                                      state.obstacle_half)
+    start, crawl_step, directions = constants.start, constants.crawl_step, constants.directions
+    plane_tolerance = constants.plane_tolerance
+    grid, origin, cell = workspace
     n_envs, n_food = alive.shape
     n_arms = directions.shape[0]
     n_obstacles = obstacle_shape.shape[1]
@@ -136,16 +142,28 @@ def reach_candidates(food, alive, crawl_counts, reaching, start, crawl_step, dir
 
 
 @njit(cache=True)
-def step(actions, env, arm, index, captured, reach_energy, encounters, overcome, alive,
-         crawl_counts, steps, prev_actions, stats, arm_returns, start, crawl_step, directions,
-         polygon, obstacle_shape, obstacle_centre, obstacle_half, crawl_energy, gamma, phi,
-         footprints_block, max_steps, rewards, team, terminated, truncated, collected, energy,
-         penalised, cancelled, blocked):
+def step(state, constants, actions, candidates, result, out):
     """One behavioural step of every row (docs/protocol.md 5.3, 5.4) given the reach outcome
-    (``captured`` (A, M), already masked by ``valid``; ``reach_energy`` (A,); ``encounters`` and
-    ``overcome`` (A,) float, or empty when not reported). Updates ``alive``, ``crawl_counts``,
-    ``steps``, ``prev_actions``, ``stats`` (EPISODE_STATS x B) and ``arm_returns``; writes the
-    outputs (the fields of StepOutput; ``collected`` and ``energy`` zeroed by the caller)."""
+    ``result`` (a ReachResult of arrays: ``captured`` (A, M) already masked by the candidates'
+    ``valid``; ``energy`` (A,) float64; ``encounters`` and ``overcome`` (A,) float64, or empty
+    when not reported; ``diverged`` unread). Updates the arrays of ``state`` but ``food`` and
+    ``obstacles``; writes the first nine fields of ``out`` (a StepOutput; ``collected`` and
+    ``energy`` zeroed by the caller)."""
+    alive, crawl_counts, steps = state.alive, state.crawl_counts, state.steps
+    prev_actions, stats, arm_returns = state.prev_actions, state.stats, state.arm_returns
+    obstacle_shape, obstacle_centre, obstacle_half = (state.obstacle_shape, state.obstacle_centre,
+                                                      state.obstacle_half)
+    env, arm, index = candidates.env, candidates.arm, candidates.food
+    captured, reach_energy = result.captured, result.energy
+    encounters, overcome = result.encounters, result.overcome
+    start, crawl_step, directions = constants.start, constants.crawl_step, constants.directions
+    polygon, crawl_energy, gamma, phi = (constants.arena, constants.crawl_energy,
+                                         constants.gamma, constants.phi)
+    footprints_block, max_steps = constants.footprints_block, constants.max_steps
+    rewards, team, terminated, truncated = (out.rewards, out.team_reward, out.terminated,
+                                            out.truncated)
+    collected, energy, penalised = out.collected, out.energy, out.phi
+    cancelled, blocked = out.cancelled, out.blocked
     n_envs, n_arms = actions.shape
     n_obstacles = obstacle_shape.shape[1]
     for a in range(captured.shape[0]):
@@ -209,14 +227,20 @@ def step(actions, env, arm, index, captured, reach_energy, encounters, overcome,
 
 
 @njit(cache=True)
-def observe(food, alive, crawl_counts, prev_actions, start, crawl_step, directions,
-            plane_tolerance, grid, origin, cell, polygon, obstacle_shape, obstacle_centre,
-            obstacle_half, footprints_block, hide_food, obs, heights, forwards):
-    """Every arm's float32 observation into ``obs`` (B, I, size, zeros), in the layout of
-    :class:`~octobench.tasks.ObservationLayout` with its elevation slots left 0, and the
-    (height, forward) into ``heights`` and ``forwards`` (B, I, F, zeros) of the items in its
-    food slots, whose ``arctan2(height, forward) / pi`` fills them. V is given as its cell grid.
-    One pass over each row's food serves all its arms and the nearest item."""
+def observe(state, constants, attention, obs, heights, forwards):
+    """Every arm's float32 observation (docs/protocol.md 5.5) into ``obs`` (B, I, size, zeros),
+    in the layout of :class:`~octobench.tasks.ObservationLayout` with its elevation slots left
+    0, and the (height, forward) into ``heights`` and ``forwards`` (B, I, F, zeros) of the items
+    in its food slots, whose ``arctan2(height, forward) / pi`` fills them. V is given as its cell
+    grid ``attention``. One pass over each row's food serves all its arms and the nearest item."""
+    food, alive = state.food, state.alive
+    crawl_counts, prev_actions = state.crawl_counts, state.prev_actions
+    obstacle_shape, obstacle_centre, obstacle_half = (state.obstacle_shape, state.obstacle_centre,
+                                                      state.obstacle_half)
+    start, crawl_step, directions = constants.start, constants.crawl_step, constants.directions
+    plane_tolerance, polygon = constants.plane_tolerance, constants.arena
+    footprints_block, hide_food = constants.footprints_block, constants.hide_food
+    grid, origin, cell = attention
     n_envs, n_food = alive.shape
     n_arms = directions.shape[0]
     n_obstacles = obstacle_shape.shape[1]
