@@ -29,6 +29,8 @@ Decisions where docs/protocol.md 5 is silent (also in docs/environments.md):
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 
 from octobench.fixed_order import arctan2
@@ -51,6 +53,15 @@ __all__ = ["CRAWL", "EPISODE_STATS", "REACH", "ForagingTask", "ReachCandidates",
            "StepOutput", "net_energy"]
 
 
+def _state_field(name: str) -> property:
+    """The task's state array ``name`` (a field of its :class:`TaskState`); replacing it
+    rebuilds the bundle."""
+    def replace(task: ForagingTask, array: np.ndarray) -> None:
+        task._set_state(task.task_state._replace(**{name: array}))
+    return property(operator.attrgetter(f"_state.{name}"), replace,
+                    doc=f"The ``{name}`` array of :class:`~octobench.tasks.bundles.TaskState`.")
+
+
 class ForagingTask:
     """B foraging episodes of one :class:`ForagingConfig`.
 
@@ -63,9 +74,18 @@ class ForagingTask:
     rectangles of the hand-computed tests), or with ``compiled=False`` (the twin the equivalence
     tests compare against), the task runs the NumPy reference (:mod:`octobench.tasks.reference`)
     instead. Both take the same bundles (:mod:`octobench.tasks.bundles`): :attr:`task_state`,
-    views of the state arrays, and :attr:`constants`, the config's numbers. The state arrays are
-    public and may be written or replaced between steps (the kernels read them at every call).
+    the state arrays themselves, and :attr:`constants`, the config's numbers. The state arrays
+    are public and may be written or replaced between steps (the kernels read them at every
+    call); the bundles are built once, and again only when an array or ``config`` is replaced.
     """
+
+    food = _state_field("food")
+    alive = _state_field("alive")
+    crawl_counts = _state_field("crawl_counts")
+    steps = _state_field("steps")
+    prev_actions = _state_field("prev_actions")
+    _stats = _state_field("stats")  # the rows of ``episode``
+    arm_returns = _state_field("arm_returns")
 
     def __init__(self, config: ForagingConfig, num_envs: int, workspace: Region,
                  attention: Region, *, compiled: bool = True) -> None:
@@ -79,24 +99,18 @@ class ForagingTask:
         grids = grid_arrays(workspace), grid_arrays(attention)
         #: (W, V) as cell grids when the step runs compiled, else None (the NumPy reference).
         self.grids = grids if compiled and None not in grids else None
+        self._grid_fields = None if self.grids is None else tuple(map(tuple, self.grids))
         self._sampling = FixedRegion(workspace)
         self._constants_of: ForagingConfig | None = None
-        b, i, t = num_envs, config.n_arms, config.n_food
-        self.food = np.zeros((b, t, 3))
-        self.alive = np.zeros((b, t), dtype=bool)
-        self.crawl_counts = np.zeros((b, i), dtype=np.int64)
-        self.steps = np.zeros(b, dtype=np.int64)
-        self.prev_actions = np.zeros((b, i), dtype=np.int64)
-        k = config.n_obstacles
-        self.obstacles = Obstacles(np.zeros((b, k), dtype=np.int64), np.zeros((b, k, 3)),
-                                   np.zeros((b, k, 3)))  # (B, K) of each row's episode
-        self._stats = np.zeros((len(EPISODE_STATS), b))  # the rows of ``episode``
+        b, i, t, k = num_envs, config.n_arms, config.n_food, config.n_obstacles
+        self._set_state(TaskState(
+            np.zeros((b, t, 3)), np.zeros((b, t), dtype=bool), np.zeros((b, i), dtype=np.int64),
+            np.zeros(b, dtype=np.int64), np.zeros((b, i), dtype=np.int64),
+            np.zeros((len(EPISODE_STATS), b)), np.zeros((b, i)),
+            np.zeros((b, k), dtype=np.int64), np.zeros((b, k, 3)), np.zeros((b, k, 3))))
         #: Per-episode counts the layer above keeps beside :data:`EPISODE_STATS` (name -> (B,)
         #: float64; :meth:`add_episode_stat`).
         self.extra_stats: dict[str, np.ndarray] = {}
-        self.arm_returns = np.zeros((b, i))
-        """(B, I) undiscounted sum of each arm's own rewards this episode (docs/protocol.md 5.4 split); the
-        sum over arms is ``episode["return"]``."""
         self._rngs: list[np.random.Generator | None] = [None] * b
         self.reset()
 
@@ -115,18 +129,44 @@ class ForagingTask:
 
     @property
     def task_state(self) -> TaskState:
-        """The state arrays as the step takes them (the task's own arrays, not copies; built at
-        each access, so arrays replaced between steps are seen)."""
-        return TaskState(self.food, self.alive, self.crawl_counts, self.steps, self.prev_actions,
-                         self._stats, self.arm_returns, *self.obstacles)
+        """The state arrays as the step takes them (the task's own arrays, not copies)."""
+        return self._state
+
+    @property
+    def obstacles(self) -> Obstacles:
+        """(B, K, ...) each row's episode's obstacles: views of the state arrays."""
+        return self._state.obstacles
+
+    @obstacles.setter
+    def obstacles(self, obstacles: Obstacles) -> None:
+        shape, centre, half = obstacles
+        self._set_state(self._state._replace(obstacle_shape=shape, obstacle_centre=centre,
+                                             obstacle_half=half))
+
+    def _set_state(self, state: TaskState) -> None:
+        """Keep ``state`` and the plain tuple of its fields the kernels take."""
+        self._state = state
+        self._state_fields = tuple(state)
 
     @property
     def constants(self) -> TaskConstants:
         """The config's numbers as the step takes them, rebuilt when ``config`` is replaced."""
         if self._constants_of is not self.config:
-            self._constant_values = task_constants(self.config)
-            self._constants_of = self.config
+            self._derive_constants()
         return self._constant_values
+
+    def _derive_constants(self) -> None:
+        """Derive :attr:`constants` and the plain tuple of its fields from ``config``."""
+        self._constant_values = task_constants(self.config)
+        self._constant_fields = tuple(self._constant_values)
+        self._constants_of = self.config
+
+    def _kernel_bundles(self) -> tuple[tuple, tuple]:
+        """(state, constants) as the kernels take them: the plain tuples of the fields of
+        :attr:`task_state` and :attr:`constants`."""
+        if self._constants_of is not self.config:
+            self._derive_constants()
+        return self._state_fields, self._constant_fields
 
     def reset(self, indices: object = None, seeds: list[int | None] | None = None) -> None:
         """Start new episodes in the selected rows. Row ``k`` with seed s draws its food from
@@ -187,9 +227,10 @@ class ForagingTask:
         if self.grids is None:
             return reference.reach_candidates(self.task_state, self.constants, self.workspace,
                                               reaching, within_workspace)
+        state, constants = self._kernel_bundles()
         return ReachCandidates(*kernels.reach_candidates(
-            self.task_state, self.constants, self.grids[0],
-            np.ascontiguousarray(reaching, dtype=bool), bool(within_workspace)))
+            state, constants, self._grid_fields[0], np.ascontiguousarray(reaching, dtype=bool),
+            bool(within_workspace)))
 
     def step(self, actions: np.ndarray, candidates: ReachCandidates, result: ReachResult
              ) -> StepOutput:
@@ -203,11 +244,12 @@ class ForagingTask:
         out = StepOutput(np.empty((b, i)), np.empty(b), np.empty(b, bool), np.empty(b, bool),
                          np.zeros((b, i), np.int64), np.zeros((b, i)), np.empty(b, bool),
                          np.empty(b, bool), np.empty(b, bool))
-        reach = ReachResult(np.logical_and(result.captured, candidates.valid),
-                            np.asarray(result.energy, dtype=np.float64),
-                            _counts(result.encounters), _counts(result.overcome), _NO_COUNTS)
-        kernels.step(self.task_state, self.constants,
-                     np.ascontiguousarray(actions, dtype=np.int64), candidates, reach, out)
+        reach = (np.logical_and(result.captured, candidates.valid),  # a ReachResult's fields
+                 np.asarray(result.energy, dtype=np.float64), _counts(result.encounters),
+                 _counts(result.overcome), _NO_COUNTS)
+        state, constants = self._kernel_bundles()
+        kernels.step(state, constants, np.ascontiguousarray(actions, dtype=np.int64),
+                     tuple(candidates), reach, out[:9])
         self._add_reach_counts(candidates.env, result)
         return out._replace(episode=self.episode_stats())
 
@@ -243,7 +285,8 @@ class ForagingTask:
         b, i, f = self.num_envs, cfg.n_arms, cfg.observed_food
         obs = np.zeros((b, i, self.layout.size), np.float32)
         elevation, forwards = np.zeros((b, i, f)), np.zeros((b, i, f))
-        kernels.observe(self.task_state, self.constants, self.grids[1], obs, elevation, forwards)
+        state, constants = self._kernel_bundles()
+        kernels.observe(state, constants, self._grid_fields[1], obs, elevation, forwards)
         elevation = arctan2(elevation, forwards) / np.pi  # the reference's fixed-order arctangent
         obs[:, :, 1:self.layout.wall:2] = elevation
         return obs

@@ -9,8 +9,11 @@ the whole batch, whatever B.
   :mod:`octobench.fixed_order`, as the reference does (NumPy's differs between CPUs).
 
 Arguments are the bundles of :mod:`octobench.tasks.bundles` (the task's own arrays, batch axis
-first, and the config's numbers) and the records of :mod:`octobench.tasks.records`; an unbounded
-arena is a polygon of shape (0, 2) and an episode without obstacles has K = 0. Every kernel repeats the
+first, and the config's numbers) and the records of :mod:`octobench.tasks.records`, each passed as
+the plain tuple of its fields and rebuilt into its NamedTuple by the kernel's first line: numba's
+dispatch types a plain tuple several times faster than a NamedTuple, whose type fingerprint spells
+out its class and field names (docs/experiments.md). An unbounded arena is a polygon of shape
+(0, 2) and an episode without obstacles has K = 0. Every kernel repeats the
 floating-point operations of :mod:`octobench.tasks.reference` in its order, so the outputs are
 bit for bit the reference's. **Decision**: the head and the nearest item's coordinates sum the
 arm terms in arm order, where the reference lets BLAS do it; the two agree exactly when the
@@ -25,6 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
+from octobench.tasks.bundles import GridArrays, TaskConstants, TaskState
 from octobench.tasks.pointwise import (
     in_footprint,
     in_grid,
@@ -33,7 +37,7 @@ from octobench.tasks.pointwise import (
     pairwise_sum,
     plane_section,
 )
-from octobench.tasks.records import CRAWL
+from octobench.tasks.records import CRAWL, ReachCandidates, ReachResult, StepOutput
 from octobench.tasks.stats import (
     CRAWL_SLOT,
     ENCOUNTERS_SLOT,
@@ -62,6 +66,7 @@ def reach_candidates(state, constants, workspace, reaching, within_workspace):
     (episode, arm) order (docs/protocol.md 5.3 step 1): the uncollected items of its plane (inside
     W, given as its cell grid ``workspace``, with ``within_workspace``) by index, padded to the
     most any arm has."""
+    state, constants, workspace = TaskState(*state), TaskConstants(*constants), GridArrays(*workspace)
     food, alive, crawl_counts = state.food, state.alive, state.crawl_counts
     obstacle_shape, obstacle_centre, obstacle_half = (state.obstacle_shape, state.obstacle_centre,
                                                       state.obstacle_half)
@@ -147,8 +152,10 @@ def step(state, constants, actions, candidates, result, out):
     ``result`` (a ReachResult of arrays: ``captured`` (A, M) already masked by the candidates'
     ``valid``; ``energy`` (A,) float64; ``encounters`` and ``overcome`` (A,) float64, or empty
     when not reported; ``diverged`` unread). Updates the arrays of ``state`` but ``food`` and
-    ``obstacles``; writes the first nine fields of ``out`` (a StepOutput; ``collected`` and
+    ``obstacles``; writes ``out``, the first nine fields of a StepOutput (``collected`` and
     ``energy`` zeroed by the caller)."""
+    state, constants = TaskState(*state), TaskConstants(*constants)
+    candidates, result, out = ReachCandidates(*candidates), ReachResult(*result), StepOutput(*out)
     alive, crawl_counts, steps = state.alive, state.crawl_counts, state.steps
     prev_actions, stats, arm_returns = state.prev_actions, state.stats, state.arm_returns
     obstacle_shape, obstacle_centre, obstacle_half = (state.obstacle_shape, state.obstacle_centre,
@@ -233,6 +240,7 @@ def observe(state, constants, attention, obs, heights, forwards):
     0, and the (height, forward) into ``heights`` and ``forwards`` (B, I, F, zeros) of the items
     in its food slots, whose ``arctan2(height, forward) / pi`` fills them. V is given as its cell
     grid ``attention``. One pass over each row's food serves all its arms and the nearest item."""
+    state, constants, attention = TaskState(*state), TaskConstants(*constants), GridArrays(*attention)
     food, alive = state.food, state.alive
     crawl_counts, prev_actions = state.crawl_counts, state.prev_actions
     obstacle_shape, obstacle_centre, obstacle_half = (state.obstacle_shape, state.obstacle_centre,
