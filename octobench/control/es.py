@@ -149,7 +149,9 @@ def _activation_cost(weights, alpha, alpha0):
 
 @njit(cache=True, error_model="numpy")
 def _cost(p, settings, qx, qy, alpha, alpha0, w):
-    """J and tip_error / L0 at ``alpha`` (forward sweep only)."""
+    """J and tip_error / L0 at ``alpha`` (forward sweep only); ``settings`` an :class:`ESSettings`
+    or the plain tuple of its fields (:func:`lbfgsb`'s, cheaper to dispatch)."""
+    settings = ESSettings(*settings)
     weights, mu_tip, length = settings.weights, settings.mu_tip, settings.length
     static_arm(p, alpha, 0.0, 0.0, 0.0, w.tension, w.couple, w.dilatation, w.curvature, w.theta,
                w.centreline)
@@ -162,7 +164,9 @@ def _cost(p, settings, qx, qy, alpha, alpha0, w):
 
 @njit(cache=True, error_model="numpy")
 def _cost_gradient(p, settings, qx, qy, alpha, alpha0, grad, w):
-    """J and tip_error / L0 at ``alpha``; fills ``grad`` (3, N-1) with dJ/dalpha (module docstring)."""
+    """J and tip_error / L0 at ``alpha``; fills ``grad`` (3, N-1) with dJ/dalpha (module docstring);
+    ``settings`` as :func:`_cost` takes them."""
+    settings = ESSettings(*settings)
     cost, tip_error = _cost(p, settings, qx, qy, alpha, alpha0, w)
     weights, mu_tip, length = settings.weights, settings.mu_tip, settings.length
     n = w.theta.shape[0]
@@ -367,7 +371,7 @@ def lbfgsb(params: ArmConfig | RodParameters, target: np.ndarray, alpha0: np.nda
     n_points = p.rest_length.shape[0] - 1
     q = _target(target)
     a0 = _alpha(alpha0, n_points, "alpha0")
-    settings = es_settings(p)  # its iteration terms unread: L-BFGS-B reads the cost's
+    settings = tuple(es_settings(p))  # the cost's terms read, the iteration's not
     work = _make_work(p.rest_length.shape[0])
     grad = np.empty_like(a0)
 

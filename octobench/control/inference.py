@@ -8,6 +8,10 @@ product one fused multiply-add chain per output, inner index in order, from zero
 at inference. A row's answer does not depend on the other rows of the call, on the thread count
 or on the CPU (docs/protocol.md, "Same numbers everywhere"). On the CPU that made the v0 records,
 MKL's sgemm summed in this same order, so the kernel reproduces them.
+
+The kernels called from Python take their NamedTuples (:class:`Float32Basis`,
+:class:`QueryWeights`) as plain tuples of the fields, built once, and rebuild them inside: numba's
+dispatch types a plain tuple several times faster than a NamedTuple (docs/experiments.md).
 """
 
 from __future__ import annotations
@@ -76,6 +80,7 @@ class NNESQuery:
             float32_basis(controller.basis),
             tuple(np.ascontiguousarray(m.weight.detach().numpy().T) for m in layers),
             tuple(m.bias.detach().numpy().copy() for m in layers))
+        self._weight_fields = (tuple(self._weights.basis), *self._weights[1:])  # as the kernels take it
         self._shape = (3, controller.basis.n_points)
 
     def __call__(self, targets_L0: np.ndarray, alpha0: np.ndarray) -> np.ndarray:
@@ -83,7 +88,7 @@ class NNESQuery:
         a = np.ascontiguousarray(alpha0, dtype=np.float64)
         out = np.empty((len(q), *self._shape))
         run = _forward_parallel if len(q) >= PARALLEL_MIN_ROWS else _forward_serial
-        run(q, a, self._weights, out)
+        run(q, a, self._weight_fields, out)
         return out
 
 
@@ -94,6 +99,7 @@ class CoefficientDecoder:
 
     def __init__(self, basis: ActivationBasis) -> None:
         self._basis = float32_basis(basis)
+        self._basis_fields = tuple(self._basis)  # as the kernel takes it
         self._shape = (3, basis.n_points)
 
     def __call__(self, coefficients: np.ndarray) -> np.ndarray:
@@ -102,7 +108,7 @@ class CoefficientDecoder:
         width = 3 * len(self._basis.coeff_mean)
         if c.ndim != 2 or c.shape[1] != width:
             raise ValueError(f"coefficients of shape {c.shape}: expected (n, {width})")
-        _decode_serial(c, self._basis, out)
+        _decode_serial(c, self._basis_fields, out)
         return out
 
 
@@ -116,7 +122,9 @@ def float32_basis(basis: ActivationBasis) -> Float32Basis:
 
 @njit(cache=True)
 def _decode_serial(c, basis, out):
-    """Decode every row of ``c`` (n, 3K) into ``out`` (n, 3, P), :data:`BLOCK_ROWS` at a time."""
+    """Decode every row of ``c`` (n, 3K) into ``out`` (n, 3, P), :data:`BLOCK_ROWS` at a time;
+    ``basis`` the fields of a :class:`Float32Basis`, as a plain tuple."""
+    basis = Float32Basis(*basis)
     n_coeff, n_points = basis.components.shape
     block = np.empty((BLOCK_ROWS, 3 * n_coeff), np.float32)
     coeff = np.empty((BLOCK_ROWS, n_coeff), np.float32)
@@ -212,7 +220,10 @@ def _scratch(weights):
 
 @njit(cache=True)
 def _forward_serial(targets, alpha0, weights, out):
-    """The query on one thread, :data:`BLOCK_ROWS` rows at a time."""
+    """The query on one thread, :data:`BLOCK_ROWS` rows at a time; ``weights`` as
+    :func:`_forward_parallel` takes them."""
+    basis, weights_t, biases = weights
+    weights = QueryWeights(Float32Basis(*basis), weights_t, biases)
     scratch = _scratch(weights)
     n = targets.shape[0]
     for start in range(0, n, BLOCK_ROWS):
@@ -221,13 +232,12 @@ def _forward_serial(targets, alpha0, weights, out):
 
 @njit(cache=True, parallel=True)
 def _forward_parallel(targets, alpha0, weights, out):
-    """The query with blocks of rows on numba's threads (the same bits as on one). The body
-    rebuilds ``weights`` from its arrays: numba's ``prange`` takes no nested tuple in."""
+    """The query with blocks of rows on numba's threads (the same bits as on one). ``weights``
+    are the fields of a :class:`QueryWeights`, its basis' too, as plain tuples; the body
+    rebuilds them from their arrays, as numba's ``prange`` takes no nested tuple in."""
     n = targets.shape[0]
-    point_mean, point_std = weights.basis.point_mean, weights.basis.point_std
-    components_t, components = weights.basis.components_t, weights.basis.components
-    coeff_mean, coeff_std = weights.basis.coeff_mean, weights.basis.coeff_std
-    weights_t, biases = weights.weights_t, weights.biases
+    basis, weights_t, biases = weights
+    point_mean, point_std, components_t, components, coeff_mean, coeff_std = basis
     for block in prange((n + BLOCK_ROWS - 1) // BLOCK_ROWS):
         block_weights = QueryWeights(Float32Basis(point_mean, point_std, components_t, components,
                                                   coeff_mean, coeff_std), weights_t, biases)
