@@ -16,10 +16,10 @@ The arrays live in the NamedTuples of :mod:`octobench.sim.bundles` (the axis con
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 
+from octobench.sim.arm_contact import ArmContact
 from octobench.sim.bundles import (
     BoundaryConditions,
     ContactArrays,
@@ -30,7 +30,7 @@ from octobench.sim.bundles import (
 )
 from octobench.sim.config import ArmConfig
 from octobench.sim.constants import STABILITY_LIMIT_DT
-from octobench.sim.contact import CIRCLE, CONTACT_STATS, NO_SECTION, RECTANGLE
+from octobench.sim.contact import CONTACT_STATS
 from octobench.sim.errors import SimulationDivergedError
 from octobench.sim.kernels import HEALTH_QUANTITIES
 from octobench.sim.muscles import muscle_loads
@@ -40,17 +40,22 @@ from octobench.sim.statics import static_map
 from octobench.sim.stepper import (
     advance_batch,
     blend,
-    contact_force_field,
     energies,
     ramp_fraction,
 )
-from octobench.sim.validation import as_batch, check_activations, check_finite, check_indices
+from octobench.sim.validation import (
+    as_batch,
+    check_activations,
+    check_duration,
+    check_finite,
+    check_indices,
+)
 
 BASE, TIP = 0, 1
 _CLAMP_CODES = {"base": BASE, "tip": TIP}
 
 
-class ArmBatch:
+class ArmBatch(ArmContact):
     """B planar Cosserat arms (docs/model.md 1.3) with muscles, a clamped end and an optional tip force.
 
     Every arm starts straight and at rest, its base at ``base_position`` (m) pointing along
@@ -158,56 +163,6 @@ class ArmBatch:
         idx = check_indices(indices, self.n_arms)
         self._ends.tip_force[idx] = check_finite(as_batch(force, "force", 1), "force", (idx.size, 2))
 
-    def set_obstacles(self, sections: np.ndarray, indices: object = None) -> None:
-        """Hold obstacle sections (K, 5), or (B, K, 5) one set per selected arm, in each arm's
-        plane coordinates (m); rows ``[kind, p0..p3]`` as in :mod:`octobench.sim.contact`
-        (circle: centre x, y, radius; rectangle: x_min, x_max, y_min, y_max; kind 0: none).
-        Arms not selected keep theirs (padded with empty rows when K grows)."""
-        cfg = self.config
-        if cfg.contact_frequency * cfg.dt >= 1.0:
-            raise ValueError(f"ArmConfig.contact_frequency = {cfg.contact_frequency} is invalid with "
-                             f"dt = {cfg.dt} s: expected contact_frequency * dt < 1, or the "
-                             f"contact spring is unstable")
-        idx = check_indices(indices, self.n_arms)
-        rows = np.asarray(sections, dtype=np.float64)
-        if rows.ndim == 2:
-            rows = np.broadcast_to(rows, (idx.size, *rows.shape))
-        if rows.ndim != 3 or rows.shape[0] != idx.size or rows.shape[2] != 5:
-            raise ValueError(f"sections have shape {np.shape(sections)}; expected (K, 5) or "
-                             f"({idx.size}, K, 5)")
-        check_finite(rows, "sections", rows.shape)
-        _check_sections(rows)
-        k = rows.shape[1]
-        held = self._contact.obstacles
-        if k > held.shape[1]:
-            grown = np.zeros((self.n_arms, k, 5))
-            grown[:, : held.shape[1]] = held
-            self._contact = self._contact._replace(obstacles=grown)
-        self._contact.obstacles[idx] = 0.0
-        self._contact.obstacles[idx, :k] = rows
-
-    def set_reflex(self, enabled: bool, increase: float = 0.5, muscle_time: float = 0.5,
-                   indices: object = None) -> None:
-        """Switch the sensory reflex (docs/model.md 6) of the selected arms; ``increase`` in [0, 1] is
-        the extra activation of the contact-side longitudinal muscle and ``muscle_time`` (s) how
-        long the muscles take for a full swing when the reflex switches (one value each for the
-        batch)."""
-        if not isinstance(enabled, (bool, np.bool_)):
-            raise ValueError(f"enabled = {enabled!r} is invalid: expected True or False")
-        if not (isinstance(increase, numbers.Real) and not isinstance(increase, (bool, np.bool_))
-                and 0.0 <= increase <= 1.0):
-            raise ValueError(f"increase = {increase!r} is invalid: expected a number in [0, 1]")
-        _check_duration(muscle_time, "muscle_time")
-        idx = check_indices(indices, self.n_arms)
-        self._contact.reflex_on[idx] = enabled
-        self._reflex = ReflexSettings(increase=float(increase), muscle_time=float(muscle_time))
-
-    def reset_contact_stats(self, indices: object = None) -> None:
-        """Clear the contact statistics of the selected arms (see :attr:`contact_stats`)."""
-        idx = check_indices(indices, self.n_arms)
-        self._contact.stats[idx] = 0.0
-        self._contact.stats[idx, CONTACT_STATS.index("first_contact_node")] = self._n + 1
-
     def set_clamped_end(self, end: str, indices: object = None) -> None:
         """Clamp the ``"base"`` (reaching) or the ``"tip"`` (second half of a crawl, docs/model.md 4.2).
 
@@ -256,7 +211,7 @@ class ArmBatch:
 
         Raises :class:`SimulationDivergedError` naming the arm that diverged first, the time and
         the quantity; the whole batch is then restored to its state before the call."""
-        _check_duration(duration, "duration")
+        check_duration(duration, "duration")
         if duration == 0:
             return
         backup = self._backup()
@@ -277,7 +232,7 @@ class ArmBatch:
         its state before the call and the error names the failure that loop would meet first."""
         for name, value in (("max_duration", max_duration), ("sample_every", sample_every),
                             ("settle_speed", settle_speed), ("min_duration", min_duration)):
-            _check_duration(value, name)
+            check_duration(value, name)
         if sample_every == 0:
             raise ValueError("sample_every = 0 is invalid: expected a finite number > 0 s")
         n_samples = max(1, math.ceil(max_duration / sample_every - 1e-9))
@@ -393,24 +348,6 @@ class ArmBatch:
         """(B, 2, N+1) node velocities (m/s)."""
         return self._state.velocity.copy()
 
-    @property
-    def obstacles(self) -> np.ndarray:
-        """(B, K, 5) the obstacle sections each arm feels (m)."""
-        return self._contact.obstacles.copy()
-
-    @property
-    def contact_stats(self) -> dict[str, np.ndarray]:
-        """Per arm (B,), since :meth:`reset_contact_stats`: steps in contact, steps with the
-        reflex firing, the deepest overlap (m) and largest total contact force (N) seen, and the
-        most proximal node that touched (``n_elements + 1`` when none did)."""
-        return {name: self._contact.stats[:, k].copy() for k, name in enumerate(CONTACT_STATS)}
-
-    def contact_forces(self) -> np.ndarray:
-        """(B, 2, N+1) the contact force on every node in the present state (N)."""
-        out = np.zeros((self.n_arms, 2, self._n + 1))
-        contact_force_field(self.params, self._state, self._contact.obstacles, out)
-        return out
-
     def energies(self) -> dict[str, np.ndarray]:
         """Per-arm energies (J): ``kinetic``, ``elastic`` and ``total`` (B,) each, plus the parts
         ``translational``, ``rotational``, ``stretch_shear`` and ``bending``."""
@@ -421,21 +358,3 @@ class ArmBatch:
         parts["elastic"] = out[:, 2] + out[:, 3]
         parts["total"] = parts["kinetic"] + parts["elastic"]
         return parts
-
-
-def _check_duration(value: object, name: str) -> None:
-    if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
-            and math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} = {value!r} is invalid: expected a finite number >= 0 s")
-
-
-def _check_sections(rows: np.ndarray) -> None:
-    kind = rows[..., 0]
-    if not np.isin(kind, (NO_SECTION, CIRCLE, RECTANGLE)).all():
-        raise ValueError(f"sections have kinds {sorted(set(kind.ravel().tolist()))}; expected "
-                         f"{NO_SECTION} (none), {CIRCLE} (circle) or {RECTANGLE} (rectangle)")
-    if (rows[kind == CIRCLE][:, 3] <= 0).any():
-        raise ValueError("sections: a circle has a radius <= 0; expected a radius > 0 m")
-    rect = rows[kind == RECTANGLE]
-    if ((rect[:, 2] <= rect[:, 1]) | (rect[:, 4] <= rect[:, 3])).any():
-        raise ValueError("sections: a rectangle has x_max <= x_min or y_max <= y_min")

@@ -3,6 +3,8 @@ value and what is allowed, and are raised before any state changes."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -61,3 +63,10 @@ def check_indices(indices: object, n_arms: int, name: str = "indices") -> np.nda
     if idx.size and (idx.min() < 0 or idx.max() >= n_arms):
         raise IndexError(f"{name} = {idx.tolist()} out of range: the batch has arms 0..{n_arms - 1}")
     return idx.astype(np.int64)
+
+
+def check_duration(value: object, name: str) -> None:
+    """A duration (s): a finite number >= 0."""
+    if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
+            and math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} = {value!r} is invalid: expected a finite number >= 0 s")
