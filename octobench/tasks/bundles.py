@@ -3,15 +3,16 @@ kernels of :mod:`octobench.tasks.kernels` and the NumPy reference of
 :mod:`octobench.tasks.reference` both take.
 
 - :class:`TaskState`: the state arrays of B episodes (batch axis first), read and written by a
-  step; :attr:`ForagingTask.task_state <octobench.tasks.ForagingTask.task_state>` gives views of the task's
-  own arrays, so a step writes them in place.
+  step; :attr:`ForagingTask.task_state <octobench.tasks.ForagingTask.task_state>` holds the
+  task's own arrays, so a step writes them in place.
 - :class:`TaskConstants`: the config's numbers a step reads (arrays and scalars), derived once
   from a :class:`~octobench.tasks.config.ForagingConfig` by :func:`task_constants`.
 - :class:`GridArrays`: a region (W or V, docs/model.md 2) as its cell grid, for the kernels;
   the reference takes the :class:`~octobench.tasks.scenarios.Region` itself.
 
-numba types each as a heterogeneous tuple (arrays and scalars), unboxed once at the entry of a
-compiled call. numba's on-disk cache of the kernels does not notice edits to this module: after
+The kernels take each as the plain tuple of its fields (cheaper for numba's dispatch to type than
+the NamedTuple, docs/experiments.md), built once by the task, and rebuild the NamedTuple inside.
+numba's on-disk cache of the kernels does not notice edits to this module: after
 changing a bundle, delete ``octobench/tasks/__pycache__``.
 """
 
