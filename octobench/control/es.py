@@ -33,9 +33,8 @@ until tip_error = |q - x_tip| / L0 < tol (1e-4) or ``max_iterations`` updates (t
 (``prange``) through the very same per-target kernel, so it equals the single call bit for bit.
 **L-BFGS-B** (scipy) is the optimiser a user would pick instead, on the same J and gradient.
 
-All constants reach the kernels as arguments (none is frozen into numba's on-disk cache): the
-arm's :class:`~octobench.sim.rod.RodParameters` and one :class:`ESSettings`, the cost's terms
-(docs/model.md 3.1) and the iteration's (3.2).
+All constants reach the kernels as arguments, none frozen into numba's on-disk cache: the arm's
+:class:`~octobench.sim.rod.RodParameters` and an :class:`ESSettings` (docs/model.md 3.1, 3.2).
 """
 
 from __future__ import annotations
@@ -149,9 +148,7 @@ def _activation_cost(weights, alpha, alpha0):
 
 @njit(cache=True, error_model="numpy")
 def _cost(p, settings, qx, qy, alpha, alpha0, w):
-    """J and tip_error / L0 at ``alpha`` (forward sweep only); ``settings`` an :class:`ESSettings`
-    or the plain tuple of its fields (:func:`lbfgsb`'s, cheaper to dispatch)."""
-    settings = ESSettings(*settings)
+    """J and tip_error / L0 at ``alpha`` (forward sweep only)."""
     weights, mu_tip, length = settings.weights, settings.mu_tip, settings.length
     static_arm(p, alpha, 0.0, 0.0, 0.0, w.tension, w.couple, w.dilatation, w.curvature, w.theta,
                w.centreline)
@@ -165,7 +162,7 @@ def _cost(p, settings, qx, qy, alpha, alpha0, w):
 @njit(cache=True, error_model="numpy")
 def _cost_gradient(p, settings, qx, qy, alpha, alpha0, grad, w):
     """J and tip_error / L0 at ``alpha``; fills ``grad`` (3, N-1) with dJ/dalpha (module docstring);
-    ``settings`` as :func:`_cost` takes them."""
+    ``settings`` an :class:`ESSettings` or its fields as a plain tuple (lbfgsb's: cheaper to dispatch)."""
     settings = ESSettings(*settings)
     cost, tip_error = _cost(p, settings, qx, qy, alpha, alpha0, w)
     weights, mu_tip, length = settings.weights, settings.mu_tip, settings.length
@@ -399,5 +396,5 @@ def lbfgsb(params: ArmConfig | RodParameters, target: np.ndarray, alpha0: np.nda
         if projected <= pgtol:
             break
     alpha = x.reshape(3, n_points)
-    cost, err = _cost(p, settings, q[0], q[1], alpha, a0, work)
+    cost, err = _cost(p, ESSettings(*settings), q[0], q[1], alpha, a0, work)
     return ESResult(alpha, float(err), float(cost), iterations, projected <= pgtol)
