@@ -53,8 +53,8 @@ class EnvSpec:
 
     id: str
     scenario: str
-    """A key of :data:`octobench.tasks.SCENARIOS` (checked when the config is first built:
-    this module loads no scenario)."""
+    """A key of :data:`octobench.tasks.SCENARIOS` (checked by :func:`register`; this module
+    loads no scenario at import)."""
     control: str = "hierarchical"
     """``"hierarchical"`` (reach all / crawl) or ``"end-to-end"``."""
     config_overrides: dict = field(default_factory=dict)
@@ -92,7 +92,18 @@ REGISTRY: dict[str, EnvSpec] = {}
 
 
 def register(spec: EnvSpec) -> None:
-    """Add an id (duplicates raise) and mirror it into ``pettingzoo.parallel_registry``."""
+    """Add an id (duplicates and unknown scenarios raise) and mirror it into
+    ``pettingzoo.parallel_registry``."""
+    scenarios = importlib.import_module("octobench.tasks").SCENARIOS
+    if spec.scenario not in scenarios:
+        raise ValueError(f"EnvSpec.scenario = {spec.scenario!r} of {spec.id!r} is not a scenario; "
+                         f"expected one of {sorted(scenarios)} (octobench.tasks.scenarios)")
+    _add(spec)
+
+
+def _add(spec: EnvSpec) -> None:
+    """:func:`register` without the scenario check, for the built-in ids (importing the scenarios
+    loads the compiled task; every built-in id is made by the tests)."""
     if spec.id in REGISTRY:
         raise ValueError(f"env id {spec.id!r} is already registered")
     REGISTRY[spec.id] = spec
@@ -166,33 +177,33 @@ def make_batch(env_id: str, num_envs: int, **overrides: object) -> ForagingBatch
 
 def _register_defaults() -> None:
     for arms in ("1arm", "2arm", "4arm", "8arm"):
-        register(EnvSpec(f"octobench/forage-{arms}-v0", arms, benchmarked=True,
+        _add(EnvSpec(f"octobench/forage-{arms}-v0", arms, benchmarked=True,
                          tuned_like="octobench/forage-4arm-v0" if arms == "8arm" else "",
                          figure_labels=("", "no obstacles (static)") if arms == "4arm" else (),
                          history=ADDED_AT_V0 if arms == "8arm" else "",
                          description=f"{arms[0]} arm(s), static physics (docs/protocol.md 5.2)"))
-    register(EnvSpec("octobench/forage-2arm-sparse-v0", "2arm-sparse", benchmarked=True,
+    _add(EnvSpec("octobench/forage-2arm-sparse-v0", "2arm-sparse", benchmarked=True,
                      tuned_like="octobench/forage-2arm-v0", history=ADDED_AT_V0,
                      description="2 arms, 20 items in the hexagon scaled by 2, static "
                                  "physics (docs/experiments.md, \"A tier with headroom\")"))
     for arms in ("1arm", "2arm", "4arm"):
-        register(EnvSpec(f"octobench/forage-{arms}-dynamic-v0", arms,
+        _add(EnvSpec(f"octobench/forage-{arms}-dynamic-v0", arms,
                          config_overrides={"physics": "dynamic"},
                          policies_from=f"octobench/forage-{arms}-v0",
                          figure_labels=("", "no obstacles") if arms == "4arm" else (),
                          description=f"{arms[0]} arm(s), every motion in the simulator "
                                      "(docs/protocol.md 5.6)"))
     v0 = "v0: uniform, crawls blocked"
-    register(EnvSpec("octobench/forage-4arm-obstacles-v0", "4arm-obstacles",
+    _add(EnvSpec("octobench/forage-4arm-obstacles-v0", "4arm-obstacles",
                      policies_from="octobench/forage-4arm-v0",
                      figure_labels=(v0, "obstacles, no reflex"),
                      description="4 arms among obstacles, dynamic physics, no reflex (docs/model.md 6)"))
-    register(EnvSpec("octobench/forage-4arm-obstacles-reflex-v0", "4arm-obstacles",
+    _add(EnvSpec("octobench/forage-4arm-obstacles-reflex-v0", "4arm-obstacles",
                      config_overrides={"reflex": True}, policies_from="octobench/forage-4arm-v0",
                      figure_labels=(v0, "obstacles + reflex"),
                      description="4 arms among obstacles, dynamic physics, sensory reflex (docs/model.md 6)"))
     for suffix, reflex in (("", False), ("-reflex", True)):
-        register(EnvSpec(f"octobench/forage-4arm-obstacles{suffix}-v1", "4arm-obstacles",
+        _add(EnvSpec(f"octobench/forage-4arm-obstacles{suffix}-v1", "4arm-obstacles",
                          config_overrides={**OBSTACLES_V1, "reflex": reflex},
                          policies_from="octobench/forage-4arm-v0",
                          figure_labels=("v1: in the arms' way",
@@ -201,13 +212,13 @@ def _register_defaults() -> None:
                          description="4 arms, obstacles in the arms' way that do not block crawls, "
                                      f"dynamic physics, {'sensory reflex' if reflex else 'no reflex'}"
                                      " (docs/model.md 6)"))
-    register(EnvSpec(OBSTACLES_STATIC_V1, "4arm-obstacles",
+    _add(EnvSpec(OBSTACLES_STATIC_V1, "4arm-obstacles",
                      config_overrides={**OBSTACLES_V1, "physics": "static"},
                      tuned_like="octobench/forage-4arm-v0", history=OBSTACLES_V1_HISTORY,
                      description="the v1 obstacles in static physics, for training: they hide "
                                  "food, and a target whose static shape overlaps one is missed "
                                  "(docs/model.md 6)"))
-    register(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end", benchmarked=True,
+    _add(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end", benchmarked=True,
                      description="1 arm, end-to-end: muscle-activation coefficients + crawl "
                                  "(docs/protocol.md 7)"))
 
