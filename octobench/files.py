@@ -52,8 +52,10 @@ def atomic_write_text(path: str | os.PathLike[str], text: str, encoding: str = "
 
 
 def load_versioned(path: str | os.PathLike[str], read: Callable[[Path], Mapping[str, Any]], *,
-                   what: str, version: int, error: type[Exception] = ValueError) -> Mapping[str, Any]:
-    """``read(path)``, a mapping that holds ``format_version``, checked against ``version``.
+                   what: str, version: int | tuple[int, ...],
+                   error: type[Exception] = ValueError) -> Mapping[str, Any]:
+    """``read(path)``, a mapping that holds ``format_version``, checked against ``version`` (one
+    format, or the formats this octobench reads).
 
     Whatever goes wrong (a missing, corrupt or truncated file, a file of another kind, another
     format version) raises ``error`` naming the file and ``what`` it should have been."""
@@ -65,6 +67,8 @@ def load_versioned(path: str | os.PathLike[str], read: Callable[[Path], Mapping[
         found = payload["format_version"]
     except Exception as exc:  # noqa: BLE001 - readers raise many types on corrupt files
         raise error(f"{path} is corrupt or not a readable {what}: {exc}") from exc
-    if int(found) != version:
-        raise error(f"{path} has {what} format {found}; this octobench reads format {version}")
+    readable = version if isinstance(version, tuple) else (version,)
+    if int(found) not in readable:
+        formats = " or ".join(map(str, readable))
+        raise error(f"{path} has {what} format {found}; this octobench reads format {formats}")
     return payload

@@ -1,7 +1,8 @@
 """NN-ES queries for the reach primitive (docs/model.md 3.3, 3.4, 4.1), defined by octobench's own
 fixed-order kernel.
 
-:class:`NNESQuery` is the definition of an NN-ES answer: encode the current activation on the
+:class:`NNESQuery` is the definition of an NN-ES answer: for mirrored weights, a target below the
+arm as the mirrored query (:mod:`octobench.control.nnes`); encode the current activation on the
 basis, 35 -> 128 -> 128 -> 128 -> 33 with ReLU, decode, clip, in float32 (float64 out), every
 product one fused multiply-add chain per output, inner index in order, from zero, then the bias
 (:mod:`octobench.fixed_order`). The torch network is what training fits; it is never consulted
@@ -54,6 +55,8 @@ class QueryWeights(NamedTuple):
     """Each linear layer's weight, transposed: (inputs, outputs), C-contiguous."""
     biases: tuple[np.ndarray, ...]
     """Each linear layer's bias (outputs,)."""
+    mirrored: bool
+    """Answer a target below the arm by the mirrored query (:mod:`octobench.control.nnes`)."""
 
 
 class _Scratch(NamedTuple):
@@ -79,7 +82,8 @@ class NNESQuery:
         self._weights = QueryWeights(
             float32_basis(controller.basis),
             tuple(np.ascontiguousarray(m.weight.detach().numpy().T) for m in layers),
-            tuple(m.bias.detach().numpy().copy() for m in layers))
+            tuple(m.bias.detach().numpy().copy() for m in layers),
+            controller.mirrored)
         self._weight_fields = (tuple(self._weights.basis), *self._weights[1:])  # as the kernels take it
         self._shape = (3, controller.basis.n_points)
 
@@ -164,11 +168,17 @@ def decode_rows(c, start, rows, m, basis, coeff, alpha, out):
             out[start + r, m, p] = value
 
 
+@njit(cache=True, inline="always")
+def _below(targets, row):
+    """Whether the target of ``row`` is below the arm, as the float32 network input reads it."""
+    return np.float32(targets[row, 1]) < np.float32(0.0)
+
+
 @njit(cache=True)
 def _forward_block(targets, alpha0, start, rows, weights, out, scratch):
     """Rows ``start..start+rows`` (at most :data:`BLOCK_ROWS`) of the query (docs/model.md 3.4)
     with the :class:`QueryWeights` ``weights`` and the :class:`_Scratch` ``scratch``."""
-    basis, weights_t, biases = weights
+    basis, weights_t, biases, mirrored = weights
     point_mean, point_std = basis.point_mean, basis.point_std
     components_t, coeff_mean, coeff_std = basis.components_t, basis.coeff_mean, basis.coeff_std
     h0, h1, z, coeff, alpha = scratch
@@ -179,10 +189,15 @@ def _forward_block(targets, alpha0, start, rows, weights, out, scratch):
     for r in range(rows):
         x[r, 0] = np.float32(targets[start + r, 0])
         x[r, 1] = np.float32(targets[start + r, 1])
+        if mirrored and _below(targets, start + r):  # the mirrored query: y negated,
+            x[r, 1] = -x[r, 1]                           # LM1 and LM2 swapped
     for m in range(3):  # encode: per point, project, per coefficient
         for r in range(rows):
+            source = m
+            if mirrored and m < 2 and _below(targets, start + r):
+                source = 1 - m
             for p in range(n_points):
-                z[r, p] = (np.float32(alpha0[start + r, m, p]) - point_mean[p]) / point_std[p]
+                z[r, p] = (np.float32(alpha0[start + r, source, p]) - point_mean[p]) / point_std[p]
         chain_block(z, components_t, coeff, rows)
         for r in range(rows):
             for k in range(n_coeff):
@@ -202,6 +217,13 @@ def _forward_block(targets, alpha0, start, rows, weights, out, scratch):
         x = y
     for m in range(3):  # decode
         decode_rows(x, start, rows, m, basis, coeff, alpha, out)
+    if mirrored:  # the mirrored answers swapped back
+        for r in range(rows):
+            if _below(targets, start + r):
+                for p in range(n_points):
+                    lm1 = out[start + r, 0, p]
+                    out[start + r, 0, p] = out[start + r, 1, p]
+                    out[start + r, 1, p] = lm1
 
 
 @njit(cache=True)
@@ -222,8 +244,8 @@ def _scratch(weights):
 def _forward_serial(targets, alpha0, weights, out):
     """The query on one thread, :data:`BLOCK_ROWS` rows at a time; ``weights`` as
     :func:`_forward_parallel` takes them."""
-    basis, weights_t, biases = weights
-    weights = QueryWeights(Float32Basis(*basis), weights_t, biases)
+    basis, weights_t, biases, mirrored = weights
+    weights = QueryWeights(Float32Basis(*basis), weights_t, biases, mirrored)
     scratch = _scratch(weights)
     n = targets.shape[0]
     for start in range(0, n, BLOCK_ROWS):
@@ -236,11 +258,11 @@ def _forward_parallel(targets, alpha0, weights, out):
     are the fields of a :class:`QueryWeights`, its basis' too, as plain tuples; the body
     rebuilds them from their arrays, as numba's ``prange`` takes no nested tuple in."""
     n = targets.shape[0]
-    basis, weights_t, biases = weights
+    basis, weights_t, biases, mirrored = weights
     point_mean, point_std, components_t, components, coeff_mean, coeff_std = basis
     for block in prange((n + BLOCK_ROWS - 1) // BLOCK_ROWS):
         block_weights = QueryWeights(Float32Basis(point_mean, point_std, components_t, components,
-                                                  coeff_mean, coeff_std), weights_t, biases)
+                                                  coeff_mean, coeff_std), weights_t, biases, mirrored)
         scratch = _scratch(block_weights)
         start = block * BLOCK_ROWS
         _forward_block(targets, alpha0, start, min(BLOCK_ROWS, n - start), block_weights, out,

@@ -4,7 +4,13 @@ the energy-shaping activation, trained unsupervised through the differentiable s
 Input: [q_x / L0, q_y / L0, 33 standardised basis coefficients of alpha0] (35); three hidden
 layers of 128 ReLU; output: 33 standardised coefficients of alpha, decoded by the activation basis
 (with the paper's clip to [0, 1]). Loss: the cost J of :mod:`octobench.control.cost` on the decoded
-activation. Targets are in the arm's frame in arm lengths L0 (x forward, y up).
+activation, or its logarithm (``NNESTrainConfig.loss``). Targets are in the arm's frame in arm
+lengths L0 (x forward, y up).
+
+Mirror symmetry (docs/model.md 3.4): swapping the two longitudinal muscles LM1 and LM2 negates
+the static map's y and theta exactly. A *mirrored* controller answers a target below the arm
+(y < 0) with the mirrored query, (x, -y) from alpha0 with LM1 and LM2 swapped, and swaps the
+answer back, so its network only ever sees y >= 0.
 """
 
 from __future__ import annotations
@@ -26,8 +32,15 @@ from octobench.files import atomic_write_bytes, load_versioned
 from octobench.sim import ArmConfig, rod_parameters
 from octobench.sim.profiles import smooth_random_activations
 
-#: Bump when the checkpoint layout changes; loading another version raises.
-FORMAT_VERSION = 1
+#: Bump when the checkpoint layout changes; loading another version raises. Format 2 added
+#: ``mirrored``; format 1 files (the v0 weights) load as not mirrored.
+FORMAT_VERSION = 2
+READABLE_FORMATS = (1, 2)
+#: The muscle rows of an activation with LM1 and LM2 swapped (rows: LM1, LM2, TM).
+MIRRORED_MUSCLES = (1, 0, 2)
+#: The losses ``NNESTrainConfig.loss`` names: the mean of J, or the mean of log(J + LOG_COST_FLOOR).
+LOSSES = ("cost", "log_cost")
+LOG_COST_FLOOR = 1e-3
 
 
 class NNESNetwork(nn.Module):
@@ -53,6 +66,12 @@ class NNESTrainConfig:
 
     seed: int = 0
     """Seeds torch (network initialisation) and numpy (targets and initial activations)."""
+    mirrored: bool = True
+    """Train (and answer) targets below the arm by the mirrored query (module docstring)."""
+    loss: str = "log_cost"
+    """``"cost"``: the mean of J over the batch; ``"log_cost"``: the mean of log(J + 1e-3), so
+    that each problem weighs by its relative excess over its own optimum, not by the size of its
+    J (log is monotone: each problem's optimum is J's)."""
     steps: int = 40000
     """Adam steps."""
     batch_size: int = 512
@@ -79,6 +98,8 @@ class NNESTrainConfig:
         for name in ("learning_rate", "final_learning_rate"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"NNESTrainConfig.{name} = {getattr(self, name)!r} is invalid: expected > 0")
+        if self.loss not in LOSSES:
+            raise ValueError(f"NNESTrainConfig.loss = {self.loss!r} is invalid: expected one of {LOSSES}")
         if not (0 <= self.straight_fraction and 0 <= self.chained_fraction
                 and self.straight_fraction + self.chained_fraction <= 1):
             raise ValueError("NNESTrainConfig.straight_fraction + chained_fraction must lie in [0, 1], got "
@@ -88,17 +109,29 @@ class NNESTrainConfig:
 class NNESController:
     """The trained controller: ``solve(targets, current_activations)`` for one query or a batch."""
 
-    def __init__(self, network: NNESNetwork, basis: ActivationBasis, arm: ArmConfig) -> None:
+    def __init__(self, network: NNESNetwork, basis: ActivationBasis, arm: ArmConfig,
+                 mirrored: bool = False) -> None:
         self.network = network.eval()
         self.basis = basis
         self.arm = arm
+        self.mirrored = mirrored
         self._decoder = basis.torch_decoder(torch.float32)
 
     @torch.no_grad()
     def solve_torch(self, targets_L0: torch.Tensor, alpha0: torch.Tensor) -> torch.Tensor:
         """Batched float32 torch path: (B, 2), (B, 3, P) -> (B, 3, P), no autograd."""
-        coefficients = self.network(targets_L0, self._decoder.encode(alpha0))
-        return self._decoder.decode(coefficients)
+        return self.answer(targets_L0, alpha0)
+
+    def answer(self, targets_L0: torch.Tensor, alpha0: torch.Tensor) -> torch.Tensor:
+        """The answer with autograd (training's forward pass), mirrored if the controller is."""
+        if not self.mirrored:
+            return self._decoder.decode(self.network(targets_L0, self._decoder.encode(alpha0)))
+        below = targets_L0[:, 1] < 0
+        flip = torch.tensor([1.0, -1.0], dtype=targets_L0.dtype)
+        targets_L0 = torch.where(below[:, None], targets_L0 * flip, targets_L0)
+        alpha0 = torch.where(below[:, None, None], alpha0[:, MIRRORED_MUSCLES], alpha0)
+        alpha = self._decoder.decode(self.network(targets_L0, self._decoder.encode(alpha0)))
+        return torch.where(below[:, None, None], alpha[:, MIRRORED_MUSCLES], alpha)
 
     def solve(self, targets_L0: np.ndarray, alpha0: np.ndarray) -> np.ndarray:
         """Activations that reach ``targets_L0`` ((2,) or (B, 2), arm frame, L0) from the current
@@ -121,6 +154,7 @@ class NNESController:
         payload = {
             "format_version": FORMAT_VERSION,
             "config_hash": config_hash(self.arm),
+            "mirrored": self.mirrored,
             "network": self.network.state_dict(),
             "network_shape": {"hidden": train_config.hidden, "depth": train_config.depth},
             "basis": {k: torch.as_tensor(getattr(self.basis, k)) for k in (
@@ -140,7 +174,7 @@ class NNESController:
         naming the file and the mismatch."""
         arm = arm or ArmConfig()
         payload = load_versioned(path, lambda p: torch.load(p, map_location="cpu", weights_only=True),
-                                 what="NN-ES checkpoint", version=FORMAT_VERSION)
+                                 what="NN-ES checkpoint", version=READABLE_FORMATS)
         if payload["config_hash"] != config_hash(arm):
             raise ValueError(f"{path} was trained for an arm with config hash "
                              f"{payload['config_hash'][:12]}, not {config_hash(arm)[:12]} (the "
@@ -148,7 +182,7 @@ class NNESController:
         basis = ActivationBasis(**{k: v.numpy() for k, v in payload["basis"].items()})
         network = NNESNetwork(3 * basis.n_components, **payload["network_shape"])
         network.load_state_dict(payload["network"])
-        return cls(network, basis, arm)
+        return cls(network, basis, arm, mirrored=bool(payload.get("mirrored", False)))
 
 
 def train_nnes(basis: ActivationBasis, sample_targets, config: NNESTrainConfig | None = None,
@@ -175,8 +209,8 @@ def _train(basis: ActivationBasis, sample_targets, config: NNESTrainConfig, arm:
     params = rod_parameters(arm)
     statics = TorchStaticMap(params, dtype=torch.float32)
     weights = torch.as_tensor(activation_energy_weights(params), dtype=torch.float32)
-    decoder = basis.torch_decoder(torch.float32)
     network = NNESNetwork(3 * basis.n_components, config.hidden, config.depth)
+    controller = NNESController(network, basis, arm, mirrored=config.mirrored)
     optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
         optimiser, T_max=config.steps, eta_min=config.final_learning_rate)
@@ -194,10 +228,10 @@ def _train(basis: ActivationBasis, sample_targets, config: NNESTrainConfig, arm:
         if step > 0 and n_chained:
             chosen = torch.as_tensor(rng.choice(b, size=n_chained, replace=False))
             alpha0[n_straight:n_straight + n_chained] = pool[chosen]
-        alpha = decoder.decode(network(targets, decoder.encode(alpha0)))
+        alpha = controller.answer(targets, alpha0)
         tip = statics.tip(alpha) / statics.length
-        loss_each = cost_torch(alpha, alpha0, tip, targets, weights, 1.0)
-        loss = loss_each.mean()
+        cost = cost_torch(alpha, alpha0, tip, targets, weights, 1.0)
+        loss = (cost if config.loss == "cost" else torch.log(cost + LOG_COST_FLOOR)).mean()
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
         optimiser.step()
@@ -209,4 +243,4 @@ def _train(basis: ActivationBasis, sample_targets, config: NNESTrainConfig, arm:
             history["loss"].append(float(loss.detach()))
             history["median_tip_error_L0"].append(err)
             bar.set_postfix(loss=f"{history['loss'][-1]:.4f}", median_tip_err_L0=f"{err:.4f}")
-    return NNESController(network, basis, arm), history
+    return controller, history

@@ -10,6 +10,7 @@ import torch
 
 from octobench.control import default_controller, default_workspace
 from octobench.control.inference import CoefficientDecoder, NNESQuery
+from octobench.control.nnes import MIRRORED_MUSCLES
 from octobench.fixed_order import BLOCK_ROWS, PARALLEL_MIN_ROWS
 from octobench.sim.profiles import smooth_random_activations
 
@@ -71,6 +72,9 @@ def _chain(x: np.ndarray, matrix: np.ndarray) -> np.ndarray:
 def _reference(controller, target: np.ndarray, alpha0: np.ndarray) -> np.ndarray:
     """One query by the definition: float32 elementwise steps, exact FMA chains."""
     f32 = np.float32
+    below = controller.mirrored and f32(target[1]) < 0      # the mirrored query (nnes.py)
+    if below:
+        target, alpha0 = np.array([target[0], -target[1]]), alpha0[list(MIRRORED_MUSCLES)]
     d = controller._decoder
     mean, std = d.point_mean.numpy(), d.point_std.numpy()
     comps, cmean, cstd = d.components.numpy(), d.coeff_mean.numpy(), d.coeff_std.numpy()
@@ -88,15 +92,31 @@ def _reference(controller, target: np.ndarray, alpha0: np.ndarray) -> np.ndarray
     for m in range(3):
         c = x[m * 11:(m + 1) * 11] * cstd + cmean
         out.append(np.clip(_chain(c, comps) * std + mean, f32(0.0), f32(1.0)))
-    return np.array(out).astype(np.float64)
+    out = np.array(out).astype(np.float64)
+    return out[list(MIRRORED_MUSCLES)] if below else out
 
 
 def test_a_query_equals_its_definition_computed_exactly(controller, query):
     rng = np.random.default_rng(11)
-    targets, alpha0 = _problems(rng, 3)
+    targets, alpha0 = _problems(rng, 4)
+    targets[:2, 1] = np.abs(targets[:2, 1])
+    targets[2:, 1] = -np.abs(targets[2:, 1])                 # two above the arm, two below
     got = query(targets, alpha0)
-    for k in range(3):
+    for k in range(4):
         np.testing.assert_array_equal(_bits(got[k]), _bits(_reference(controller, targets[k], alpha0[k])))
+
+
+def test_the_shipped_weights_answer_a_mirrored_query_with_the_mirrored_answer(controller, query):
+    """Swapping LM1 and LM2 mirrors the static map exactly, so the controller's answer to (x, -y)
+    from the mirrored start is the mirrored answer to (x, y), bit for bit, on every path."""
+    assert controller.mirrored
+    rng = np.random.default_rng(2)
+    targets, alpha0 = _problems(rng, 2 * PARALLEL_MIN_ROWS + 3)
+    targets = targets[targets[:, 1] != 0]
+    mirrored_targets, mirrored_alpha0 = targets * [1.0, -1.0], alpha0[:, list(MIRRORED_MUSCLES)]
+    for solve in (query, controller.solve):
+        answer, mirrored = solve(targets, alpha0), solve(mirrored_targets, mirrored_alpha0)
+        np.testing.assert_array_equal(_bits(mirrored), _bits(answer[:, list(MIRRORED_MUSCLES)]))
 
 
 # ---- independent of the rows beside it and of the threads --------------------------------------

@@ -43,7 +43,8 @@ def test_training_is_deterministic_from_the_seed_and_learns(basis, target_pool):
     b, _ = train_nnes(basis, _sampler(target_pool), config, ARM, progress=False)
     for pa, pb in zip(a.network.parameters(), b.network.parameters(), strict=True):
         assert torch.equal(pa, pb)
-    assert history_a["loss"][-1] < 0.5 * history_a["loss"][0]
+    tip_error = history_a["median_tip_error_L0"]
+    assert tip_error[-1] < 0.5 * tip_error[0], tip_error
 
 
 def test_solve_accepts_one_query_or_a_batch(basis, target_pool):
@@ -78,7 +79,37 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path, basis):
         NNESController.load(tmp_path / "future.pt", ARM)
 
 
+def test_a_mirrored_network_sees_only_targets_above_the_arm(basis):
+    torch.manual_seed(0)
+    controller = NNESController(NNESNetwork(), basis, ARM, mirrored=True)
+    seen = []
+    controller.network.register_forward_hook(lambda module, inputs, output: seen.append(inputs[0]))
+    rng = np.random.default_rng(0)
+    targets = rng.uniform(-1.0, 1.0, (64, 2))
+    alpha0 = smooth_random_activations(rng, 64, 99)
+    answer = controller.solve(targets, alpha0)
+    assert (seen[0][:, 1] >= 0).all() and (targets[:, 1] < 0).any()
+    swap = [1, 0, 2]
+    mirrored = controller.solve(targets * [1.0, -1.0], alpha0[:, swap])
+    np.testing.assert_array_equal(mirrored, answer[:, swap])
+    unmirrored = NNESController(controller.network, basis, ARM)
+    assert not np.array_equal(unmirrored.solve(targets * [1.0, -1.0], alpha0[:, swap]), mirrored)
+
+
+def test_a_format_1_checkpoint_loads_unmirrored(tmp_path, basis):
+    controller = NNESController(NNESNetwork(), basis, ARM, mirrored=True)
+    controller.save(tmp_path / "nnes.pt", NNESTrainConfig(), {})
+    assert NNESController.load(tmp_path / "nnes.pt", ARM).mirrored
+    payload = torch.load(tmp_path / "nnes.pt", weights_only=True)
+    payload["format_version"] = 1
+    del payload["mirrored"]
+    torch.save(payload, tmp_path / "v1.pt")
+    assert not NNESController.load(tmp_path / "v1.pt", ARM).mirrored
+
+
 def test_bad_training_config_names_the_field():
+    with pytest.raises(ValueError, match=r"NNESTrainConfig.loss = 'l2' is invalid"):
+        NNESTrainConfig(loss="l2")
     with pytest.raises(ValueError, match=r"NNESTrainConfig.steps = 0"):
         NNESTrainConfig(steps=0)
     with pytest.raises(ValueError, match="straight_fraction"):
