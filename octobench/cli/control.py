@@ -29,14 +29,16 @@ def _basis(args: argparse.Namespace) -> None:
 def _train_nnes(args: argparse.Namespace) -> None:
     from octobench.control.rebuild import retrain_nnes
 
-    print_result(retrain_nnes(arm_config(args.set), args.build_seed, _out(args), args.steps), args.json)
+    print_result(retrain_nnes(arm_config(args.set), args.build_seed, _out(args), args.steps,
+                              args.weights), args.json)
 
 
 def _eval(args: argparse.Namespace) -> None:
     from octobench.validation.controller import evaluate_nnes
 
     print_result(evaluate_nnes(arm_config(args.set), n_targets=args.targets, seed=args.sample_seed,
-                               plots=Path(args.plots) if args.plots else None), args.json)
+                               plots=Path(args.plots) if args.plots else None,
+                               weights=args.weights), args.json)
 
 
 HANDLERS = {"workspace": _workspace, "basis": _basis, "train-nnes": _train_nnes, "eval": _eval}
@@ -48,7 +50,7 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     for name, help_text in (
         ("workspace", "rebuild the workspace W (octobench/data/workspace.npz)"),
         ("basis", "rebuild the activation basis (octobench/data/basis.npz)"),
-        ("train-nnes", "retrain NN-ES (octobench/data/nnes.pt)"),
+        ("train-nnes", "retrain NN-ES (octobench/data/nnes-v1.pt)"),
         ("eval", "evaluate NN-ES against ES and L-BFGS-B"),
     ):
         act = actions.add_parser(name, help=help_text)
@@ -65,6 +67,10 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
             act.add_argument("--plot", default=None, help="PNG of W and V to write")
         if name == "train-nnes":
             act.add_argument("--steps", type=int, default=None, help="Adam steps (default: config)")
+        if name in ("train-nnes", "eval"):
+            act.add_argument("--weights", default=None, metavar="NAME",
+                             help="the shipped NN-ES weights: nnes-v1 (default, the current ids') "
+                                  "or nnes-v0 (the v0 ids')")
         if name == "eval":
             act.add_argument("--targets", type=int, default=100, help="evaluation targets")
             act.add_argument("--plots", default=None, help="directory for the paper-style figures")

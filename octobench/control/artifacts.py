@@ -4,7 +4,8 @@
 |---|---|
 | ``workspace.npz`` | ``octobench control workspace --build-seed 0`` |
 | ``basis.npz``     | ``octobench control basis --build-seed 0`` (needs the workspace) |
-| ``nnes.pt``       | ``octobench control train-nnes --build-seed 0`` (needs workspace and basis) |
+| ``nnes-v1.pt``    | ``octobench control train-nnes --build-seed 0`` (needs workspace and basis) |
+| ``nnes-v0.pt``    | ``octobench control train-nnes --build-seed 0 --weights nnes-v0`` (the v0 ids') |
 """
 
 from __future__ import annotations
@@ -16,9 +17,17 @@ import numpy as np
 
 from octobench.control.basis import N_COMPONENTS, ActivationBasis, fit_basis
 from octobench.control.es import ES_MAX_ITERATIONS, energy_shaping_batch
-from octobench.control.nnes import NNESController
+from octobench.control.nnes import NNESController, NNESTrainConfig
 from octobench.control.workspace import Workspace
 from octobench.sim import ArmConfig, rod_parameters
+
+#: The shipped NN-ES weights by name, each with the training that rebuilds it from seed 0
+#: (docs/model.md 3.4): ``nnes-v0`` unmirrored, trained on the mean of J, behind the v0 ids;
+#: ``nnes-v1`` mirrored, trained on the mean of log J, behind every later id.
+SHIPPED_NNES = {"nnes-v0": NNESTrainConfig(mirrored=False, loss="cost"),
+                "nnes-v1": NNESTrainConfig()}
+#: The weights of the current ids and of ``default_controller()``.
+CURRENT_NNES = "nnes-v1"
 
 #: Targets of the basis build (docs/model.md 3.3: "about 70 targets spread uniformly over W").
 BASIS_TARGETS = 72
@@ -64,6 +73,15 @@ def build_basis(workspace: Workspace, arm: ArmConfig | None = None, seed: int = 
     return basis, summary
 
 
-def default_controller(arm: ArmConfig | None = None) -> NNESController:
-    """The shipped, pretrained NN-ES controller (``octobench/data/nnes.pt``)."""
-    return NNESController.load(data_path("nnes.pt"), arm)
+def nnes_file(weights: str) -> str:
+    """The data file of the shipped NN-ES weights named ``weights`` (a key of
+    :data:`SHIPPED_NNES`); ValueError naming the argument and the names shipped."""
+    if weights not in SHIPPED_NNES:
+        raise ValueError(f"nnes_weights = {weights!r} is not shipped; expected one of "
+                         f"{sorted(SHIPPED_NNES)}")
+    return f"{weights}.pt"
+
+
+def default_controller(arm: ArmConfig | None = None, weights: str = CURRENT_NNES) -> NNESController:
+    """The shipped, pretrained NN-ES controller (``octobench/data/<weights>.pt``)."""
+    return NNESController.load(data_path(nnes_file(weights)), arm)

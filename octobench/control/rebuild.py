@@ -53,14 +53,17 @@ def rebuild_basis(arm: ArmConfig, seed: int = 0, out: Path | None = None) -> dic
 
 
 def retrain_nnes(arm: ArmConfig, seed: int = 0, out: Path | None = None,
-                 steps: int | None = None) -> dict:
-    """``octobench control train-nnes``: retrain NN-ES (deterministic from ``seed``)."""
-    from octobench.control.artifacts import data_path
+                 steps: int | None = None, weights: str | None = None) -> dict:
+    """``octobench control train-nnes``: retrain the shipped NN-ES weights named ``weights``
+    (default the current ones) with their training config, deterministic from ``seed``."""
+    from octobench.control.artifacts import CURRENT_NNES, SHIPPED_NNES, data_path, nnes_file
     from octobench.control.basis import ActivationBasis
-    from octobench.control.nnes import NNESTrainConfig, train_nnes
+    from octobench.control.nnes import train_nnes
     from octobench.control.workspace import default_workspace
 
-    config = NNESTrainConfig(seed=seed)
+    weights = weights or CURRENT_NNES
+    name = nnes_file(weights)
+    config = dataclasses.replace(SHIPPED_NNES[weights], seed=seed)
     if steps:
         config = dataclasses.replace(config, steps=steps)
     workspace = default_workspace()
@@ -71,7 +74,8 @@ def retrain_nnes(arm: ArmConfig, seed: int = 0, out: Path | None = None,
     metrics = {"wall_s": wall, "final_loss": history["loss"][-1],
                "final_median_tip_error_L0": history["median_tip_error_L0"][-1],
                "command": f"octobench control train-nnes --build-seed {seed}"
+                          + (f" --weights {weights}" if weights != CURRENT_NNES else "")
                           + (f" --steps {steps}" if steps else "")}
-    out = _out(out, "nnes.pt")
+    out = _out(out, name)
     controller.save(out, config, {**metrics, "history": history})
     return {"file": str(out), **metrics, "train_config": dataclasses.asdict(config)}

@@ -178,7 +178,8 @@ def _write_plots(plots: Path, ev: Problems, controller: NNESController, workspac
 def evaluate_nnes(arm: ArmConfig, n_targets: int = 100, seed: int = 0, plots: Path | None = None,
                   controller: NNESController | None = None, *, workspace: Workspace | None = None,
                   es_caps: tuple[int, ...] = ES_CAPS,
-                  dynamic_duration_s: float = DYNAMIC_DURATION_S) -> dict:
+                  dynamic_duration_s: float = DYNAMIC_DURATION_S,
+                  weights: str | None = None) -> dict:
     """NN-ES against iterative ES and L-BFGS-B (module docstring: problems, metrics, timing).
 
     Args:
@@ -186,14 +187,18 @@ def evaluate_nnes(arm: ArmConfig, n_targets: int = 100, seed: int = 0, plots: Pa
         n_targets: targets uniform in W, each solved from the straight and the bent start.
         seed: seed of the targets.
         plots: directory for the paper-style PNGs (energy-cost maps, arm shapes, box plots).
-        controller: default ``NNESController.load(data_path("nnes.pt"), arm)``.
+        controller: default the shipped weights named ``weights``.
         workspace: default the shipped W.
         es_caps: ES iteration caps; the largest is the reference of D, energy and speed-ups.
         dynamic_duration_s: simulated time of the dynamic execution (s).
+        weights: the shipped NN-ES weights to load when no ``controller`` is given (default the
+            current ones, ``octobench.control.artifacts.CURRENT_NNES``).
 
     Returns a JSON-able dict: headline figures at the top level (tip errors over both starts,
     ``mean_similarity_D``, ``nnes_energy_over_es``, timings and speed-ups, ``dynamic_capture_rate``
-    from the straight start), ``per_start`` (the same figures per start), ``methods`` (tip error,
+    from the straight start), ``per_start`` (the same figures per start), ``per_half_plane`` (the
+    same figures for the targets above, y >= 0, and below the arm, both starts; dynamic capture
+    from the straight start), ``methods`` (tip error,
     energy, D per method) and the protocol constants.
     """
     if not (isinstance(n_targets, int) and n_targets >= 1):
@@ -203,9 +208,9 @@ def evaluate_nnes(arm: ArmConfig, n_targets: int = 100, seed: int = 0, plots: Pa
     begin = time.perf_counter()
     workspace = workspace or default_workspace()
     if controller is None:
-        from octobench.control.artifacts import data_path
+        from octobench.control.artifacts import CURRENT_NNES, default_controller
 
-        controller = NNESController.load(data_path("nnes.pt"), arm)
+        controller = default_controller(arm, weights or CURRENT_NNES)
     caps = tuple(sorted(es_caps))
     reference = caps[-1]
     ev = Problems(arm, workspace.sample_uniform(np.random.default_rng(seed), n_targets))
@@ -245,6 +250,13 @@ def evaluate_nnes(arm: ArmConfig, n_targets: int = 100, seed: int = 0, plots: Pa
     everything = np.ones(2 * ev.n, dtype=bool)
     overall = start_summary(everything, None)
     per_start = {s: start_summary(ev.start == s, dynamic[s]) for s in STARTS}
+    straight_below = ev.targets_L0[ev.start == "straight", 1] < 0
+    per_half_plane = {}
+    for half, below in (("y>=0", False), ("y<0", True)):
+        out = start_summary((ev.targets_L0[:, 1] < 0) == below, None)
+        reached = dynamic["straight"]["min_distance_L0"][straight_below == below] < CAPTURE_RADIUS_L0
+        per_half_plane[half] = {**out, "n_problems": int(((ev.targets_L0[:, 1] < 0) == below).sum()),
+                                "dynamic_capture_rate": float(reached.mean()) if reached.size else None}
     methods = {}
     for m, sc in scores.items():
         methods[m] = {"median_tip_error_L0": float(np.median(sc["tip_error_L0"])),
@@ -284,6 +296,7 @@ def evaluate_nnes(arm: ArmConfig, n_targets: int = 100, seed: int = 0, plots: Pa
         "speedup_vs_es_single": es_single_ms[str(reference)] * 1e3 / nn_single_us,
         "speedup_vs_lbfgsb": lbfgsb_ms * 1e3 / nn_single_us,
         "per_start": per_start,
+        "per_half_plane": per_half_plane,
         "methods": methods,
         "protocol": {
             "capture_radius_L0": CAPTURE_RADIUS_L0, "dynamic_duration_s": dynamic_duration_s,

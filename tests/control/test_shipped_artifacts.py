@@ -4,10 +4,16 @@ import numpy as np
 import pytest
 import torch
 
-from octobench.control.artifacts import build_basis, data_path, spread_targets
+from octobench.control.artifacts import (
+    SHIPPED_NNES,
+    build_basis,
+    data_path,
+    default_controller,
+    spread_targets,
+)
 from octobench.control.basis import ActivationBasis
 from octobench.control.es import energy_shaping_batch
-from octobench.control.nnes import NNESController, NNESTrainConfig, train_nnes
+from octobench.control.nnes import train_nnes
 from octobench.control.workspace import default_workspace
 from octobench.sim import ArmConfig, static_map
 from tests.commands import parsed
@@ -34,9 +40,11 @@ def test_the_basis_reproduces_fresh_es_profiles():
     assert np.abs(rebuilt - es.alpha).max() < 0.1
 
 
+@pytest.mark.parametrize("weights", sorted(SHIPPED_NNES))
 @pytest.mark.parametrize("start", ["straight", "bent"])
-def test_the_shipped_nnes_reaches_targets_in_w(start):
-    controller = NNESController.load(data_path("nnes.pt"), ARM)
+def test_the_shipped_nnes_reaches_targets_in_w(start, weights):
+    controller = default_controller(ARM, weights)
+    assert controller.mirrored == SHIPPED_NNES[weights].mirrored
     targets = default_workspace().sample_uniform(np.random.default_rng(11), 200)
     alpha0 = np.zeros((200, 3, ARM.n_voronoi))
     if start == "bent":
@@ -48,10 +56,12 @@ def test_the_shipped_nnes_reaches_targets_in_w(start):
 
 
 @pytest.mark.slow
-def test_the_shipped_nnes_retrains_bit_for_bit_from_its_seed():
-    """`octobench control train-nnes --build-seed 0` (about 5 minutes on 2 cores)."""
-    shipped = NNESController.load(data_path("nnes.pt"), ARM)
+@pytest.mark.parametrize("weights", sorted(SHIPPED_NNES))
+def test_the_shipped_nnes_retrains_bit_for_bit_from_its_seed(weights):
+    """`octobench control train-nnes --build-seed 0 --weights NAME` (nnes-v0: about 5 minutes on
+    2 cores; nnes-v1: see docs/model.md 3.4)."""
+    shipped = default_controller(ARM, weights)
     retrained, _ = train_nnes(shipped.basis, default_workspace().sample_uniform,
-                              NNESTrainConfig(seed=0), ARM, progress=False)
+                              SHIPPED_NNES[weights], ARM, progress=False)
     for a, b in zip(shipped.network.parameters(), retrained.network.parameters(), strict=True):
         assert torch.equal(a, b)
