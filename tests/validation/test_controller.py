@@ -92,6 +92,12 @@ def test_every_figure_is_present_finite_and_in_range(evaluation):
         assert 0 < per["mean_similarity_D"] <= 1
         assert 0 <= per["dynamic_capture_rate"] <= 1 and 0 <= per["static_capture_rate"] <= 1
         assert all(math.isfinite(v) and v >= 0 for v in per.values())
+    halves = result["per_half_plane"]
+    assert set(halves) == {"y>=0", "y<0"}
+    assert sum(h["n_problems"] for h in halves.values()) == result["n_problems"]
+    for half in halves.values():
+        assert 0 < half["mean_similarity_D"] <= 1 and 0 <= half["static_capture_rate"] <= 1
+        assert half["dynamic_capture_rate"] is None or 0 <= half["dynamic_capture_rate"] <= 1
     assert list(result["methods"]) == METHODS
     for name, method in result["methods"].items():
         assert all(math.isfinite(v) and v >= 0 for v in method.values()), name
@@ -128,12 +134,17 @@ def test_cli_eval_prints_the_evaluation_as_json(quick_controller, monkeypatch, c
 
     real = evaluate.evaluate_nnes
 
-    def small(arm, n_targets, seed, plots):  # the CLI's call, with a quick controller and budget
+    weights_asked = []
+
+    def small(arm, n_targets, seed, plots, weights):  # the CLI's call, quick controller and budget
+        weights_asked.append(weights)
         return real(arm, n_targets=n_targets, seed=seed, plots=plots, controller=quick_controller,
                     es_caps=(10, 100), dynamic_duration_s=0.2)
 
     monkeypatch.setattr(evaluate, "evaluate_nnes", small)
-    cli.main(["control", "eval", "--json", "--targets", "2", "--sample-seed", "1"])
+    cli.main(["control", "eval", "--json", "--targets", "2", "--sample-seed", "1",
+              "--weights", "nnes-v0"])
+    assert weights_asked == ["nnes-v0"]
     result = json.loads(capsys.readouterr().out)
     assert result["n_targets"] == 2 and result["seed"] == 1 and "plots" not in result
     assert 0 < result["mean_similarity_D"] <= 1
