@@ -33,6 +33,7 @@ from gymnasium import spaces
 from numba import njit
 
 from octobench.control import NNESController, Workspace, default_controller
+from octobench.control.artifacts import CURRENT_NNES
 from octobench.control.primitives import ReachContact, Reacher
 from octobench.control.workspace import default_workspace_path
 from octobench.envs.spaces import box, observation_bounds, stack_box
@@ -58,9 +59,9 @@ HEAD_DECIMALS = 9
 
 
 @functools.lru_cache(maxsize=4)
-def shipped_controller(arm: ArmConfig) -> NNESController:
-    """The shipped NN-ES for ``arm`` (cached: envs share one network)."""
-    return default_controller(arm)
+def shipped_controller(arm: ArmConfig, weights: str = CURRENT_NNES) -> NNESController:
+    """The shipped NN-ES weights named ``weights`` for ``arm`` (cached: envs share one network)."""
+    return default_controller(arm, weights)
 
 
 @functools.lru_cache(maxsize=4)
@@ -129,7 +130,8 @@ class ForagingBatch:
         self.config = config
         self.workspace = workspace or shipped_workspace(config.arm)
         self.attention = self.workspace.attention()
-        self.reacher = Reacher(controller or shipped_controller(config.arm), config.arm)
+        self.reacher = Reacher(controller or shipped_controller(config.arm, config.nnes_weights),
+                               config.arm)
         self.task = ForagingTask(config, num_envs, self.workspace, self.attention)
         self.num_envs = num_envs
         self.n_arms = config.n_arms

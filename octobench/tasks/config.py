@@ -19,6 +19,7 @@ PHYSICS_MODES = ("static", "dynamic")
 FOOD_LAYOUTS = ("band", "arena")
 OBSTACLE_SHAPES = ("sphere", "box")
 OBSTACLE_LAYOUTS = ("uniform", "in_the_way")
+OBSTACLE_ANGLES = ("fixed-order", "numpy")
 
 
 @functools.lru_cache(maxsize=16)
@@ -90,6 +91,10 @@ class ForagingConfig:
     """Where obstacles go (docs/model.md 6): ``"uniform"`` over the arena (the v0 ids), or
     ``"in_the_way"``, each one across the distal sweep of a reach for a food item, the authors'
     placement in closed loop (the v1 ids)."""
+    obstacle_angles: str = "fixed-order"
+    """The arctangent that places ``"in_the_way"`` obstacles (docs/protocol.md, "Same numbers
+    everywhere"): ``"fixed-order"`` (:func:`octobench.fixed_order.arctan2`, the same bits on every
+    CPU), or ``"numpy"``, NumPy's, whose last bit depends on the CPU's SIMD level (the v1 ids)."""
     footprints_block_crawls: bool = True
     """A crawl whose head would end in an obstacle's footprint is cancelled (the v0 ids); False
     lets the body crawl under the floating solids (the v1 ids, docs/model.md 6)."""
@@ -106,6 +111,9 @@ class ForagingConfig:
     targets, circles of 0.1 L0 on a grid; a throwaway scan), 0.1 s diverged in 17 of them, 0.2 s
     in 3, 0.3 and 0.5 s in none; 0.5 s with an increase of 0.5 got the tip past 11 of the 24
     obstacles it was stuck on without the reflex (increase 0.2: 7, 1.0: 13)."""
+    nnes_weights: str = "nnes-v1"
+    """The shipped NN-ES weights the reaches query (docs/model.md 3.4; checked when the env
+    loads them): ``"nnes-v1"``, mirrored, for the current ids; ``"nnes-v0"`` for the v0 ids."""
     arm: ArmConfig = field(default_factory=ArmConfig)
     """The arm of every agent (docs/model.md 1)."""
 
@@ -132,6 +140,10 @@ class ForagingConfig:
             fail("food_layout", f"one of {FOOD_LAYOUTS}")
         if self.obstacle_layout not in OBSTACLE_LAYOUTS:
             fail("obstacle_layout", f"one of {OBSTACLE_LAYOUTS}")
+        if self.obstacle_angles not in OBSTACLE_ANGLES:
+            fail("obstacle_angles", f"one of {OBSTACLE_ANGLES}")
+        if not (isinstance(self.nnes_weights, str) and self.nnes_weights):
+            fail("nnes_weights", "the name of shipped NN-ES weights, such as 'nnes-v1'")
         for name in ("footprints_block_crawls", "obstacles_hide_food"):
             if not isinstance(getattr(self, name), bool):
                 fail(name, "True or False")

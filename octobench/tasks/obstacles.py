@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from octobench import fixed_order
 from octobench.sim import CIRCLE, NO_SECTION, RECTANGLE
 from octobench.tasks.config import OBSTACLE_SHAPES, ForagingConfig
 from octobench.tasks.geometry import arm_frames, inside_polygon
@@ -104,6 +105,7 @@ def _in_the_way(config: ForagingConfig, food: np.ndarray, workspace: Region,
     polygon = np.asarray(config.arena, dtype=np.float64)
     bottom = config.arm.base_radius / config.arm.length + config.obstacle_clearance
     codes = np.array([OBSTACLE_SHAPES.index(s) for s in config.obstacle_shapes])
+    arctan = np.arctan2 if config.obstacle_angles == "numpy" else fixed_order.arctan2
     directions, step = config.directions, config.crawl_step
     steps = step * np.arange(1, int(np.floor(workspace.extent[1] / step)) + 1)  # forwards (L0)
     shape, centre, half = np.zeros(k, dtype=np.int64), np.zeros((k, 3)), np.zeros((k, 3))
@@ -115,9 +117,7 @@ def _in_the_way(config: ForagingConfig, food: np.ndarray, workspace: Region,
         forward = steps[rng.integers(len(steps), size=n)]
         base = item[:, (0, 2)] - forward[:, None] * d
         distance = np.hypot(forward, item[:, 1]) + rng.uniform(0.0, BEYOND, n)
-        # NumPy's arctan2, whose last bit differs between CPUs with and without AVX-512: the
-        # v1 layout's records were drawn with it (docs/protocol.md 8.3, known limit)
-        angle = rng.uniform(size=n) * np.arctan2(item[:, 1], forward)
+        angle = rng.uniform(size=n) * arctan(item[:, 1], forward)
         r = rng.uniform(s_min, s_max, n)
         shape[bad] = codes[rng.integers(len(codes), size=n)]
         half[bad] = r[:, None]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import fnmatch
+import functools
 import json
 import math
 import re
@@ -143,18 +144,20 @@ def _config_overrides(overrides: Mapping[str, Any] | None) -> dict[str, Any] | N
     if arm:
         out["arm"] = ArmConfig().replace(**arm)
     if nnes:
-        out["controller"] = shifted_controller(nnes)
+        shifted_controller(nnes)    # names a bad weight before anything runs
+        out["controller"] = functools.partial(shifted_controller, nnes)
     return out
 
 
-def shifted_controller(shifts: Mapping[str, Any]):
-    """The shipped NN-ES with ``shifts`` (``"nnes.<parameter>[i,j]"`` -> amount) added to its
-    weights; ValueError naming a parameter or index it does not have."""
+def shifted_controller(shifts: Mapping[str, Any], base=None):
+    """The NN-ES ``base`` (default the current shipped weights; the runner passes the env's own)
+    with ``shifts`` (``"nnes.<parameter>[i,j]"`` -> amount) added to its weights; ValueError
+    naming a parameter or index it does not have."""
     import torch
 
     from octobench.control import NNESController, default_controller
 
-    base = default_controller()
+    base = base or default_controller()
     network = copy.deepcopy(base.network)
     parameters = network.state_dict()   # shares storage with the network's tensors
     for key, shift in shifts.items():
@@ -173,7 +176,7 @@ def shifted_controller(shifts: Mapping[str, Any]):
             raise ValueError(f"override {key}={shift!r}: expected a number (the amount added)")
         with torch.no_grad():
             parameters[name][index] += shift
-    return NNESController(network, base.basis, base.arm)
+    return NNESController(network, base.basis, base.arm, mirrored=base.mirrored)
 
 
 def parse_overrides(items: Iterable[str]) -> dict[str, Any]:

@@ -212,7 +212,8 @@ def evaluate_policy(policy: str | Any, env_id: str, episodes: int = 100, *,
 def _make_batch(env_id: str, num_envs: int, overrides: dict):
     """``octobench.envs.make_batch`` with ``overrides``; an ``arm`` among them keeps the shipped
     controller and workspace of the default arm (loading them for another arm would refuse), a
-    ``controller`` replaces the shipped NN-ES."""
+    ``controller`` replaces the shipped NN-ES (a callable: is given the env's shipped NN-ES and
+    returns the one to use)."""
     overrides = dict(overrides)
     controller = overrides.pop("controller", None)
     if "arm" not in overrides and controller is None:
@@ -223,8 +224,11 @@ def _make_batch(env_id: str, num_envs: int, overrides: dict):
 
     spec = octobench.envs.spec(env_id)
     batch_class = EndToEndBatch if spec.control == "end-to-end" else ForagingBatch
-    return batch_class(spec.config(**overrides), num_envs,
-                       controller=controller or shipped_controller(ArmConfig()),
+    config = spec.config(**overrides)
+    if callable(controller):  # the env's own weights, changed (octobench check's shifts)
+        controller = controller(shipped_controller(ArmConfig(), config.nnes_weights))
+    return batch_class(config, num_envs,
+                       controller=controller or shipped_controller(ArmConfig(), config.nnes_weights),
                        workspace=shipped_workspace(ArmConfig()))
 
 
