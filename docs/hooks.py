@@ -79,9 +79,13 @@ def _physics_cell(f: dict) -> str:
 
 
 def readme_env_rows() -> list[str]:
-    """The README's env table (header, rule and one row per registered id)."""
+    """The README's env table (header, rule and one row per registered id that is not legacy)."""
+    import octobench.envs
+
     rows = ["| " + " | ".join(README_COLUMNS) + " |", "|" + "---|" * len(README_COLUMNS)]
     for f in env_facts():
+        if octobench.envs.spec(f["id"]).superseded_by:
+            continue
         cells = (f"`{f['id']}`", str(f["arms"]), f["observation"], f["action"],
                  f"{f['max_steps']} steps", f["reward"], _physics_cell(f))
         rows.append("| " + " | ".join(cells) + " |")

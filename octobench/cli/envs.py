@@ -21,25 +21,34 @@ def _space_summary(space: object) -> dict:
 
 
 def _envs(args: argparse.Namespace) -> None:
+    """Every registered id; a legacy one is marked with the id that replaces it (its column
+    says so, and building it here does not warn)."""
+    import warnings
+
     import octobench.envs
 
     result = {}
     for env_id, spec in octobench.envs.REGISTRY.items():
-        env = octobench.envs.make(env_id)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            env = octobench.envs.make(env_id)
         agent = env.possible_agents[0]
         result[env_id] = {"scenario": spec.scenario, "control": spec.control,
                           "physics": env.config.physics, "agents": len(env.possible_agents),
                           "observation_space": _space_summary(env.observation_space(agent)),
                           "action_space": _space_summary(env.action_space(agent)),
                           "state_space": _space_summary(env.state_space),
-                          "description": spec.description}
+                          "description": spec.description,
+                          "superseded_by": spec.superseded_by or None}
         env.close()
     if args.json:
         print(json.dumps(result, indent=2))
         return
-    header = ("id", "scenario", "control", "physics", "agents", "observation", "action", "state")
+    header = ("id", "scenario", "control", "physics", "agents", "observation", "action", "state",
+              "legacy")
     rows = [(env_id, r["scenario"], r["control"], r["physics"], str(r["agents"]),
-             r["observation_space"]["text"], r["action_space"]["text"], r["state_space"]["text"])
+             r["observation_space"]["text"], r["action_space"]["text"], r["state_space"]["text"],
+             f"-> {r['superseded_by']}" if r["superseded_by"] else "")
             for env_id, r in result.items()]
     widths = [max(len(row[k]) for row in [header, *rows]) for k in range(len(header))]
     for row in [header, *rows]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import importlib
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -25,21 +26,36 @@ if TYPE_CHECKING:
     from octobench.envs.parallel import OctopusParallelEnv
     from octobench.tasks import ForagingConfig
 
-#: The v1 obstacle ids' changes to the v0 scenario (docs/model.md 6, "The v1 obstacle ids"):
+#: The release whose ids ``octobench bench`` and ``octobench check`` run by default and the
+#: figures show; the ids of earlier releases are legacy (:attr:`EnvSpec.superseded_by`). The
+#: ids of a later release are registered while its boards are built.
+CURRENT_RELEASE = "v0"
+#: What the v0 ids keep of the first release: the first NN-ES weights (docs/model.md 3.4).
+V0: dict[str, object] = {"nnes_weights": "nnes-v0"}
+#: The v2 obstacle ids' changes to the v0 scenario (docs/model.md 6, "The v1 obstacle ids"):
 #: spheres across the arms' reaches for food, footprints that do not block crawls, and the
 #: reflex as the paper draws it (the contact-side muscle at its maximum, docs/obstacles-and-reflex.md).
-OBSTACLES_V1: dict[str, object] = {
+OBSTACLES_V2: dict[str, object] = {
     "obstacle_layout": "in_the_way", "footprints_block_crawls": False,
     "obstacle_shapes": ("sphere",), "obstacle_size": (0.025, 0.05), "obstacle_clearance": 0.05,
     "n_obstacles": 16, "reflex_increase": 1.0, "reflex_muscle_time": 0.7}
+#: The v1 obstacle ids: v2's obstacles placed with NumPy's arctangent, and the v0 NN-ES.
+OBSTACLES_V1: dict[str, object] = {**OBSTACLES_V2, **V0, "obstacle_angles": "numpy"}
 #: :attr:`EnvSpec.history` of the v1 obstacle ids and of ids added after the first release.
 OBSTACLES_V1_HISTORY = ("v1: obstacles in the arms' way that do not block crawls, the reflex at the "
                         "contact-side muscle's maximum ([The v1 obstacle ids]"
                         "(obstacles-and-reflex.md#the-v1-obstacle-ids-solids-in-the-arms-way)).")
 ADDED_AT_V0 = "Added at v0 after the first release (octobench 0.1)."
-#: The training id of the obstacle-trained PPO track (docs/model.md 6): v1's obstacles in
-#: static physics.
+#: :attr:`EnvSpec.history` of the ids of the v1 release.
+NNES_V1_HISTORY = ("v1: the reaches query NN-ES nnes-v1, mirrored and trained on log J: about "
+                   "ES's energy per reach (docs/model.md 3.4, [NN-ES](model.md#34-nn-es)).")
+OBSTACLES_V2_HISTORY = (OBSTACLES_V1_HISTORY + " v2: NN-ES nnes-v1 (docs/model.md 3.4), and the "
+                        "obstacles placed with the fixed-order arctangent, the same bits on every "
+                        "CPU (docs/protocol.md, \"Same numbers everywhere\").")
+#: The training id of the obstacle-trained PPO track (docs/model.md 6): the obstacles in static
+#: physics, v1 (legacy) and v2.
 OBSTACLES_STATIC_V1 = "octobench/forage-4arm-obstacles-static-v1"
+OBSTACLES_STATIC_V2 = "octobench/forage-4arm-obstacles-static-v2"
 #: Keyword arguments of ``make`` that are not ForagingConfig fields (``episode_dict``: see the
 #: env docstring's "Info"; False for torchrl and BenchMARL).
 ENV_ARGUMENTS = ("render_mode", "max_cycles", "episode_dict")
@@ -76,6 +92,10 @@ class EnvSpec:
     history: str = ""
     """What this id's version changed, or when it was added after the first release: a line of
     its docs page's Version History, under the env class's (markdown)."""
+    superseded_by: str = ""
+    """Non-empty: a legacy id, the id that replaces it. A legacy id stays registered so that its
+    committed records reproduce; ``octobench envs`` marks it and ``make`` warns once a process
+    when one is built."""
 
     @property
     def checkpoint_env(self) -> str:
@@ -143,10 +163,22 @@ def _split(env_id: str, overrides: dict[str, object]) -> tuple[ForagingConfig, d
         raise TypeError(f"make({env_id!r}) got unknown overrides {unknown}; allowed are the "
                         f"ForagingConfig fields {sorted(fields)} and {list(ENV_ARGUMENTS)}")
     env_args = {k: overrides[k] for k in ENV_ARGUMENTS if k in overrides}
+    _warn_if_legacy(env_id)
     config = spec(env_id).config(**{k: v for k, v in overrides.items() if k in fields})
     if env_args.get("max_cycles") is not None:
         config = dataclasses.replace(config, max_steps=env_args["max_cycles"])
     return config, env_args
+
+
+_WARNED_LEGACY: set[str] = set()
+
+
+def _warn_if_legacy(env_id: str) -> None:
+    replacement = spec(env_id).superseded_by
+    if replacement and env_id not in _WARNED_LEGACY:
+        _WARNED_LEGACY.add(env_id)
+        warnings.warn(f"{env_id} is a legacy id, kept so that its committed records reproduce; "
+                      f"the current id is {replacement}", FutureWarning, stacklevel=4)
 
 
 def make(env_id: str, **overrides: object) -> OctopusParallelEnv:
@@ -176,51 +208,76 @@ def make_batch(env_id: str, num_envs: int, **overrides: object) -> ForagingBatch
 
 
 def _register_defaults() -> None:
-    for arms in ("1arm", "2arm", "4arm", "8arm"):
-        _add(EnvSpec(f"octobench/forage-{arms}-v0", arms, benchmarked=True,
-                         tuned_like="octobench/forage-4arm-v0" if arms == "8arm" else "",
-                         figure_labels=("", "no obstacles (static)") if arms == "4arm" else (),
-                         history=ADDED_AT_V0 if arms == "8arm" else "",
-                         description=f"{arms[0]} arm(s), static physics (docs/protocol.md 5.2)"))
-    _add(EnvSpec("octobench/forage-2arm-sparse-v0", "2arm-sparse", benchmarked=True,
-                     tuned_like="octobench/forage-2arm-v0", history=ADDED_AT_V0,
-                     description="2 arms, 20 items in the hexagon scaled by 2, static "
-                                 "physics (docs/experiments.md, \"A tier with headroom\")"))
-    for arms in ("1arm", "2arm", "4arm"):
-        _add(EnvSpec(f"octobench/forage-{arms}-dynamic-v0", arms,
-                         config_overrides={"physics": "dynamic"},
-                         policies_from=f"octobench/forage-{arms}-v0",
-                         figure_labels=("", "no obstacles") if arms == "4arm" else (),
-                         description=f"{arms[0]} arm(s), every motion in the simulator "
-                                     "(docs/protocol.md 5.6)"))
-    v0 = "v0: uniform, crawls blocked"
-    _add(EnvSpec("octobench/forage-4arm-obstacles-v0", "4arm-obstacles",
-                     policies_from="octobench/forage-4arm-v0",
-                     figure_labels=(v0, "obstacles, no reflex"),
-                     description="4 arms among obstacles, dynamic physics, no reflex (docs/model.md 6)"))
-    _add(EnvSpec("octobench/forage-4arm-obstacles-reflex-v0", "4arm-obstacles",
-                     config_overrides={"reflex": True}, policies_from="octobench/forage-4arm-v0",
-                     figure_labels=(v0, "obstacles + reflex"),
-                     description="4 arms among obstacles, dynamic physics, sensory reflex (docs/model.md 6)"))
-    for suffix, reflex in (("", False), ("-reflex", True)):
-        _add(EnvSpec(f"octobench/forage-4arm-obstacles{suffix}-v1", "4arm-obstacles",
-                         config_overrides={**OBSTACLES_V1, "reflex": reflex},
-                         policies_from="octobench/forage-4arm-v0",
-                         figure_labels=("v1: in the arms' way",
-                                        "obstacles + reflex" if reflex else "obstacles, no reflex"),
-                         history=OBSTACLES_V1_HISTORY,
-                         description="4 arms, obstacles in the arms' way that do not block crawls, "
-                                     f"dynamic physics, {'sensory reflex' if reflex else 'no reflex'}"
-                                     " (docs/model.md 6)"))
-    _add(EnvSpec(OBSTACLES_STATIC_V1, "4arm-obstacles",
-                     config_overrides={**OBSTACLES_V1, "physics": "static"},
-                     tuned_like="octobench/forage-4arm-v0", history=OBSTACLES_V1_HISTORY,
-                     description="the v1 obstacles in static physics, for training: they hide "
-                                 "food, and a target whose static shape overlaps one is missed "
-                                 "(docs/model.md 6)"))
+    """The ids of the v0 release (the first NN-ES; v1's obstacles placed with NumPy's
+    arctangent), then those of the v1 release, then the end-to-end id, which queries no NN-ES."""
+    for version in ("v0", "v1"):
+        _register_release(version)
     _add(EnvSpec("octobench/forage-1arm-e2e-v0", "1arm", control="end-to-end", benchmarked=True,
-                     description="1 arm, end-to-end: muscle-activation coefficients + crawl "
-                                 "(docs/protocol.md 7)"))
+                 description="1 arm, end-to-end: muscle-activation coefficients + crawl "
+                             "(docs/protocol.md 7)"))
+
+
+def _register_release(version: str) -> None:
+    """The hierarchical ids of one release: ``"v0"`` (its obstacle ids are v0 and v1) or
+    ``"v1"`` (its obstacle ids are v2); benchmarked and in the figures if it is
+    :data:`CURRENT_RELEASE`, legacy if it came before."""
+    first = version == "v0"
+    current, legacy = version == CURRENT_RELEASE, version < CURRENT_RELEASE
+    overrides = V0 if first else {}
+    history = "" if first else NNES_V1_HISTORY
+
+    def successor(env_id: str) -> str:
+        if not legacy:
+            return ""
+        if "obstacles" in env_id:
+            return env_id.rsplit("-v", 1)[0].replace("-obstacles-v", "-obstacles-") + "-v2"
+        return env_id.removesuffix("-v0") + "-v1"
+
+    def add(env_id: str, scenario: str, **fields: object) -> None:
+        _add(EnvSpec(env_id, scenario, superseded_by=successor(env_id), **fields))
+
+    ids = {arms: f"octobench/forage-{arms}-{version}" for arms in ("1arm", "2arm", "4arm", "8arm")}
+    for arms, env_id in ids.items():
+        add(env_id, arms, config_overrides=dict(overrides), benchmarked=current,
+            tuned_like=ids["4arm"] if arms == "8arm" else "",
+            figure_labels=("", "no obstacles (static)") if arms == "4arm" and current else (),
+            history=history or (ADDED_AT_V0 if arms == "8arm" else ""),
+            description=f"{arms[0]} arm(s), static physics (docs/protocol.md 5.2)")
+    add(f"octobench/forage-2arm-sparse-{version}", "2arm-sparse", config_overrides=dict(overrides),
+        benchmarked=current, tuned_like=ids["2arm"], history=history or ADDED_AT_V0,
+        description="2 arms, 20 items in the hexagon scaled by 2, static physics "
+                    "(docs/experiments.md, \"A tier with headroom\")")
+    for arms in ("1arm", "2arm", "4arm"):
+        add(f"octobench/forage-{arms}-dynamic-{version}", arms,
+            config_overrides={**overrides, "physics": "dynamic"}, policies_from=ids[arms],
+            figure_labels=("", "no obstacles") if arms == "4arm" and current else (), history=history,
+            description=f"{arms[0]} arm(s), every motion in the simulator (docs/protocol.md 5.6)")
+    if first:
+        v0 = "v0: uniform, crawls blocked"
+        add("octobench/forage-4arm-obstacles-v0", "4arm-obstacles", config_overrides=dict(V0),
+            policies_from=ids["4arm"], figure_labels=(v0, "obstacles, no reflex") if current else (),
+            description="4 arms among obstacles, dynamic physics, no reflex (docs/model.md 6)")
+        add("octobench/forage-4arm-obstacles-reflex-v0", "4arm-obstacles",
+            config_overrides={**V0, "reflex": True}, policies_from=ids["4arm"],
+            figure_labels=(v0, "obstacles + reflex") if current else (),
+            description="4 arms among obstacles, dynamic physics, sensory reflex (docs/model.md 6)")
+    obstacles, obstacles_history = ((OBSTACLES_V1, OBSTACLES_V1_HISTORY) if first
+                                    else (OBSTACLES_V2, OBSTACLES_V2_HISTORY))
+    layout = "v1" if first else "v2"
+    for suffix, reflex in (("", False), ("-reflex", True)):
+        add(f"octobench/forage-4arm-obstacles{suffix}-{layout}", "4arm-obstacles",
+            config_overrides={**obstacles, "reflex": reflex}, policies_from=ids["4arm"],
+            figure_labels=((f"{layout}: in the arms' way",
+                            "obstacles + reflex" if reflex else "obstacles, no reflex")
+                           if current else ()),
+            history=obstacles_history,
+            description="4 arms, obstacles in the arms' way that do not block crawls, dynamic "
+                        f"physics, {'sensory reflex' if reflex else 'no reflex'} (docs/model.md 6)")
+    add(OBSTACLES_STATIC_V1 if first else OBSTACLES_STATIC_V2, "4arm-obstacles",
+        config_overrides={**obstacles, "physics": "static"}, tuned_like=ids["4arm"],
+        history=obstacles_history,
+        description="the obstacles in static physics, for training: they hide food, and a target "
+                    "whose static shape overlaps one is missed (docs/model.md 6)")
 
 
 _register_defaults()

@@ -24,6 +24,8 @@ def test_envs_json_lists_every_registered_id(capsys):
     assert four["action_space"] == {"type": "Discrete", "n": 2, "text": "Discrete(2)"}
     assert four["state_space"]["shape"] == [4 * four["observation_space"]["shape"][0]]
     assert result["octobench/forage-1arm-e2e-v0"]["action_space"]["shape"] == [34]
+    assert {i: r["superseded_by"] for i, r in result.items() if r["superseded_by"]} == {
+        i: s.superseded_by for i, s in REGISTRY.items() if s.superseded_by}
 
 
 def _render(argv: list[str], capsys) -> dict:
