@@ -13,24 +13,31 @@ POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
 CONTROL = {"ppo-central": "hierarchical", "ppo-decentral": "hierarchical", "e2e": "end-to-end"}
 
 
-#: Per (policy, env id) settings that differ from the :class:`PPOConfig` defaults, for the ids
-#: they were tuned on; an id trains with those of its ``EnvSpec.tuned_like`` id, then its own
-#: (:func:`settings_for`, which :meth:`PPOConfig.for_env` applies: what ``octobench train``
-#: uses). How each was chosen, with the settings tried and their measurements:
-#: docs/experiments.md, "PPO settings per scenario".
+#: Per (policy, id name) settings that differ from the :class:`PPOConfig` defaults, for the ids
+#: they were tuned on, named without their version (``octobench/forage-4arm``): every version of
+#: an id trains with them until they are retuned. An id trains with those of its
+#: ``EnvSpec.tuned_like`` id, then its own (:func:`settings_for`, which :meth:`PPOConfig.for_env`
+#: applies: what ``octobench train`` uses). How each was chosen, with the settings tried and
+#: their measurements: docs/experiments.md, "PPO settings per scenario".
 SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
-    ("ppo-central", "octobench/forage-1arm-v0"): {"shared_trunk": False},
-    ("ppo-central", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
-                                                  "shared_trunk": False},
-    ("ppo-central", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
-                                                  "shared_trunk": False},
-    ("ppo-decentral", "octobench/forage-2arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
-    ("ppo-decentral", "octobench/forage-4arm-v0"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
-                                                    "team_reward": True},
+    ("ppo-central", "octobench/forage-1arm"): {"shared_trunk": False},
+    ("ppo-central", "octobench/forage-4arm"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
+                                               "shared_trunk": False},
+    ("ppo-central", "octobench/forage-2arm"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
+                                               "shared_trunk": False},
+    ("ppo-decentral", "octobench/forage-2arm"): {"learning_rate": 1e-3, "entropy_coef": 0.01},
+    ("ppo-decentral", "octobench/forage-4arm"): {"learning_rate": 1e-3, "entropy_coef": 0.01,
+                                                 "team_reward": True},
     # the sparse tier (tuned like 2 arms) trains ppo-decentral on the team reward too, which its
     # own share trains to idle (docs/experiments.md, "A tier with headroom")
-    ("ppo-decentral", "octobench/forage-2arm-sparse-v0"): {"team_reward": True},
+    ("ppo-decentral", "octobench/forage-2arm-sparse"): {"team_reward": True},
 }
+
+
+def id_name(env_id: str) -> str:
+    """``octobench/forage-4arm-v1`` -> ``octobench/forage-4arm``: an id without its version."""
+    name, _, version = env_id.rpartition("-v")
+    return name if name and version.isdigit() else env_id
 
 
 def settings_for(policy: str, env_id: str) -> dict[str, float | bool]:
@@ -38,8 +45,8 @@ def settings_for(policy: str, env_id: str) -> dict[str, float | bool]:
     obstacle-trained track and 8 arms train with their kind's 4-arm settings, the sparse 2-arm
     tier with its 2-arm ones), then its own."""
     like = octobench.envs.spec(env_id).tuned_like
-    return {**(SCENARIO_SETTINGS.get((policy, like), {}) if like else {}),
-            **SCENARIO_SETTINGS.get((policy, env_id), {})}
+    return {**(SCENARIO_SETTINGS.get((policy, id_name(like)), {}) if like else {}),
+            **SCENARIO_SETTINGS.get((policy, id_name(env_id)), {})}
 
 
 @dataclass(frozen=True)

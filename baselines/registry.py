@@ -19,17 +19,22 @@ from baselines.q_policy import MAX_ARMS as Q_MAX_ARMS
 from baselines.q_policy import QPolicy
 from baselines.random_policy import RandomConfig, RandomPolicy
 from octobench.bench.baselines import BaselineSpec
-from octobench.envs import OBSTACLES_STATIC_V1, EnvInfo
+from octobench.envs import OBSTACLES_STATIC_V1, OBSTACLES_STATIC_V2, EnvInfo
 
 
 def _hierarchical(info: EnvInfo) -> bool:
     return info.control == "hierarchical"
 
 
-#: The obstacle-trained PPO track (docs/model.md 6): each name trains its PPO kind on the v1
-#: obstacles in static physics and is evaluated there and on the v1 ids in dynamic physics.
+#: The obstacle-trained PPO track (docs/model.md 6): each name trains its PPO kind on the
+#: obstacles in static physics and is evaluated there and on the ids of the same obstacles in
+#: dynamic physics (id -> its training id: the v1 obstacles' and the v2's).
 OBSTACLE_TRACK = {"ppo-central-obstacles": "ppo-central", "ppo-decentral-obstacles": "ppo-decentral"}
-OBSTACLE_TRACK_IDS = ("octobench/forage-4arm-obstacles-v1", "octobench/forage-4arm-obstacles-reflex-v1")
+OBSTACLE_TRACK_TRAINED_ON = {
+    **dict.fromkeys(("octobench/forage-4arm-obstacles-v1", "octobench/forage-4arm-obstacles-reflex-v1",
+                     OBSTACLES_STATIC_V1), OBSTACLES_STATIC_V1),
+    **dict.fromkeys(("octobench/forage-4arm-obstacles-v2", "octobench/forage-4arm-obstacles-reflex-v2",
+                     OBSTACLES_STATIC_V2), OBSTACLES_STATIC_V2)}
 
 
 def _ppo_policy(info: EnvInfo, checkpoint: Path | None, seed: int,
@@ -47,9 +52,9 @@ def _ppo(name: str, description: str) -> BaselineSpec:
 
 
 def _ppo_with_obstacles(name: str, description: str) -> BaselineSpec:
-    trained_on = dict.fromkeys(OBSTACLE_TRACK_IDS, OBSTACLES_STATIC_V1)
+    trained_on = {i: t for i, t in OBSTACLE_TRACK_TRAINED_ON.items() if i != t}
     return BaselineSpec(name=name, description=description,
-                        supports=lambda info: info.env_id in (*OBSTACLE_TRACK_IDS, OBSTACLES_STATIC_V1),
+                        supports=lambda info: info.env_id in OBSTACLE_TRACK_TRAINED_ON,
                         build=partial(_ppo_policy, trained_on=trained_on), checkpoints=CHECKPOINTS,
                         train=partial(ppo.train_baseline, OBSTACLE_TRACK[name]),
                         trained_on=trained_on)

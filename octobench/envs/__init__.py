@@ -11,6 +11,7 @@ use, so ``import octobench`` stays cheap and still registers every id.
 
 from octobench.envs.registry import (
     OBSTACLES_STATIC_V1,
+    OBSTACLES_STATIC_V2,
     REGISTRY,
     EnvSpec,
     benchmarked_ids,
@@ -27,9 +28,9 @@ _LAZY = {"ForagingBatch": "octobench.envs.core", "EndToEndBatch": "octobench.env
          "RslRlVecEnv": "octobench.envs.vec_env"}
 
 __all__ = [
-    "OBSTACLES_STATIC_V1", "REGISTRY", "EndToEndBatch", "EnvInfo", "EnvSpec", "ForagingBatch",
-    "OctopusParallelEnv", "RslRlVecEnv", "benchmarked_ids", "figure_labels", "make", "make_batch",
-    "register", "spec",
+    "OBSTACLES_STATIC_V1", "OBSTACLES_STATIC_V2", "REGISTRY", "EndToEndBatch", "EnvInfo", "EnvSpec",
+    "ForagingBatch", "OctopusParallelEnv", "RslRlVecEnv", "benchmarked_ids", "figure_labels", "make",
+    "make_batch", "register", "spec",
 ]
 
 

@@ -170,3 +170,18 @@ def test_a_retrained_seed_lies_within_the_shipped_seeds_spread(retrained_e2e):
     low, high = min(shipped), max(shipped)
     width = high - low
     assert low - width <= again <= high + width, (again, shipped)
+
+
+def test_every_version_of_an_id_trains_with_its_tuned_settings():
+    from baselines.ppo_settings import id_name, settings_for
+
+    assert id_name("octobench/forage-4arm-obstacles-static-v2") == "octobench/forage-4arm-obstacles-static"
+    pairs = [(old, spec.superseded_by or old.replace("-v0", "-v1"))
+             for old, spec in octobench.envs.REGISTRY.items() if old.endswith("-v0")
+             and spec.control == "hierarchical" and "obstacles" not in old]
+    assert len(pairs) == 8
+    for old, new in pairs:
+        for policy in ("ppo-central", "ppo-decentral"):
+            assert settings_for(policy, new) == settings_for(policy, old), (policy, new)
+    assert settings_for("ppo-decentral", "octobench/forage-4arm-obstacles-static-v2") == settings_for(
+        "ppo-decentral", "octobench/forage-4arm-obstacles-static-v1") != {}
