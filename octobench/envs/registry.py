@@ -148,7 +148,10 @@ def spec(env_id: str) -> EnvSpec:
     key on it. KeyError naming the nearest registered id and all of them."""
     if env_id not in REGISTRY:
         named = env_id if "/" in env_id else f"octobench/{env_id}"
-        nearest = difflib.get_close_matches(named, REGISTRY, n=1, cutoff=0.6)
+        versions = [i for i in REGISTRY if i.rpartition("-v")[0] == named.rpartition("-v")[0]]
+        nearest = (([named] if named in REGISTRY else [])
+                   or [i for i in versions if not REGISTRY[i].superseded_by][-1:]
+                   or difflib.get_close_matches(named, REGISTRY, n=1, cutoff=0.6))
         hint = f"; did you mean {nearest[0]!r}?" if nearest else "."
         raise KeyError(f"env id {env_id!r} is not registered{hint} Registered ids: {sorted(REGISTRY)}")
     return REGISTRY[env_id]

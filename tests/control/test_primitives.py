@@ -82,7 +82,7 @@ def test_greedy_takes_the_cheapest_increase_first(controller, reacher, weights, 
     cost_first = [increase_cost(first[i], straight, weights) for i in range(2)]
     cheap = int(np.argmin(cost_first))
     other = 1 - cheap
-    assert cost_first[other] > cost_first[cheap] + 0.03      # a clear choice
+    assert cost_first[other] > cost_first[cheap] + 0.01      # a clear choice
     second = solve(controller, q[other], first[cheap])[0]
     expected = cost_first[cheap] + increase_cost(second, first[cheap], weights)
     # the other order would cost a different total

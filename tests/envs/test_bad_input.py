@@ -193,11 +193,15 @@ def test_unknown_id_raises_key_error_listing_ids():
         make_batch("octobench/nope-v0", 2)
 
 
-@pytest.mark.parametrize("written", ["forage-2arm-v0", "octobench/forage-2arm-v9",
-                                     "octobench/forage-2arms-v0"])
-def test_an_id_written_almost_right_is_refused_with_the_nearest_one(written):
-    """Ids are written with their namespace everywhere; a bare or mistyped one is named."""
-    with pytest.raises(KeyError, match="did you mean 'octobench/forage-2arm-v0'"):
+@pytest.mark.parametrize(("written", "nearest"), [
+    ("forage-2arm-v0", "octobench/forage-2arm-v0"),
+    ("octobench/forage-2arms-v0", "octobench/forage-2arm-v0"),
+    ("octobench/forage-2arm-v9", "octobench/forage-2arm-v1"),       # the newest of its versions
+    ("octobench/forage-4arm-obstacles-v7", "octobench/forage-4arm-obstacles-v2")])
+def test_an_id_written_almost_right_is_refused_with_the_nearest_one(written, nearest):
+    """Ids are written with their namespace everywhere; a bare or mistyped one is named, a
+    version that does not exist by the newest that is not legacy."""
+    with pytest.raises(KeyError, match=f"did you mean '{nearest}'"):
         make(written)
 
 
