@@ -298,3 +298,11 @@ def test_bad_batch_reset_seed_changes_nothing(seeds):
     with pytest.raises((ValueError, TypeError)):
         batch.reset(seeds=seeds)
     assert_snapshots_equal(snapshot(batch), snapshot(twin))
+
+
+def test_unshipped_nnes_weights_or_an_unknown_arctangent_are_named():
+    with pytest.raises(ValueError, match=r"nnes_weights = 'nnes-v9' is not shipped; expected one of "
+                                         r"\['nnes-v0', 'nnes-v1'\]"):
+        make(ENV_ID, nnes_weights="nnes-v9")
+    with pytest.raises(ValueError, match="ForagingConfig.obstacle_angles = 'libm' is invalid"):
+        make(ENV_ID, obstacle_angles="libm")
