@@ -5,6 +5,8 @@
 or numba: ``octobench.make(id, **overrides)`` builds a registered PettingZoo env and
 ``octobench.make_batch(id, num_envs)`` its batched core, both loading the simulator on first use.
 ``octobench.evaluate(policy, id)`` scores a policy the way the benchmark does.
+``octobench.make_torchrl(id, num_envs, device=...)`` is the batched core as a torchrl env
+(:mod:`octobench.integrations.torchrl`; it loads torchrl on first use).
 """
 
 from __future__ import annotations
@@ -18,7 +20,21 @@ if TYPE_CHECKING:
 
 __version__ = "0.1.0"
 
-__all__ = ["REGISTRY", "evaluate", "make", "make_batch"]
+__all__ = ["REGISTRY", "evaluate", "make", "make_batch", "make_torchrl"]
+
+#: Public names of an integration, loaded on first access: attribute -> module that defines it.
+#: Resolved through ``importlib`` so that the top-level package, which the CLI imports, has no
+#: import of an integration (pyproject.toml: the benchmark, the studies and the CLI never import
+#: one).
+_LAZY = {"make_torchrl": "octobench.integrations.torchrl"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'octobench' has no attribute {name!r}")
 
 
 def evaluate(policy: Any, env_id: str, episodes: int = 100, *, name: str | None = None,
