@@ -106,36 +106,35 @@ class OctopusParallelEnv(ParallelEnv):
     ``episode_encounters_overcome``, ``episode_stuck_reaches`` and ``episode_stuck_final_shape``,
     and in dynamic-physics envs ``episode_diverged_reaches``.
 
-    On the step that ends the episode only, ``infos[agent]["episode"] = {"r": float, "l": int}``,
-    Gymnasium's RecordEpisodeStatistics convention: the agent's own return (=
-    ``episode_arm_return``, the sum of the rewards a per-agent learner sees; the arms' r sum to
-    ``episode_return``) and the length in steps. stable-baselines3 reads it through SuperSuit's
-    ``pettingzoo_env_to_vec_env_v1`` (``rollout/ep_rew_mean``, ``ep_len_mean``). Gymnasium's
-    wall-clock ``t`` is left out, and "no contact" is -1.0 rather than NaN, so that two runs of a
-    seed return equal infos: PettingZoo's ``parallel_seed_test`` compares them with ``==``
-    (SB3's logger reads only r and l).
+    With ``episode_dict=True``, on the step that ends the episode only,
+    ``infos[agent]["episode"] = {"r": float, "l": int}``, Gymnasium's RecordEpisodeStatistics
+    convention: the agent's own return (= ``episode_arm_return``, the sum of the rewards a
+    per-agent learner sees; the arms' r sum to ``episode_return``) and the length in steps.
+    Gymnasium's wall-clock ``t`` is left out, and "no contact" is -1.0 rather than NaN, so that two
+    runs of a seed return equal infos: PettingZoo's ``parallel_seed_test`` compares them with
+    ``==``.
 
-    *Why the nested key, and why it can be switched off.* The two outside clients disagree:
-    SB3 (via SuperSuit) needs the nested ``episode`` dict on the last step and must not see it at
-    reset (SuperSuit merges the next reset's infos over the last step's, so a reset ``episode``
-    would replace the real one; for the same reason, on SuperSuit's last step the flat keys read
-    the new episode's zeros: use ``episode`` there). torchrl's ``PettingZooWrapper`` (and
-    BenchMARL on it) builds its info spec from ``reset()``'s infos and converts every step value
-    with ``torch.tensor``: a key that reset lacks, or a dict, crashes its rollout at the first
-    episode end ("Could not infer dtype of dict"; ``check_env_specs`` still passes). No single
-    info dict satisfies both. The default follows Gymnasium (without it SB3 would silently log no
-    ``ep_rew_mean``; the torchrl failure is loud); ``episode_dict=False`` keeps only the flat
-    keys, which carry the same numbers, for torchrl and BenchMARL.
+    *Why the nested key is off by default.* torchrl's ``PettingZooWrapper`` (and BenchMARL on it)
+    builds its info spec from ``reset()``'s infos and converts every step value with
+    ``torch.tensor``: a key that reset lacks, or a dict, crashes its rollout at the first episode
+    end ("Could not infer dtype of dict"; ``check_env_specs`` still passes). stable-baselines3
+    through SuperSuit's ``pettingzoo_env_to_vec_env_v1`` needs no key of ours: SB3's
+    ``VecMonitor`` over the vector env sums the rewards it sees (``rollout/ep_rew_mean``,
+    ``ep_len_mean``; docs/libraries.md). So the default, flat infos only, is what every client
+    accepts; ``episode_dict=True`` adds the dict for code that reads Gymnasium's key (SB3 through
+    SuperSuit without ``VecMonitor``: SuperSuit merges the next reset's infos over the last
+    step's, so on its last step the flat keys read the new episode's zeros and only ``episode``,
+    absent at reset, survives).
 
     ## Arguments
     ``octobench.make(id, **overrides)``: any :class:`~octobench.tasks.ForagingConfig` field
     (``n_food``, ``gamma``, ``physics``, ...), ``max_cycles`` (= ``max_steps``) and
     ``render_mode`` (``"rgb_array"`` or ``"human"``). ``episode_dict`` (constructor argument
-    and attribute, default True): add the nested ``episode`` dict on the last step (see Info);
-    set it False for torchrl::
+    and attribute, default False): add the nested ``episode`` dict on the last step (see Info).
+    torchrl wraps the env as it is::
 
-        env = octobench.make(id, episode_dict=False)
-        env = torchrl.envs.PettingZooWrapper(env, categorical_actions=True, return_state=True)
+        env = torchrl.envs.PettingZooWrapper(octobench.make(id), categorical_actions=True,
+                                             return_state=True)
 
     >>> import octobench
     >>> env = octobench.make("octobench/forage-4arm-v0")
@@ -146,7 +145,9 @@ class OctopusParallelEnv(ParallelEnv):
     - v0: initial release (octobench 0.1). Later, without a version bump (dynamics, rewards,
       observations and actions unchanged): flat infos at reset too, ``contact_s`` -1.0 instead
       of None without contact, running ``episode_*`` totals, and ``episode`` as Gymnasium's
-      {r, l} (it held octobench's episode statistics, now the ``episode_*`` keys).
+      {r, l} (it held octobench's episode statistics, now the ``episode_*`` keys); then
+      ``episode`` only with ``episode_dict=True`` (the default became False, the flat infos
+      every client accepts).
     - Each id's own changes: ``octobench.envs.spec(id).history``.
     """
 
@@ -154,7 +155,7 @@ class OctopusParallelEnv(ParallelEnv):
                 "render_fps": 4, "is_parallelizable": True}
 
     def __init__(self, config: ForagingConfig | None = None, control: str = "hierarchical",
-                 render_mode: str | None = None, episode_dict: bool = True) -> None:
+                 render_mode: str | None = None, episode_dict: bool = False) -> None:
         if not isinstance(episode_dict, (bool, np.bool_)):
             raise TypeError(f"episode_dict must be a bool, got {episode_dict!r}")
         if control not in CONTROLS:
@@ -170,7 +171,7 @@ class OctopusParallelEnv(ParallelEnv):
         self.control = control
         self.render_mode = render_mode
         #: Add Gymnasium's nested ``infos[agent]["episode"]`` on the last step (class docstring,
-        #: "Info"); settable, e.g. to False before wrapping the env for torchrl.
+        #: "Info"); settable. Never for torchrl, which crashes on it.
         self.episode_dict = bool(episode_dict)
         self.possible_agents = [f"arm_{i}" for i in range(self.config.n_arms)]
         self.agents: list[str] = []

@@ -57,7 +57,7 @@ OBSTACLES_V2_HISTORY = (OBSTACLES_V1_HISTORY + " v2: NN-ES nnes-v1 (docs/model.m
 OBSTACLES_STATIC_V1 = "octobench/forage-4arm-obstacles-static-v1"
 OBSTACLES_STATIC_V2 = "octobench/forage-4arm-obstacles-static-v2"
 #: Keyword arguments of ``make`` that are not ForagingConfig fields (``episode_dict``: see the
-#: env docstring's "Info"; False for torchrl and BenchMARL).
+#: env docstring's "Info"; default False, flat infos every client takes).
 ENV_ARGUMENTS = ("render_mode", "max_cycles", "episode_dict")
 
 
@@ -193,7 +193,7 @@ def make(env_id: str, **overrides: object) -> OctopusParallelEnv:
     config, env_args = _split(env_id, overrides)
     return OctopusParallelEnv(config, control=spec(env_id).control,
                               render_mode=env_args.get("render_mode"),
-                              episode_dict=env_args.get("episode_dict", True))
+                              episode_dict=env_args.get("episode_dict", False))
 
 
 def make_batch(env_id: str, num_envs: int, **overrides: object) -> ForagingBatch:

@@ -42,7 +42,7 @@ def compare(env_id: str, seeds: list[int], max_steps: int, episodes_per_row: int
     """Step a batch and one env per row side by side; returns the number of steps compared."""
     batch = make_batch(env_id, len(seeds))
     batch.reset(seeds=seeds)
-    envs = [make(env_id) for _ in seeds]
+    envs = [make(env_id, episode_dict=True) for _ in seeds]
     current_seed = list(seeds)
     for k, (env, seed) in enumerate(zip(envs, seeds, strict=True)):
         obs, _ = env.reset(seed=seed)

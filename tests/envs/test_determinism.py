@@ -34,7 +34,7 @@ def _stack(env, obs: dict) -> np.ndarray:
 
 @pytest.mark.parametrize("env_id", STATIC_IDS)
 def test_same_seed_same_run(env_id):
-    first = check_env_seed(env_id, seed=5, steps=N_STEPS)
+    first = check_env_seed(env_id, seed=5, steps=N_STEPS, episode_dict=True)
     # The run covered N_STEPS >= 200 steps and ended at least one episode with its stats.
     n_stepped = sum(1 for item in first if isinstance(item, dict) and item  # the reward dicts
                     and all(type(v) is float for v in item.values()))

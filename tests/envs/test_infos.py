@@ -1,8 +1,9 @@
 """The infos follow the conventions outside clients rely on (docs/environments.md "Info keys"; the interop
 tests drive the real clients): flat, with the same keys and Python types from ``reset()`` and from every
-``step()``; Gymnasium's ``episode`` = {r, l} on the last step only, matching the rewards and
-steps; the running ``episode_*`` totals equal the batch's episode statistics at every step; and two
-runs of a seed return equal infos (PettingZoo's seed test compares them with ``==``)."""
+``step()`` (the last step too, by default); with ``episode_dict=True`` Gymnasium's ``episode`` =
+{r, l} on the last step only, matching the rewards and steps; the running ``episode_*`` totals
+equal the batch's episode statistics at every step; and two runs of a seed return equal infos
+(PettingZoo's seed test compares them with ``==``)."""
 
 from __future__ import annotations
 
@@ -65,8 +66,9 @@ def assert_totals_match_the_batch(env, infos: dict) -> None:
                          [(STATIC, 180, 2), (E2E, 12, 1), (OBSTACLE, 2, 1),
                           ("octobench/forage-1arm-dynamic-v0", 2, 1)])
 def test_reset_and_step_infos_have_the_same_keys_and_types(env_id, max_cycles, episodes):
-    """Every agent, at reset and at every step of whole episodes (the last step adds only
-    ``episode``); the running totals equal the batch's statistics all along, 0 at reset."""
+    """Every agent, at reset and at every step of whole episodes, the last one included (the
+    default has no ``episode`` dict); the running totals equal the batch's statistics all
+    along, 0 at reset."""
     env = make(env_id, max_cycles=max_cycles)
     rng = np.random.default_rng(0)
     for episode in range(episodes):
@@ -81,11 +83,9 @@ def test_reset_and_step_infos_have_the_same_keys_and_types(env_id, max_cycles, e
         assert_totals_match_the_batch(env, infos)
         while env.agents:
             _, _, terminations, truncations, infos = env.step(random_actions(env, rng))
-            last = not env.agents
             for info in infos.values():
-                assert all(type(v) in (int, float, bool) for k, v in info.items() if k != "episode")
-                assert ("episode" in info) == last
-                assert signature({k: v for k, v in info.items() if k != "episode"}) == expected
+                assert all(type(v) in (int, float, bool) for v in info.values())
+                assert signature(info) == expected
             assert_totals_match_the_batch(env, infos)
         assert all(truncations.values()) or all(terminations.values())
 
@@ -103,7 +103,7 @@ def test_summary_types_cover_the_episode_stats():
 def test_episode_dict_on_the_last_step_only(env_id, overrides, greedy):
     """``r`` is each agent's own return (its rewards summed, as a per-agent learner sees them),
     ``l`` the steps; the arms' r sum to the team return."""
-    env = make(env_id, **overrides)
+    env = make(env_id, episode_dict=True, **overrides)
     policy = GreedyPolicy(EnvInfo.of(env_id, **overrides)) if greedy else None
     rng = np.random.default_rng(1)
     obs, _ = env.reset(seed=4)
@@ -129,20 +129,24 @@ def test_episode_dict_on_the_last_step_only(env_id, overrides, greedy):
     assert team == pytest.approx(sum(returns.values()), abs=1e-9)
 
 
-def test_episode_dict_can_be_switched_off():
-    """``episode_dict=False`` (argument or attribute, for torchrl): the last step's infos have
-    exactly the reset's keys."""
+def test_the_flat_infos_are_the_default_and_the_episode_dict_an_option():
+    """By default (``make`` and the class; what torchrl takes) the last step's infos have exactly
+    the reset's keys; ``episode_dict`` (argument or attribute) adds the dict."""
     env = make(STATIC, max_cycles=4)
-    env.episode_dict = False
-    other = OctopusParallelEnv(env.config, episode_dict=False)
+    other = OctopusParallelEnv(env.config)
+    switched = make(STATIC, max_cycles=4)
+    switched.episode_dict = True
     rng = np.random.default_rng(2)
-    for e in (env, other):
+    for e in (env, other, switched):
         _, reset_infos = e.reset(seed=0)
         while e.agents:
             _, _, _, _, infos = e.step(random_actions(e, rng))
-        assert {a: signature(i) for a, i in infos.items()} == \
+        flat = {a: {k: v for k, v in i.items() if k != "episode"} for a, i in infos.items()}
+        assert {a: signature(i) for a, i in flat.items()} == \
             {a: signature(i) for a, i in reset_infos.items()}
+        assert all(("episode" in i) == (e is switched) for i in infos.values())
         assert infos["arm_0"]["episode_steps"] == 4
+    assert not env.episode_dict and not other.episode_dict
     with pytest.raises(TypeError, match="episode_dict"):
         OctopusParallelEnv(env.config, episode_dict="no")
 

@@ -3,12 +3,14 @@ only when its library is missing):
 
 - SuperSuit -> stable-baselines3 PPO, PettingZoo's documented way to train SB3 on a ParallelEnv:
   PPO learns, and SB3's episode statistics (``ep_info_buffer``, ``rollout/ep_rew_mean``) are the
-  per-agent returns octobench computed.
-- torchrl's ``PettingZooWrapper`` (what BenchMARL builds on): ``check_env_specs`` passes and a whole
-  episode's rollout carries the info keys, equal to what octobench reported.
-- Both again on an obstacle id (dynamic physics, contact, the distinct stuck reaches). It needs
-  ``episode_dict = False`` (OctopusParallelEnv docstring, "Info"); a canary checks that torchrl
-  still crashes without it, so we notice when the default could follow torchrl too.
+  per-agent returns octobench computed: through SB3's ``VecMonitor`` over the default env (the
+  README's snippet), and from the env's own Gymnasium dict (``episode_dict=True``).
+- torchrl's ``PettingZooWrapper`` (what BenchMARL builds on) over a plain ``octobench.make(id)``:
+  ``check_env_specs`` passes, a whole episode's rollout carries the info keys, equal to what
+  octobench reported, and rollouts run episode after episode.
+- Both again on an obstacle id (dynamic physics, contact, the distinct stuck reaches). torchrl
+  takes the default flat infos only (OctopusParallelEnv docstring, "Info"); a canary checks that
+  it still crashes on ``episode_dict=True``, so we notice if it ever takes the dict.
 
 Run with ``-s`` to see SB3's ``ep_rew_mean`` and torchrl's info keys.
 """
@@ -68,7 +70,7 @@ class EpisodeRecorder(BaseParallelWrapper):
             self.sums[agent] += reward
         if not self.env.agents:
             for agent, info in infos.items():
-                self.episodes[agent].append({"episode": dict(info["episode"]),
+                self.episodes[agent].append({"episode": info.get("episode"),
                                              "arm_return": info["episode_arm_return"],
                                              "team_return": info["episode_return"],
                                              "steps": info["episode_steps"],
@@ -102,7 +104,8 @@ def test_sb3_ppo_through_supersuit_logs_octobench_returns(env_id, tmp_path, one_
 
     start = time.perf_counter()
     copies = SB3_IDS[env_id]
-    venv = ss.pettingzoo_env_to_vec_env_v1(EpisodeRecorder(octobench.make(env_id)))
+    # SB3 reads the env's own Gymnasium dict here (the README wraps the default env in VecMonitor)
+    venv = ss.pettingzoo_env_to_vec_env_v1(EpisodeRecorder(octobench.make(env_id, episode_dict=True)))
     venv = ss.concat_vec_envs_v1(venv, copies, num_cpus=0, base_class="stable_baselines3")
     # PPO(..., seed=0) raises AttributeError here: SB3 2.9 seeds through VecEnv.seed, which
     # SuperSuit 3.11's ConcatVecEnv lacks (PettingZoo's SB3 tutorial passes no seed). So seed SB3
@@ -148,6 +151,35 @@ def test_sb3_ppo_through_supersuit_logs_octobench_returns(env_id, tmp_path, one_
           f"{len(model.ep_info_buffer)} agent-episodes, {time.perf_counter() - start:.1f} s")
 
 
+def test_sb3_with_vecmonitor_logs_the_envs_episode_returns(one_thread):
+    """The README's snippet: SB3's ``VecMonitor`` over SuperSuit's vector env of the default env
+    (no ``episode`` dict) logs every finished episode, each row's return the sum of its rewards
+    that octobench reports as ``episode_arm_return`` (to float32, VecMonitor's sum)."""
+    ss = pytest.importorskip("supersuit", reason="SuperSuit is not installed (interop extra)")
+    pytest.importorskip("stable_baselines3", reason="stable-baselines3 is not installed (interop extra)")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    env_id = "octobench/forage-2arm-v0"
+    venv = ss.pettingzoo_env_to_vec_env_v1(EpisodeRecorder(octobench.make(env_id)))
+    venv = ss.concat_vec_envs_v1(venv, SB3_IDS[env_id], num_cpus=0, base_class="stable_baselines3")
+    set_random_seed(0)
+    venv.venv.reset(seed=0)
+    model = PPO("MlpPolicy", VecMonitor(venv), n_steps=N_STEPS, batch_size=256, n_epochs=1,
+                device="cpu")
+    model.learn(2048)
+    episodes = [e for sub in venv.venv.vec_envs for agent_episodes in sub.par_env.episodes.values()
+                for e in agent_episodes]
+    assert len(episodes) == len(model.ep_info_buffer) == 8  # 4 rows x 512 steps, 180 per episode
+    assert all(e["episode"] is None for e in episodes)  # the default env has no dict
+    logged = sorted((float(e["r"]), int(e["l"])) for e in model.ep_info_buffer)
+    ours = sorted((e["arm_return"], e["steps"]) for e in episodes)
+    assert [steps for _, steps in logged] == [steps for _, steps in ours] == [180] * 8
+    assert [r for r, _ in logged] == pytest.approx([r for r, _ in ours], abs=1e-3)
+    assert all(e["arm_return"] == e["summed"] for e in episodes)
+
+
 def test_sb3_ppo_through_supersuit_trains_on_an_obstacle_id(tmp_path, one_thread):
     """SB3 through SuperSuit on an obstacle id (dynamic physics, the stuck-reach infos): PPO
     runs, and each episode SB3 logs is octobench's, with its distinct stuck reaches an int."""
@@ -156,8 +188,8 @@ def test_sb3_ppo_through_supersuit_trains_on_an_obstacle_id(tmp_path, one_thread
     from stable_baselines3 import PPO
     from stable_baselines3.common.utils import set_random_seed
 
-    venv = ss.pettingzoo_env_to_vec_env_v1(EpisodeRecorder(octobench.make(OBSTACLE_ID,
-                                                                         max_cycles=30)))
+    venv = ss.pettingzoo_env_to_vec_env_v1(EpisodeRecorder(octobench.make(OBSTACLE_ID, max_cycles=30,
+                                                                         episode_dict=True)))
     venv = ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
     set_random_seed(0)
     venv.venv.reset(seed=OBSTACLE_SEED)
@@ -171,11 +203,11 @@ def test_sb3_ppo_through_supersuit_trains_on_an_obstacle_id(tmp_path, one_thread
     assert all(isinstance(e["stuck"], int) and e["stuck"] >= 0 for e in episodes)
 
 
-def _torchrl_env(env_id: str, episode_dict: bool, seed: int = 0, **overrides):
+def _torchrl_env(env_id: str, seed: int = 0, **overrides):
     pytest.importorskip("torchrl", reason="torchrl is not installed (interop extra)")
     from torchrl.envs import PettingZooWrapper
 
-    base = octobench.make(env_id, episode_dict=episode_dict, **overrides)
+    base = octobench.make(env_id, **overrides)
     return base, PettingZooWrapper(base, return_state=True, categorical_actions=True, seed=seed)
 
 
@@ -185,7 +217,7 @@ def test_torchrl_rollout_carries_the_info_keys(env_id):
     from torchrl.envs.utils import check_env_specs
 
     start = time.perf_counter()
-    base, env = _torchrl_env(env_id, episode_dict=False)
+    base, env = _torchrl_env(env_id)
     check_env_specs(env)
     td = env.rollout(max_steps=200, break_when_any_done=True)
     info = td["next", "arm", "info"]
@@ -214,13 +246,30 @@ def test_torchrl_rollout_carries_the_info_keys(env_id):
 
 
 @pytest.mark.filterwarnings(TORCHRL_VERSION_WARNING)
+def test_torchrl_runs_episode_after_episode_of_a_plain_make():
+    """``PettingZooWrapper(octobench.make(id))``, no argument of ours: a rollout that does not
+    stop at episode ends resets the env and goes on, each episode's last step carrying its
+    totals."""
+    base, env = _torchrl_env("octobench/forage-2arm-v0")
+    td = env.rollout(2 * 180 + 20, break_when_any_done=False)
+    done = td["next", "done"].reshape(-1)
+    assert done.nonzero().reshape(-1).tolist() == [179, 359]
+    info = td["next", "arm", "info"]
+    team = td["next", "arm", "reward"].reshape(len(done), -1).double().sum(dim=1)
+    for start, end in ((0, 179), (180, 359)):
+        assert info["episode_steps"][end, 0].item() == 180
+        assert info["episode_return"][end, 0].item() == pytest.approx(
+            team[start:end + 1].sum().item(), abs=1e-2)  # float32 rewards and infos
+    assert info["episode_steps"][-1, 0].item() == 20  # the third episode, under way
+
+
+@pytest.mark.filterwarnings(TORCHRL_VERSION_WARNING)
 def test_torchrl_rollout_of_an_obstacle_id_carries_the_contact_and_stuck_keys():
     """The obstacle ids' extra infos (contact, distinct stuck reaches, divergence) go through
     torchrl's specs, and their per-step values add up to the episode totals octobench keeps."""
     from torchrl.envs.utils import check_env_specs
 
-    base, env = _torchrl_env(OBSTACLE_ID, episode_dict=False, seed=OBSTACLE_SEED,
-                             max_cycles=OBSTACLE_STEPS)
+    base, env = _torchrl_env(OBSTACLE_ID, seed=OBSTACLE_SEED, max_cycles=OBSTACLE_STEPS)
     torch.manual_seed(0)  # torchrl's random actions
     td = env.rollout(max_steps=2 * OBSTACLE_STEPS, break_when_any_done=True)  # the seed's episode
     info = td["next", "arm", "info"]
@@ -239,8 +288,8 @@ def test_torchrl_rollout_of_an_obstacle_id_carries_the_contact_and_stuck_keys():
 
 @pytest.mark.filterwarnings(TORCHRL_VERSION_WARNING)
 def test_torchrl_still_crashes_on_the_nested_episode_dict():
-    """Canary for the default ``episode_dict=True``: if torchrl ever takes a nested info that
-    reset lacks, this fails, and the env could keep ``episode`` on for torchrl too."""
+    """Canary for ``episode_dict=True``: if torchrl ever takes a nested info that reset lacks,
+    this fails, and the option could be offered to torchrl users too."""
     from torchrl.envs.utils import check_env_specs
 
     _, env = _torchrl_env("octobench/forage-1arm-v0", episode_dict=True)
