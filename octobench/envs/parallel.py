@@ -147,7 +147,7 @@ class OctopusParallelEnv(ParallelEnv):
       of None without contact, running ``episode_*`` totals, and ``episode`` as Gymnasium's
       {r, l} (it held octobench's episode statistics, now the ``episode_*`` keys); then
       ``episode`` only with ``episode_dict=True`` (the default became False, the flat infos
-      every client accepts).
+      every client accepts), and the ``observation_spaces`` and ``action_spaces`` dicts.
     - Each id's own changes: ``octobench.envs.spec(id).history``.
     """
 
@@ -176,7 +176,13 @@ class OctopusParallelEnv(ParallelEnv):
         self.possible_agents = [f"arm_{i}" for i in range(self.config.n_arms)]
         self.agents: list[str] = []
         self.state_space = self.batch.state_space
-        self._agent_spaces: dict[str, tuple[spaces.Space, spaces.Space]] = {}
+        #: Every agent's own observation and action space (copies of the batch's templates), as
+        #: PettingZoo's own envs carry them: ``observation_space(agent)`` and
+        #: ``action_space(agent)`` return these objects.
+        self.observation_spaces: dict[str, spaces.Space] = {
+            a: copy.deepcopy(self.batch.observation_space) for a in self.possible_agents}
+        self.action_spaces: dict[str, spaces.Space] = {
+            a: copy.deepcopy(self.batch.action_space) for a in self.possible_agents}
         met = conditions(self.config.n_obstacles, self.config.physics, control)
         # every env's first, then the obstacle envs', then the dynamic ones' (the key order)
         totals = sorted(episode_stats(met), key=lambda s: ("dynamic" in s.applies, bool(s.applies)))
@@ -184,21 +190,14 @@ class OctopusParallelEnv(ParallelEnv):
         self._totals = tuple((s.info_key, s.name, s.kind) for s in totals)
         self._renderer = None
 
-    # ---- spaces (one cached object per agent, PettingZoo convention) -------------------------
+    # ---- spaces (one object per agent, PettingZoo convention) --------------------------------
     def observation_space(self, agent: str) -> spaces.Space:
-        return self._spaces(agent)[0]
+        self._index(agent)
+        return self.observation_spaces[agent]
 
     def action_space(self, agent: str) -> spaces.Space:
-        return self._spaces(agent)[1]
-
-    def _spaces(self, agent: str) -> tuple[spaces.Space, spaces.Space]:
-        """The agent's own (observation, action) spaces, made once per env (not a class-level
-        cache, which would keep every env alive)."""
         self._index(agent)
-        if agent not in self._agent_spaces:
-            self._agent_spaces[agent] = (copy.deepcopy(self.batch.observation_space),
-                                         copy.deepcopy(self.batch.action_space))
-        return self._agent_spaces[agent]
+        return self.action_spaces[agent]
 
     def _index(self, agent: str) -> int:
         if agent not in self.possible_agents:

@@ -97,6 +97,17 @@ def test_spaces_are_cached_per_agent(env_id):
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
+def test_the_space_dicts_hold_the_agents_own_spaces(env_id):
+    """``observation_spaces`` and ``action_spaces``, as PettingZoo's own envs (mpe2) carry them:
+    one entry per possible agent, the very objects the methods return."""
+    env = make(env_id)
+    for spaces_of, space in ((env.observation_spaces, env.observation_space),
+                             (env.action_spaces, env.action_space)):
+        assert list(spaces_of) == env.possible_agents
+        assert all(spaces_of[agent] is space(agent) for agent in env.possible_agents)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
 def test_observations_and_state_stay_in_their_spaces(env_id):
     env = make(env_id)
     obs, infos = env.reset(seed=11)
