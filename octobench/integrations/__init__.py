@@ -5,4 +5,7 @@ library lazily and, when it is missing, raises an ImportError naming the extra t
   hierarchical ids (``pip install 'octobench[benchmarl]'``); its task classes are in
   :mod:`~octobench.integrations.benchmarl_task`, the exported actor, curves and shipping in
   :mod:`~octobench.integrations.benchmarl_export`.
+- :mod:`octobench.integrations.torchrl`: the batched core of a hierarchical id as a torchrl env
+  (``pip install 'octobench[interop]'``), ``octobench.make_torchrl`` at the top level
+  (docs/libraries.md).
 """
