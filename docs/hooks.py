@@ -214,6 +214,8 @@ def env_page(f: dict) -> str:
               f'env = octobench.make("{f["id"]}")  # a pettingzoo.ParallelEnv',
               "obs, infos = env.reset(seed=0)",
               f'batch = octobench.make_batch("{f["id"]}", num_envs=64)  # the batched core',
+              *([f'torchrl_env = octobench.make_torchrl("{f["id"]}", num_envs=64)  # a torchrl env']
+                if f["control"] == "hierarchical" else []),
               "```", ""]
     for name in ("Description", "Action Space", "Observation Space", "Rewards", "Starting State",
                  "Episode End"):

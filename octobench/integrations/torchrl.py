@@ -57,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from octobench.envs import make_batch, spec
+from octobench.envs import REGISTRY, make_batch, spec
 from octobench.tasks import conditions, episode_stats
 
 EXTRA = "pip install 'octobench[interop]'"
@@ -84,8 +84,6 @@ _CPU = torch.device("cpu")
 
 def hierarchical_ids() -> list[str]:
     """The registered ids with reach all / crawl actions, the ones this env takes."""
-    from octobench.envs import REGISTRY
-
     return [env_id for env_id, s in REGISTRY.items() if s.control == "hierarchical"]
 
 
