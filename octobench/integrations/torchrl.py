@@ -12,7 +12,7 @@ torchrl's ``PettingZooWrapper`` with ``return_state=True`` and VMAS's, one agent
 
 | key | spec | |
 |---|---|---|
-| ``("arm", "observation")`` | Bounded float32 (B, I, d) | each arm's observation |
+| ``("arm", "observation")`` | Bounded float32 (B, I, d) | each arm's observation (1-arm ids: Unbounded) |
 | ``("arm", "action")`` | Categorical(2) int64 (B, I) | 0 = reach all, 1 = crawl |
 | ``("arm", "reward")`` | Unbounded float32 (B, I, 1) | each arm's own reward (they sum to the team's) |
 | ``("arm", "done" / "terminated" / "truncated")`` | bool (B, I, 1) | every arm of an episode alike |
@@ -47,8 +47,11 @@ seeds ``EPISODE_SEED_BASE + k`` = 0, 1, ... (:mod:`octobench.bench.core.runner`)
 rows' generators as they are, fresh entropy-seeded ones at first. torchrl's ``set_seed``
 returns the next env's seed.
 
+The 1-arm ids' arena is open: their observation and state bounds are infinite, the specs Unbounded.
+
 **Device.** The core computes on CPU (NumPy); the tensordicts are moved to ``device`` (any torch
-device; the specs live there) and actions are brought back to CPU.
+device with float64, for the info leaves; the specs live there) and actions are brought back to
+CPU.
 """
 
 from __future__ import annotations
@@ -67,7 +70,7 @@ try:
     from tensordict import TensorDict, TensorDictBase
     from torchrl.data import Bounded, Categorical, Composite, OneHot, Unbounded
     from torchrl.envs import EnvBase
-except ImportError as exc:  # pragma: no cover - the lock installs torchrl
+except ImportError as exc:
     raise ImportError(f"octobench.integrations.torchrl needs torchrl: {EXTRA} "
                       f"(import failed: {exc})") from exc
 

@@ -247,3 +247,11 @@ def test_the_top_level_name_loads_torchrl_only_when_used():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "True", "octobench.integrations.torchrl"]
     assert "make_torchrl" in octobench.__all__
+
+
+def test_a_missing_torchrl_names_the_extra():
+    code = ("import sys; sys.modules['torchrl'] = None\n"
+            "try:\n    import octobench.integrations.torchrl\n"
+            "except ImportError as exc:\n    print(exc)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "needs torchrl: pip install 'octobench[interop]'" in out.stdout
