@@ -20,9 +20,15 @@ TWO_ARMS = "octobench/forage-2arm-v0"
     ("octobench/forage-2arm-dynamic-v0", TWO_ARMS),
     ("octobench/forage-4arm-obstacles-reflex-v1", "octobench/forage-4arm-v0"),
     ("octobench/forage-4arm-obstacles-static-v1", "octobench/forage-4arm-v0"),
-    ("octobench/forage-1arm-e2e-v0", "octobench/forage-1arm-v0"),
     ("octobench/forage-8arm-v0", "octobench/forage-8arm-v0"),
     ("octobench/forage-2arm-sparse-v0", "octobench/forage-2arm-sparse-v0"),
+    # each release's ids use that release's tables (their NN-ES spends the oracle's reach energy)
+    ("octobench/forage-2arm-v1", "octobench/forage-2arm-v1"),
+    ("octobench/forage-4arm-dynamic-v1", "octobench/forage-4arm-v1"),
+    ("octobench/forage-4arm-obstacles-reflex-v2", "octobench/forage-4arm-v1"),
+    ("octobench/forage-4arm-obstacles-static-v2", "octobench/forage-4arm-v1"),
+    ("octobench/forage-2arm-sparse-v1", "octobench/forage-2arm-sparse-v1"),
+    ("octobench/forage-1arm-e2e-v0", "octobench/forage-1arm-v1"),
 ])
 def test_each_id_uses_its_food_layouts_reference(env_id, uses):
     assert reference_id(env_id) == uses
@@ -71,9 +77,9 @@ def test_the_shipped_reference_is_what_the_command_rebuilds():
     np.testing.assert_allclose(random["value"].to_numpy(), shipped["random_net_energy"].to_numpy())
 
 
-@pytest.mark.parametrize("env_id", sorted({reference_id(e) for e in (
-    "octobench/forage-1arm-v0", TWO_ARMS, "octobench/forage-4arm-v0", "octobench/forage-8arm-v0",
-    "octobench/forage-2arm-sparse-v0")}))
+@pytest.mark.parametrize("env_id", sorted({reference_id(f"octobench/forage-{arms}-{version}")
+                                            for arms in ("1arm", "2arm", "4arm", "8arm", "2arm-sparse")
+                                            for version in ("v0", "v1")}))
 def test_the_executed_oracle_collects_its_bound_and_beats_random(env_id):
     table = reference(env_id)
     assert len(table) == 100 and table["exact"].all()

@@ -12,10 +12,11 @@ them when a table or leaderboard is made:
 
 **Decision (which reference).** An id uses the reference of its food layout: the id with a
 shipped table whose config draws the same food and scores it the same way (:data:`FOOD_FIELDS`).
-The dynamic and obstacle ids thus use their static id's (the food sampler and seeds are the same;
-obstacles are drawn after the food): their bound ignores obstacles and is still an upper bound on
-food, and their net-energy scale is the obstacle-free, static one. Episode seeds outside a table
-get no normalised values.
+The dynamic and obstacle ids thus use their static id's of the same release (the food sampler
+and seeds are the same; obstacles are drawn after the food): their bound ignores obstacles and is
+still an upper bound on food, and their net-energy scale is the obstacle-free, static one.
+Episode seeds outside a table get no normalised values. The end-to-end id, which queries no
+NN-ES, uses the current release's 1-arm reference (its config keeps the default weights).
 """
 
 from __future__ import annotations
@@ -30,9 +31,11 @@ import pandas as pd
 import octobench.envs
 from octobench.bench.core.metrics import DERIVED_METRIC_NAMES, KEY_COLUMNS, LONG_COLUMNS, sort_long
 
-#: The config fields that decide an episode's food and how it is scored.
+#: The config fields that decide an episode's food and how it is scored: the NN-ES weights too,
+#: whose reach energy the executed oracle spends (each release's ids have their own tables).
 FOOD_FIELDS = ("arm_directions_deg", "n_food", "food_layout", "band_length", "arena", "start",
-               "max_steps", "gamma", "crawl_energy", "capture_radius", "plane_tolerance", "arm")
+               "max_steps", "gamma", "crawl_energy", "capture_radius", "plane_tolerance", "arm",
+               "nnes_weights")
 NORMALISED_METRICS = DERIVED_METRIC_NAMES
 #: The columns of a shipped reference (``octobench oracle build``, :mod:`octobench.studies.oracle_build`).
 REFERENCE_COLUMNS = ("env_id", "episode_seed", "method", "exact", "food_bound", "coverable",
