@@ -48,10 +48,10 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     add_seed(sub, "sample", note=" (the obstacle placement)")
     add_policy(sub, default="ppo-decentral", note=" whose episodes are replayed (a trained "
                "baseline: its training seed 0)")
-    sub.add_argument("--physics", default="octobench/forage-4arm-obstacles-reflex-v1",
+    sub.add_argument("--physics", default="octobench/forage-4arm-obstacles-reflex-v2",
                      help="the id whose dynamic physics and reflex settings are used (default: "
-                          "v1's, the contact-side muscle at its maximum; the v0 id has the "
-                          "first reflex, increase 0.5 at 0.5 s)")
+                          "v2's, the contact-side muscle at its maximum, as v1's; the v0 id has "
+                          "the first reflex, increase 0.5 at 0.5 s)")
     sub.add_argument("--on-rest", action="store_true",
                      help="keep cylinders drawn across the straight resting arm (the authors' "
                           "draw as is; the arm starts inside them and diverges); by default "
@@ -62,7 +62,7 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
 
     sub = subs.add_parser("losses", help="where the food goes among obstacles: each unit on the "
                           "same seeds with the obstacles' effects taken away one at a time")
-    add_env(sub, default="octobench/forage-4arm-obstacles-v1", note=" with obstacles")
+    add_env(sub, default="octobench/forage-4arm-obstacles-v2", note=" with obstacles")
     add_policies(sub, default=["greedy", "ppo-central", "ppo-decentral"], note=" (trained ones: their "
                  "training seed 0)")
     sub.add_argument("--episodes", type=int, default=100, help="episode seeds 0..N-1 (default 100)")

@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 #: The release whose ids ``octobench bench`` and ``octobench check`` run by default and the
 #: figures show; the ids of earlier releases are legacy (:attr:`EnvSpec.superseded_by`). The
 #: ids of a later release are registered while its boards are built.
-CURRENT_RELEASE = "v0"
+CURRENT_RELEASE = "v1"
 #: What the v0 ids keep of the first release: the first NN-ES weights (docs/model.md 3.4).
 V0: dict[str, object] = {"nnes_weights": "nnes-v0"}
 #: The v2 obstacle ids' changes to the v0 scenario (docs/model.md 6, "The v1 obstacle ids"):

@@ -31,10 +31,10 @@ from octobench.validation import reflex_replay as rr
 #: The policy whose episodes are replayed (its shipped checkpoint of training seed 0).
 POLICY = "ppo-decentral"
 #: The env its episodes are recorded on (obstacle-free, the id it was trained on).
-RECORD_ENV = "octobench/forage-4arm-v0"
+RECORD_ENV = "octobench/forage-4arm-v1"
 #: The id whose dynamic-physics settings (capture radius, budget, settle speed, reflex) the
-#: replay uses by default: v1's reflex, the contact-side muscle at its maximum (docs/model.md 6).
-PHYSICS_ENV = "octobench/forage-4arm-obstacles-reflex-v1"
+#: replay uses by default: the v2 reflex, the contact-side muscle at its maximum (docs/model.md 6).
+PHYSICS_ENV = "octobench/forage-4arm-obstacles-reflex-v2"
 DEFAULT_OUT = Path("results/reflex-replay")
 
 

@@ -32,10 +32,10 @@ from octobench.envs import EnvInfo
 from octobench.envs.core import shipped_controller, shipped_workspace
 from octobench.sim import ArmConfig
 
-SPEED_ENV_ID = "octobench/forage-4arm-v0"
-DYNAMIC_ENV_ID = "octobench/forage-4arm-dynamic-v0"
-OBSTACLE_ENV_ID = "octobench/forage-4arm-obstacles-v0"
-REFLEX_ENV_ID = "octobench/forage-4arm-obstacles-reflex-v0"
+SPEED_ENV_ID = "octobench/forage-4arm-v1"
+DYNAMIC_ENV_ID = "octobench/forage-4arm-dynamic-v1"
+OBSTACLE_ENV_ID = "octobench/forage-4arm-obstacles-v2"
+REFLEX_ENV_ID = "octobench/forage-4arm-obstacles-reflex-v2"
 
 
 def batched_static(env_id: str, num_envs: int, steps: int, seed: int = 0) -> dict:
@@ -240,7 +240,7 @@ def speed_env(num_envs: int = 256, steps: int = 200, quick: bool = False) -> dic
     pz_steps = 20 if quick else 4000
     with one_thread():
         batched = batched_static(SPEED_ENV_ID, num_envs, steps)
-        batched_1arm = batched_static("octobench/forage-1arm-v0", num_envs, steps)
+        batched_1arm = batched_static("octobench/forage-1arm-v1", num_envs, steps)
         pz = pettingzoo_static(SPEED_ENV_ID, pz_steps)
         mpe2 = mpe2_spread(pz_steps)
         vmas = {b: vmas_balance(b, 10 if quick else 50) for b in (256, 4096)}

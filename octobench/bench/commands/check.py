@@ -33,22 +33,23 @@ from octobench.provenance import MANIFEST_NAME, checkout_root, package_versions
 CHECK_EPISODES = 20
 #: The committed references' file name, in :func:`committed_leaderboards`.
 REFERENCE_NAME = "reference.json"
-#: (env id, policy, episode seeds) beyond the static ids: the simulator's units. Greedy is
-#: deterministic and needs no checkpoint; a few episodes each keep ``octobench check`` under a
-#: minute on 2 cores (warm numba cache).
+#: (env id, policy, episode seeds) beyond the static ids: the simulator's units, then the legacy
+#: ids' (their records reproduce with their own NN-ES, docs/protocol.md "Releases and legacy
+#: ids"). Greedy is deterministic and needs no checkpoint; a few episodes each keep ``octobench
+#: check`` near a minute on 2 cores (warm numba cache).
 EXTRA_UNITS: tuple[tuple[str, str, tuple[int, ...]], ...] = (
-    ("octobench/forage-1arm-dynamic-v0", "greedy", (0, 1)),
+    ("octobench/forage-1arm-dynamic-v1", "greedy", (0, 1)),
+    ("octobench/forage-2arm-dynamic-v1", "greedy", (0,)),
+    ("octobench/forage-4arm-dynamic-v1", "greedy", (0,)),
+    ("octobench/forage-4arm-obstacles-v2", "greedy", (0, 2)),
+    ("octobench/forage-4arm-obstacles-reflex-v2", "greedy", (0, 2)),
+    # legacy: a static id, a dynamic one and each obstacle layout, reflex on
+    ("octobench/forage-4arm-v0", "greedy", tuple(range(5))),
     ("octobench/forage-2arm-dynamic-v0", "greedy", (0,)),
-    ("octobench/forage-4arm-dynamic-v0", "greedy", (0,)),
-    # episode 1: an arm meets an obstacle at step 90; the reflex gets it past (all 40 items),
-    # without it the episode ends at 27; episode 2: an arm stays stuck from step 71, the reflex
-    # firing at each try (its tips move with the reflex increase)
-    ("octobench/forage-4arm-obstacles-v0", "greedy", (1, 2)),
-    ("octobench/forage-4arm-obstacles-reflex-v0", "greedy", (1, 2)),
-    # v1, episode 0: 3 stuck reaches without the reflex, none with it; episode 2: an arm stuck
-    # from the start to the end of the episode (7 items) with and without the reflex
-    ("octobench/forage-4arm-obstacles-v1", "greedy", (0, 2)),
-    ("octobench/forage-4arm-obstacles-reflex-v1", "greedy", (0, 2)),
+    # episode 1: an arm meets an obstacle at step 90; the reflex gets it past (all 40 items)
+    ("octobench/forage-4arm-obstacles-reflex-v0", "greedy", (1,)),
+    # episode 2: an arm stuck from the start to the end of the episode (7 items)
+    ("octobench/forage-4arm-obstacles-reflex-v1", "greedy", (2,)),
 )
 #: Static units on more than CHECK_EPISODES episodes. The capture radius only moves a capture
 #: whose miss lies between the old and the new radius; NN-ES misses stay far below 0.05 L0, only
