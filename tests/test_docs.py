@@ -90,8 +90,8 @@ def test_the_readme_leaderboard_is_the_committed_one():
     hooks = _hooks()
     text = README.read_text()
     section = text[text.index("## Leaderboard"):text.index("## Use octobench")]
-    assert "leaderboards/octobench__forage-4arm-v0.md" in section
-    with (ROOT / "leaderboards" / "octobench__forage-4arm-v0.csv").open(newline="") as handle:
+    assert "leaderboards/octobench__forage-4arm-v1.md" in section
+    with (ROOT / "leaderboards" / "octobench__forage-4arm-v1.csv").open(newline="") as handle:
         board = {row["policy"]: row for row in csv.DictReader(handle)}
     shown = re.findall(r"^\| ([a-z0-9-]+) \| (.+) \|$", section, flags=re.M)
     assert {policy for policy, _ in shown} - {"policy"} == set(board)

@@ -28,14 +28,14 @@ from pettingzoo.utils import BaseParallelWrapper
 import octobench
 
 #: id -> SuperSuit copies, so that both run 4 SB3 rows (one per agent per copy).
-SB3_IDS = {"octobench/forage-1arm-v0": 4, "octobench/forage-2arm-v0": 2}
+SB3_IDS = {"octobench/forage-1arm-v1": 4, "octobench/forage-2arm-v1": 2}
 #: Steps per row per PPO rollout: 4 rows x 256 = 1,024, so learn(2,048) is two rollouts, and each
 #: row (512 steps) finishes at least two episodes of at most 180 steps.
 N_STEPS = 256
-TORCHRL_IDS = ["octobench/forage-1arm-v0", "octobench/forage-2arm-v0"]
+TORCHRL_IDS = ["octobench/forage-1arm-v1", "octobench/forage-2arm-v1"]
 #: An obstacle id (contact, reflex-free, dynamic physics), its shortened horizon and the env seed
-#: whose random rollout (torch seed 0) meets obstacles: 3 encounters, 2 distinct stuck reaches.
-OBSTACLE_ID, OBSTACLE_STEPS, OBSTACLE_SEED = "octobench/forage-4arm-obstacles-v1", 100, 2
+#: whose random rollout (torch seed 0) meets obstacles: 5 encounters, 3 distinct stuck reaches.
+OBSTACLE_ID, OBSTACLE_STEPS, OBSTACLE_SEED = "octobench/forage-4arm-obstacles-v2", 100, 0
 #: torchrl 0.11 warns that it was tested with PettingZoo 1.24.3 (we run 1.28).
 TORCHRL_VERSION_WARNING = "ignore:PettingZoo in TorchRL is tested:UserWarning"
 
@@ -161,7 +161,7 @@ def test_sb3_with_vecmonitor_logs_the_envs_episode_returns(one_thread):
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecMonitor
 
-    env_id = "octobench/forage-2arm-v0"
+    env_id = "octobench/forage-2arm-v1"
     venv = ss.pettingzoo_env_to_vec_env_v1(EpisodeRecorder(octobench.make(env_id)))
     venv = ss.concat_vec_envs_v1(venv, SB3_IDS[env_id], num_cpus=0, base_class="stable_baselines3")
     set_random_seed(0)
@@ -250,7 +250,7 @@ def test_torchrl_runs_episode_after_episode_of_a_plain_make():
     """``PettingZooWrapper(octobench.make(id))``, no argument of ours: a rollout that does not
     stop at episode ends resets the env and goes on, each episode's last step carrying its
     totals."""
-    base, env = _torchrl_env("octobench/forage-2arm-v0")
+    base, env = _torchrl_env("octobench/forage-2arm-v1")
     td = env.rollout(2 * 180 + 20, break_when_any_done=False)
     done = td["next", "done"].reshape(-1)
     assert done.nonzero().reshape(-1).tolist() == [179, 359]
@@ -292,7 +292,7 @@ def test_torchrl_still_crashes_on_the_nested_episode_dict():
     this fails, and the option could be offered to torchrl users too."""
     from torchrl.envs.utils import check_env_specs
 
-    _, env = _torchrl_env("octobench/forage-1arm-v0", episode_dict=True)
+    _, env = _torchrl_env("octobench/forage-1arm-v1", episode_dict=True)
     check_env_specs(env)  # three steps: passes
     with pytest.raises(RuntimeError, match="Could not infer dtype of dict"):
         env.rollout(max_steps=200, break_when_any_done=True)
