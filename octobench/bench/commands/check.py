@@ -43,13 +43,14 @@ EXTRA_UNITS: tuple[tuple[str, str, tuple[int, ...]], ...] = (
     ("octobench/forage-4arm-dynamic-v1", "greedy", (0,)),
     ("octobench/forage-4arm-obstacles-v2", "greedy", (0, 2)),
     ("octobench/forage-4arm-obstacles-reflex-v2", "greedy", (0, 2)),
-    # legacy: a static id, a dynamic one and each obstacle layout, reflex on
-    ("octobench/forage-4arm-v0", "greedy", tuple(range(5))),
+    # legacy: a static id, a dynamic one and each obstacle layout, reflex on, on the episodes of
+    # their references before the v1 release (so that the values are the same bits)
+    ("octobench/forage-4arm-v0", "greedy", tuple(range(CHECK_EPISODES))),
     ("octobench/forage-2arm-dynamic-v0", "greedy", (0,)),
     # episode 1: an arm meets an obstacle at step 90; the reflex gets it past (all 40 items)
-    ("octobench/forage-4arm-obstacles-reflex-v0", "greedy", (1,)),
+    ("octobench/forage-4arm-obstacles-reflex-v0", "greedy", (1, 2)),
     # episode 2: an arm stuck from the start to the end of the episode (7 items)
-    ("octobench/forage-4arm-obstacles-reflex-v1", "greedy", (2,)),
+    ("octobench/forage-4arm-obstacles-reflex-v1", "greedy", (0, 2)),
 )
 #: Static units on more than CHECK_EPISODES episodes. The capture radius only moves a capture
 #: whose miss lies between the old and the new radius; NN-ES misses stay far below 0.05 L0, only
