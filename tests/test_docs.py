@@ -83,7 +83,8 @@ def test_the_readme_env_table_is_the_registry():
     rows = _hooks().readme_env_rows()
     text = README.read_text()
     assert "\n".join(rows) in text, "README env table differs from docs/hooks.py readme_env_rows()"
-    assert len(rows) == 2 + len(octobench.envs.REGISTRY)
+    current = [s for s in octobench.envs.REGISTRY.values() if not s.superseded_by]
+    assert len(rows) == 2 + len(current)  # legacy ids are left out
 
 
 def test_the_readme_leaderboard_is_the_committed_one():

@@ -39,12 +39,12 @@ from tests.portability import VARIATIONS, variation_env
 
 ROOT = Path(__file__).resolve().parents[2]
 
-ONE_GREEDY = "octobench/forage-1arm-v0|greedy|-1"
-ONE_RANDOM = "octobench/forage-1arm-v0|random|-1"
-TWO_Q = "octobench/forage-2arm-v0|q-policy|-1"
+ONE_GREEDY = "octobench/forage-1arm-v1|greedy|-1"
+ONE_RANDOM = "octobench/forage-1arm-v1|random|-1"
+TWO_Q = "octobench/forage-2arm-v1|q-policy|-1"
 E2E_RANDOM = "octobench/forage-1arm-e2e-v0|random|-1"
 REFLEX = "octobench/forage-4arm-obstacles-reflex-v0|greedy|-1"
-V1 = "octobench/forage-4arm-obstacles-v1|greedy|-1"
+V2 = "octobench/forage-4arm-obstacles-v2|greedy|-1"
 V1_REFLEX = "octobench/forage-4arm-obstacles-reflex-v1|greedy|-1"
 CHEAP = [ONE_GREEDY, ONE_RANDOM, TWO_Q]
 
@@ -68,14 +68,14 @@ def values(written):
 def test_the_units_are_every_static_unit_and_the_simulator_units():
     keys = {u.key: u for u in check_units()}
     assert ONE_GREEDY in keys and E2E_RANDOM in keys and TWO_Q in keys
-    assert "octobench/forage-4arm-v0|q-policy|-1" not in keys          # incompatible: not a unit
-    assert "octobench/forage-4arm-v0|ppo-decentral|2" in keys          # every shipped checkpoint
+    assert "octobench/forage-4arm-v1|q-policy|-1" not in keys          # incompatible: not a unit
+    assert "octobench/forage-4arm-v1|ppo-decentral|2" in keys          # every shipped checkpoint
     for env_id, policy, seeds in EXTRA_UNITS:
         assert keys[f"{env_id}|{policy}|-1"].episode_seeds == seeds
     assert {"dynamic" in k for k in keys} == {True, False} and REFLEX in keys
     assert keys[ONE_GREEDY].episode_seeds == tuple(range(CHECK_EPISODES))
     assert keys[E2E_RANDOM].episode_seeds == tuple(range(EPISODES[E2E_RANDOM]))
-    assert [u.key for u in check_units(["1arm-v0|greedy"])] == [ONE_GREEDY]
+    assert [u.key for u in check_units(["1arm-v1|greedy"])] == [ONE_GREEDY]
     assert [u.key for u in check_units(["*obstacles-reflex-v0*"])] == [REFLEX]
 
 
@@ -96,8 +96,8 @@ def test_current_values_are_the_means_over_the_check_episodes():
 
     now = current_values([ONE_GREEDY, TWO_Q])
     assert set(now) == {ONE_GREEDY, TWO_Q}
-    for key, env_id, policy in ((ONE_GREEDY, "octobench/forage-1arm-v0", "greedy"),
-                                (TWO_Q, "octobench/forage-2arm-v0", "q-policy")):
+    for key, env_id, policy in ((ONE_GREEDY, "octobench/forage-1arm-v1", "greedy"),
+                                (TWO_Q, "octobench/forage-2arm-v1", "q-policy")):
         records = evaluate(Unit(env_id, policy, -1, None), list(range(CHECK_EPISODES)))
         for metric in ("food_collected_pct", "steps", "muscle_energy", "net_energy", "return"):
             assert now[key]["values"][metric] == pytest.approx(
@@ -227,9 +227,9 @@ def test_parse_overrides():
 def _run_with_packages(tmp_path, packages):
     boards, results = tmp_path / "leaderboards", tmp_path / "results"
     boards.mkdir()
-    (boards / "octobench__forage-1arm-v0.csv").write_text(
-        "env_id,policy,run_id\noctobench/forage-1arm-v0,greedy,run-a\n"
-        "octobench/forage-1arm-v0,random,run-b\n")
+    (boards / "octobench__forage-1arm-v1.csv").write_text(
+        "env_id,policy,run_id\noctobench/forage-1arm-v1,greedy,run-a\n"
+        "octobench/forage-1arm-v1,random,run-b\n")
     (results / "run-a").mkdir(parents=True)
     (results / "run-a" / "manifest.json").write_text(json.dumps({"packages": packages}))
     return boards, results
@@ -253,7 +253,7 @@ def test_a_package_version_unlike_the_leaderboard_run_warns_naming_both_versions
 def test_matching_versions_do_not_warn(tmp_path):
     boards, results = _run_with_packages(tmp_path, package_versions())
     assert version_warnings([ONE_GREEDY], boards, results) == []
-    assert version_warnings(["octobench/forage-2arm-v0|greedy|-1"], boards, results) == []
+    assert version_warnings(["octobench/forage-2arm-v1|greedy|-1"], boards, results) == []
 
 
 def _copy(tmp_path):
@@ -313,12 +313,12 @@ def test_an_outside_policy_is_pinned_in_its_authors_file_and_a_mutation_fails(tm
     monkeypatch.chdir(tmp_path)
     (tmp_path / "my_policy.py").write_text(POLICY.format(threshold=0.8))
     monkeypatch.delitem(sys.modules, "my_policy", raising=False)
-    args = ["check", "--policies", "my_policy:make_policy", "--envs", "octobench/forage-1arm-v0",
+    args = ["check", "--policies", "my_policy:make_policy", "--envs", "octobench/forage-1arm-v1",
             "octobench/forage-1arm-e2e-v0", "--reference", "pinned.json"]
     cli.main([*args, "--update"])
     assert "wrote 1 units to pinned.json" in capsys.readouterr().out     # e2e: not supported
     pinned = json.loads((tmp_path / "pinned.json").read_text())["units"]
-    assert list(pinned) == ["octobench/forage-1arm-v0|my_policy:make_policy|-1"]
+    assert list(pinned) == ["octobench/forage-1arm-v1|my_policy:make_policy|-1"]
     assert pinned[next(iter(pinned))]["episode_seeds"] == f"0-{CHECK_EPISODES - 1}"
     cli.main(args)
     out = capsys.readouterr().out
@@ -329,8 +329,8 @@ def test_an_outside_policy_is_pinned_in_its_authors_file_and_a_mutation_fails(tm
         cli.main(args)
     assert exit_info.value.code == 1
     out = capsys.readouterr().out
-    assert "DRIFT octobench/forage-1arm-v0|my_policy:make_policy|-1" in out and "drifted:" in out
-    assert "octobench/forage-1arm-v0|my_policy:make_policy|-1 net_energy: " in out
+    assert "DRIFT octobench/forage-1arm-v1|my_policy:make_policy|-1" in out and "drifted:" in out
+    assert "octobench/forage-1arm-v1|my_policy:make_policy|-1 net_energy: " in out
 
 
 def test_outside_policies_need_a_reference_file_of_their_own(tmp_path, monkeypatch):
@@ -339,13 +339,13 @@ def test_outside_policies_need_a_reference_file_of_their_own(tmp_path, monkeypat
     with pytest.raises(ValueError, match="--reference PATH"):
         check(policies=["tests.bench.test_outside:make_policy"])
     with pytest.raises(ValueError, match="--envs chooses the env ids of --policies"):
-        check(envs=["octobench/forage-1arm-v0"], reference=tmp_path / "r.json")
+        check(envs=["octobench/forage-1arm-v1"], reference=tmp_path / "r.json")
     missing = tmp_path / "none.json"
     monkeypatch.setattr(check_module, "current_values", lambda *a, **k: {})
     report, ok = check(policies=["tests.bench.test_outside:make_policy"], reference=missing,
-                       envs=["octobench/forage-1arm-v0"])
+                       envs=["octobench/forage-1arm-v1"])
     assert not ok and (f"create it with `octobench check --policies tests.bench.test_outside:"
-                       f"make_policy --envs octobench/forage-1arm-v0 --reference {missing} "
+                       f"make_policy --envs octobench/forage-1arm-v1 --reference {missing} "
                        f"--update`") in report
 
 
@@ -417,9 +417,9 @@ def test_the_shifted_network_differs_in_that_weight_alone():
 
 @pytest.fixture(scope="module")
 def obstacle_reference(tmp_path_factory):
-    """References of the reflex and v1 obstacle units (about 7 s per unit on 2 cores)."""
+    """References of the reflex and obstacle units (about 7 s per unit on 2 cores)."""
     reference = tmp_path_factory.mktemp("obstacles") / "ref.json"
-    assert check(update=True, reference=reference, only=[REFLEX, V1, V1_REFLEX])[1]
+    assert check(update=True, reference=reference, only=[REFLEX, V2, V1_REFLEX])[1]
     return reference
 
 
@@ -428,9 +428,8 @@ def obstacle_reference(tmp_path_factory):
 #: move with the increase (episode 1's encounter does not see 0.45: its muscle saturates at 1).
 OBSTACLE_MUTATIONS = [
     ({"reflex_increase": 0.45}, REFLEX, {"tip_distance"}),
-    # the v1 layout: every sphere's radius - 2% (the v1 ids draw (0.025, 0.05) L0)
-    ({"obstacle_size": (0.0245, 0.049)}, V1, {"food_collected_pct", "steps", "obstacle_encounters",
-                                              "encounters_overcome", "tip_distance"}),
+    # the v2 layout: every sphere's radius - 2% (the v2 ids draw (0.025, 0.05) L0)
+    ({"obstacle_size": (0.0245, 0.049)}, V2, {"obstacle_encounters", "tip_distance"}),
     # the v1 reflex increase 1.0 -> 0.95
     # (the stuck arm's tips alone see it, by 0.03 L0)
     ({"reflex_increase": 0.95}, V1_REFLEX, {"tip_distance"}),
@@ -438,7 +437,7 @@ OBSTACLE_MUTATIONS = [
 
 
 @pytest.mark.parametrize("overrides, key, expected", OBSTACLE_MUTATIONS,
-                         ids=["reflex-v0", "obstacle-size-v1", "reflex-v1"])
+                         ids=["reflex-v0", "obstacle-size-v2", "reflex-v1"])
 def test_a_mutated_obstacle_or_reflex_fails_the_check_naming_the_metric(obstacle_reference, overrides,
                                                                         key, expected):
     report, ok = check(reference=obstacle_reference, only=[key], overrides=overrides)
@@ -455,8 +454,8 @@ def test_the_committed_references_pass():
 
 #: A unit of each kind: static NN-ES (1, 2 and 4 arms), PPO, end-to-end PPO, the simulator, and
 #: obstacles with the reflex.
-FORCED_PATH_UNITS = [ONE_GREEDY, TWO_Q, "octobench/forage-4arm-v0|ppo-central|0",
-                     "octobench/forage-1arm-e2e-v0|e2e|0", "octobench/forage-4arm-dynamic-v0|greedy|-1",
+FORCED_PATH_UNITS = [ONE_GREEDY, TWO_Q, "octobench/forage-4arm-v1|ppo-central|0",
+                     "octobench/forage-1arm-e2e-v0|e2e|0", "octobench/forage-4arm-dynamic-v1|greedy|-1",
                      V1_REFLEX]
 def _check_command(*args: str) -> list[str]:
     return [str(Path(sys.executable).parent / "octobench"), "check", "--only", *FORCED_PATH_UNITS,

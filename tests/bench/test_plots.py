@@ -5,6 +5,7 @@ import pandas as pd
 import pytest
 from matplotlib.figure import Figure
 
+import octobench.envs
 from octobench.bench.core.metrics import long_format
 from octobench.bench.report.plots import BOX_METRICS, box_plots, learning_curves, obstacle_boxes
 from tests.bench import synthetic_records
@@ -47,21 +48,36 @@ def test_learning_curves_grid():
         learning_curves(pd.DataFrame(rows).drop(columns="train_seed"))
 
 
-def test_obstacle_boxes_one_panel_per_layout_and_the_free_condition_in_each():
-    ids = ("octobench/forage-1arm-v0", "octobench/forage-2arm-v0", "octobench/forage-4arm-v0")
+def _obstacle_records(env_ids):
+    """Synthetic records of three ids relabelled as ``env_ids`` (the obstacle experiment's)."""
+    ids = ("octobench/forage-1arm-v1", "octobench/forage-2arm-v1", "octobench/forage-4arm-v1")
     df = long_format(synthetic_records(episodes=6, env_ids=ids))
-    env_ids = dict(zip(ids, ("octobench/forage-4arm-dynamic-v0",
-                             "octobench/forage-4arm-obstacles-v0",
-                             "octobench/forage-4arm-obstacles-reflex-v1"), strict=True))
-    df = df[df["env_id"].isin(env_ids)].assign(env_id=lambda d: d["env_id"].map(env_ids))
+    names = dict(zip(ids, env_ids, strict=True))
+    return df[df["env_id"].isin(names)].assign(env_id=lambda d: d["env_id"].map(names))
+
+
+def test_obstacle_boxes_of_the_current_release_one_panel_with_each_condition():
+    df = _obstacle_records(("octobench/forage-4arm-dynamic-v1", "octobench/forage-4arm-obstacles-v2",
+                            "octobench/forage-4arm-obstacles-reflex-v2"))
     fig = obstacle_boxes(df)
-    assert [ax.get_title() for ax in fig.axes] == ["v0: uniform, crawls blocked",
-                                                   "v1: in the arms' way"]
-    legends = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
-    assert legends == [["no obstacles", "obstacles, no reflex"],
-                       ["no obstacles", "obstacles + reflex"]]
-    for ax in fig.axes:  # one box per policy and condition
+    assert [ax.get_title() for ax in fig.axes] == ["v2: in the arms' way"]
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert legend == ["no obstacles", "obstacles, no reflex", "obstacles + reflex"]
+    boxes = [p for p in fig.axes[0].patches if type(p).__name__ == "PathPatch"]
+    assert len(boxes) == df["policy"].nunique() * 3
+    with pytest.raises(ValueError, match="at least two"):
+        obstacle_boxes(df[df["env_id"] == "octobench/forage-4arm-dynamic-v1"])
+
+
+def test_obstacle_boxes_one_panel_per_layout_and_the_free_condition_in_each(monkeypatch):
+    free, a, b = "octobench/forage-4arm-dynamic-v1", "octobench/forage-4arm-obstacles-v2", \
+        "octobench/forage-4arm-obstacles-reflex-v2"
+    monkeypatch.setattr(octobench.envs, "figure_labels", lambda: {
+        free: ("", "no obstacles"), a: ("layout A", "obstacles"), b: ("layout B", "obstacles")})
+    df = _obstacle_records((free, a, b))
+    fig = obstacle_boxes(df)
+    assert [ax.get_title() for ax in fig.axes] == ["layout A", "layout B"]
+    for ax in fig.axes:  # the free condition in each panel, one box per policy and condition
+        assert [t.get_text() for t in ax.get_legend().get_texts()] == ["no obstacles", "obstacles"]
         boxes = [p for p in ax.patches if type(p).__name__ == "PathPatch"]
         assert len(boxes) == df["policy"].nunique() * 2
-    with pytest.raises(ValueError, match="at least two"):
-        obstacle_boxes(df[df["env_id"] == "octobench/forage-4arm-dynamic-v0"])
