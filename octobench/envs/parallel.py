@@ -114,7 +114,7 @@ class OctopusParallelEnv(ParallelEnv):
     runs of a seed return equal infos: PettingZoo's ``parallel_seed_test`` compares them with
     ``==``.
 
-    *Why the nested key is off by default.* torchrl's ``PettingZooWrapper`` (and BenchMARL on it)
+    *Why the nested key is off by default.* torchrl's ``PettingZooWrapper``
     builds its info spec from ``reset()``'s infos and converts every step value with
     ``torch.tensor``: a key that reset lacks, or a dict, crashes its rollout at the first episode
     end ("Could not infer dtype of dict"; ``check_env_specs`` still passes). stable-baselines3

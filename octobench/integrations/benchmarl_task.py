@@ -5,21 +5,27 @@ Import it through :mod:`octobench.integrations.benchmarl`, which checks that the
 and names it when it is not (``pip install 'octobench[benchmarl]'``).
 
 - :class:`OctobenchTaskClass` is BenchMARL's ``TaskClass`` for any registered hierarchical id:
-  its ``name`` is the id's enum name (``FORAGE_2ARM_V0``), its ``config`` the id and the
-  ``octobench.make`` overrides. Every env is torchrl's ``PettingZooWrapper`` over
-  ``octobench.make(id, episode_dict=False)`` with categorical actions and ``state()``, one group
-  ``"arm"`` of all arms, so MAPPO's and QMIX's centralised parts read the global state.
+  its ``name`` is the id's enum name (``FORAGE_2ARM_V1``), its ``config`` the id and the
+  ``octobench.make`` overrides. **Its env is vectorised, as VMAS's are**: ``get_env_fun(num_envs,
+  ...)`` returns one :class:`~octobench.integrations.torchrl.OctobenchTorchRLEnv` of ``num_envs``
+  episodes (``octobench.make_torchrl``, the batched core stepping every episode in one call;
+  docs/libraries.md, "torchrl"), with ``batch_size = [num_envs]``, so BenchMARL's experiment
+  steps it as it is and wraps no ``SerialEnv`` of copies around it (it does that only for an
+  env whose ``batch_size`` is empty). One group ``"arm"`` of all arms, categorical actions, each
+  arm's own reward (they sum to the team's) and ``state``, so MAPPO's and QMIX's centralised
+  parts read the global state; the specs BenchMARL reads are the env's unbatched ones.
 - :func:`task_enum` builds BenchMARL's ``Task`` enum of the hierarchical ids registered when it is
   called (an id registered later is in the next call's enum; :func:`make_task` takes any id).
-- Seeds: copy ``k`` of an env function (BenchMARL runs ``n_envs_per_worker`` copies in a torchrl
-  ``SerialEnv``) is seeded ``TRAIN_SEED_BASE * (seed + 1) + k``, so the copies draw different
-  episodes and no training episode is an evaluation episode (seeds 0-99), as the PPO baselines
-  do; a later reset continues each env's own generator.
+- Seeds, as before the env was vectorised (when copy ``k`` of the PettingZoo env was seeded so):
+  row ``k`` of an env built with seed ``s`` draws its first episode from env seed
+  ``TRAIN_SEED_BASE * (s + 1) + k`` (:data:`octobench.integrations.torchrl.TRAIN_SEED_BASE` =
+  1,000,003), so the rows draw different episodes and no training episode is an evaluation
+  episode (seeds 0-99), as the PPO baselines do; a later episode of a row continues that row's
+  generator. Each call of the env function builds an env with the same seeds.
 """
 
 from __future__ import annotations
 
-import itertools
 import time
 from collections.abc import Callable
 from enum import Enum
@@ -30,19 +36,15 @@ from benchmarl.environments.common import Task, TaskClass
 from benchmarl.experiment import Callback
 from tensordict import TensorDictBase
 from torchrl.data import Composite
-from torchrl.envs import EnvBase, PettingZooWrapper
+from torchrl.envs import EnvBase
 
 import octobench
 import octobench.envs
-
-#: The one agent group: every arm (``arm_0 ... arm_{I-1}``).
-GROUP = "arm"
-#: Training env seeds are ``TRAIN_SEED_BASE * (seed + 1) + copy`` (as baselines/ppo.py draws them).
-TRAIN_SEED_BASE = 1_000_003
+from octobench.integrations.torchrl import GROUP, NOT_HERE, OctobenchTorchRLEnv, make_torchrl
 
 
 def enum_name(env_id: str) -> str:
-    """``octobench/forage-2arm-v0`` -> ``FORAGE_2ARM_V0`` (the Task member and TaskClass name)."""
+    """``octobench/forage-2arm-v1`` -> ``FORAGE_2ARM_V1`` (the Task member and TaskClass name)."""
     return octobench.envs.spec(env_id).id.split("/", 1)[-1].replace("-", "_").upper()
 
 
@@ -77,8 +79,11 @@ class OctobenchTaskClass(TaskClass):
             raise ValueError(f"OctobenchTaskClass {name!r}: config {config!r} lacks 'env_id'")
         check_hierarchical(config["env_id"])
         config["overrides"] = dict(config.get("overrides") or {})
-        if "episode_dict" in config["overrides"]:
-            raise ValueError("episode_dict is fixed to False for torchrl (docs/environments.md, 'Info keys')")
+        named = sorted(k for k in config["overrides"] if k in NOT_HERE)
+        if named:
+            raise ValueError(f"OctobenchTaskClass {name!r}: overrides {named} belong to "
+                             f"octobench.make(...), not to the batched torchrl env; allowed are "
+                             f"ForagingConfig fields and max_cycles")
         super().__init__(name, config)
         self._foraging: Any = None
 
@@ -86,29 +91,23 @@ class OctobenchTaskClass(TaskClass):
     def env_id(self) -> str:
         return self.config["env_id"]
 
-    def make_base(self) -> octobench.envs.OctopusParallelEnv:
-        """The PettingZoo env every torchrl env wraps."""
-        return octobench.make(self.env_id, episode_dict=False, **self.config["overrides"])
-
     @property
     def foraging(self) -> Any:
         """The env's ``ForagingConfig`` (overrides applied)."""
         if self._foraging is None:
-            self._foraging = self.make_base().config
+            self._foraging = octobench.make_batch(self.env_id, 1, **self.config["overrides"]).config
         return self._foraging
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
-                    device: Any) -> Callable[[], EnvBase]:
+                    device: Any) -> Callable[[], OctobenchTorchRLEnv]:
+        """A function building one env of ``num_envs`` episodes (module docstring: its rows'
+        seeds)."""
         if continuous_actions:
             raise ValueError(f"{self.env_id} has Discrete(2) actions; continuous ones are not offered")
-        copies = itertools.count()
+        env_id, overrides = self.env_id, dict(self.config["overrides"])
 
-        def make_env() -> EnvBase:
-            base = self.make_base()
-            copy_seed = None if seed is None else TRAIN_SEED_BASE * (seed + 1) + next(copies)
-            return PettingZooWrapper(base, return_state=True, categorical_actions=True,
-                                     group_map={GROUP: list(base.possible_agents)},
-                                     seed=copy_seed, device=device)
+        def make_env() -> OctobenchTorchRLEnv:
+            return make_torchrl(env_id, num_envs, device=device, seed=seed, **overrides)
 
         return make_env
 
@@ -125,19 +124,19 @@ class OctobenchTaskClass(TaskClass):
         return False
 
     def group_map(self, env: EnvBase) -> dict[str, list[str]]:
-        return env.group_map
+        return {GROUP: [f"arm_{i}" for i in range(self.foraging.n_arms)]}
 
     def observation_spec(self, env: EnvBase) -> Composite:
-        return _only(env.observation_spec, "observation")
+        return _only(env.full_observation_spec_unbatched, "observation")
 
     def info_spec(self, env: EnvBase) -> Composite | None:
-        return _only(env.observation_spec, "info")
+        return _only(env.full_observation_spec_unbatched, "info")
 
     def state_spec(self, env: EnvBase) -> Composite | None:
-        return Composite({"state": env.observation_spec["state"].clone()})
+        return Composite({"state": env.full_observation_spec_unbatched["state"].clone()})
 
     def action_spec(self, env: EnvBase) -> Composite:
-        return env.full_action_spec
+        return env.full_action_spec_unbatched
 
     def action_mask_spec(self, env: EnvBase) -> Composite | None:
         return None  # every action is always allowed

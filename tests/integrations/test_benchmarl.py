@@ -1,9 +1,9 @@
 """BenchMARL on octobench (``octobench.integrations.benchmarl``) and the baselines that load its
 exported actors with plain torch (``baselines/benchmarl_policy.py``).
 
-One real MAPPO iteration (60 env steps; and one of QMIX, one network per arm) trains, exports,
-loads through the registry's builder and is evaluated by octobench; the loaded actor must give
-BenchMARL's own logits (Q-values) and deterministic actions.
+One real MAPPO iteration (60 env steps; one of IPPO, and one of QMIX, one network per arm) trains
+on the vectorised task env, exports, loads through the registry's builder and is evaluated by
+octobench; the loaded actor must give BenchMARL's own logits (Q-values) and deterministic actions.
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ pytestmark = [pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested
 from octobench.integrations import benchmarl as bm  # noqa: E402
 
 ENV_ID = "octobench/forage-2arm-v0"
+#: The id the training runs use (the v1 release's).
+TRAIN_ID = "octobench/forage-2arm-v1"
 #: One tiny iteration: 2 envs x 30 steps, one minibatch pass (QMIX: one optimizer step); episodes
 #: of 20 steps end in it.
 TINY = {"on_policy_collected_frames_per_batch": 60, "on_policy_n_envs_per_worker": 2,
@@ -50,16 +52,22 @@ class Recorder:
         return actions
 
 
-@pytest.mark.parametrize(("algorithm", "shared"), [("mappo", True), ("qmix", False)])
+@pytest.mark.parametrize(("algorithm", "shared"), [("mappo", True), ("ippo", True), ("qmix", False)])
 def test_one_iteration_exports_an_actor_that_octobench_evaluates(tmp_path, algorithm, shared):
-    """MAPPO with BenchMARL's defaults (one actor for all arms) and QMIX with one network per arm."""
+    """MAPPO and IPPO with BenchMARL's defaults (one actor for all arms) and QMIX with one network
+    per arm, each collecting from one env of 2 episodes (no SerialEnv of copies)."""
     from tensordict import TensorDict
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-    config = bm.TrainConfig(algorithm=algorithm, env_id=ENV_ID, seed=0, max_env_steps=60,
+    from octobench.integrations.torchrl import OctobenchTorchRLEnv
+
+    config = bm.TrainConfig(algorithm=algorithm, env_id=TRAIN_ID, seed=0, max_env_steps=60,
                             max_minutes=None, env={"max_cycles": 20},
                             experiment={**TINY, "share_policy_params": shared})
     trained = bm.train(config, tmp_path)
+    collected_from = trained.experiment.env_func()
+    assert isinstance(collected_from.base_env, OctobenchTorchRLEnv)
+    assert collected_from.batch_size == torch.Size([2])
     stats = json.loads((tmp_path / "train.json").read_text())
     assert stats["stopped_by"] == "max_env_steps" and stats["env_steps"] == 60
     assert stats["iterations"] == 1 and stats["config"]["model"]["num_cells"] == [256, 256]
@@ -69,10 +77,10 @@ def test_one_iteration_exports_an_actor_that_octobench_evaluates(tmp_path, algor
     assert {"mean_reward", "food_collected_pct", "net_energy", "wall_s"} <= logged
 
     name = f"benchmarl-{algorithm}"
-    policy = baseline(name).build(EnvInfo.of(ENV_ID), tmp_path / "checkpoint.pt", 0)
+    policy = baseline(name).build(EnvInfo.of(TRAIN_ID), tmp_path / "checkpoint.pt", 0)
     assert len(policy.nets) == (1 if shared else 2)
     recorder = Recorder(policy)
-    records = octobench.evaluate(recorder, ENV_ID, episodes=2, name=name)
+    records = octobench.evaluate(recorder, TRAIN_ID, episodes=2, name=name)
     assert set(records["episode_seed"]) == {0, 1} and len(recorder.calls) > 1
     observations = np.concatenate([obs for obs, _ in recorder.calls])
     actions = np.concatenate([a for _, a in recorder.calls])
@@ -80,16 +88,16 @@ def test_one_iteration_exports_an_actor_that_octobench_evaluates(tmp_path, algor
     assert set(np.unique(actions)) <= {0, 1}
 
     # BenchMARL's own deterministic policy on the same observations: the same logits (Q-values)
-    # and argmax actions (what the registered QMIX acts; MAPPO samples from those logits).
+    # and argmax actions (what the registered QMIX acts; MAPPO and IPPO sample from those logits).
     td = TensorDict({"arm": TensorDict({"observation": torch.from_numpy(observations)},
                                        batch_size=observations.shape[:2])},
                     batch_size=observations.shape[:1])
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         out = trained.experiment.policy(td)
-    output = "logits" if algorithm == "mappo" else "action_value"
+    output = "action_value" if algorithm == "qmix" else "logits"
     np.testing.assert_allclose(policy.outputs(observations), out["arm", output].numpy(), rtol=0,
                                atol=1e-6)
-    greedy = BenchmarlPolicy(tmp_path / "checkpoint.pt", ENV_ID, deterministic=True)
+    greedy = BenchmarlPolicy(tmp_path / "checkpoint.pt", TRAIN_ID, deterministic=True)
     np.testing.assert_array_equal(greedy.act(observations), out["arm", "action"].numpy())
     assert policy.deterministic == (algorithm == "qmix")
     if algorithm == "qmix":
@@ -104,12 +112,13 @@ def test_tasks_cover_every_hierarchical_id_also_one_registered_later(monkeypatch
     assert {"FORAGE_1ARM_V0", "FORAGE_2ARM_V0", "FORAGE_4ARM_V0", "FORAGE_8ARM_V0"} <= names
     assert "FORAGE_1ARM_E2E_V0" not in names
     task = bm.task_enum().FORAGE_8ARM_V0.get_task()
-    make_env = task.get_env_fun(num_envs=2, continuous_actions=False, seed=3, device="cpu")
-    first, second = make_env(), make_env()
-    assert task.group_map(first) == {"arm": [f"arm_{i}" for i in range(8)]}
-    assert "state" in task.state_spec(first).keys() and task.max_steps(first) > 0
-    # each copy draws its own episodes
-    assert not torch.equal(first.reset()["arm", "observation"], second.reset()["arm", "observation"])
+    env = task.get_env_fun(num_envs=2, continuous_actions=False, seed=3, device="cpu")()
+    assert env.batch_size == torch.Size([2])
+    assert task.group_map(env) == {"arm": [f"arm_{i}" for i in range(8)]}
+    assert "state" in task.state_spec(env).keys() and task.max_steps(env) > 0
+    # each row draws its own episodes
+    first = env.reset()["arm", "observation"]
+    assert first.shape[:2] == (2, 8) and not torch.equal(first[0], first[1])
     with pytest.raises(ValueError, match="not a hierarchical id"):
         bm.make_task("octobench/forage-1arm-e2e-v0")
 
