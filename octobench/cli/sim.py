@@ -1,5 +1,6 @@
-"""``octobench speed sim|env|bench``, ``validate sim``, ``demo sim``: the simulator's (and the envs')
-throughput beside the reference, its validation figures, a demonstration."""
+"""``octobench speed sim|env|bench|benchmarl``, ``validate sim``, ``demo sim``: the simulator's (and
+the envs', the benchmark's, BenchMARL's) throughput beside the reference, its validation figures, a
+demonstration."""
 
 from __future__ import annotations
 
@@ -11,6 +12,11 @@ from octobench.cli.common import add_seed, add_set, arm_config, print_result
 
 
 def _speed(args: argparse.Namespace) -> None:
+    if args.target == "benchmarl":
+        from octobench.studies.speed_benchmarl import speed_benchmarl
+
+        print_result(speed_benchmarl(envs_per_worker=args.envs_per_worker), args.json)
+        return
     if args.target == "bench":
         from octobench.studies.speed import speed_bench
 
@@ -53,7 +59,8 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
         ("demo", _demo, "demonstrations that save a figure"),
     ):
         sub = commands.add_parser(name, help=help_text)
-        sub.add_argument("target", choices=["sim", "env", "bench"] if name == "speed" else ["sim"],
+        sub.add_argument("target", choices=["sim", "env", "bench", "benchmarl"] if name == "speed"
+                         else ["sim"],
                          help="what to run it on")
         sub.add_argument("--json", action="store_true", help="print one JSON object")
         add_set(sub, "override an ArmConfig field")
@@ -68,4 +75,6 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
                              help="bench: episodes per unit of the default benchmark")
             sub.add_argument("--num-cpus", type=int, default=2,
                              help="bench: CPUs of the private Ray cluster")
+            sub.add_argument("--envs-per-worker", type=int, default=10,
+                             help="benchmarl: envs per collector, both tasks (BenchMARL's default 10)")
         sub.set_defaults(handler=handler)
