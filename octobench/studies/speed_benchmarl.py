@@ -6,7 +6,10 @@ Each side's figures come from BenchMARL's own per-iteration timers and counters,
 CSV logger writes (``timers/iteration_time``, ``timers/collection_time``,
 ``timers/training_time``, ``counters/current_frames``): frames/s over all the iterations and over
 those after the first (which builds the replay buffer's storage), and the share of the
-iterations' time spent collecting. ``frames_per_s_ratio`` is octobench's over VMAS's.
+iterations' time spent collecting. ``frames_per_s_ratio`` is octobench's over VMAS's; where it
+comes from: ``collection_speedup`` (VMAS's collection time over octobench's) and
+``training_time_ratio`` (octobench's training time over VMAS's: the same networks and minibatches,
+so near 1 but for the inputs' sizes and the machine's load while each ran).
 
 - The octobench run is the baseline ``benchmarl-mappo``'s ``train`` (the registry's: the studies
   reach BenchMARL's integration only through a baseline, docs/layout.md), so its configs are the
@@ -84,6 +87,8 @@ def speed_benchmarl(envs_per_worker: int = 10, iterations: int = ITERATIONS,
         "frames_per_s_ratio_after_first": (
             octobench_side["frames_per_s_after_first"] / vmas_side["frames_per_s_after_first"]
             if iterations > 1 else None),
+        "collection_speedup": sum(vmas_side["collection_s"]) / sum(octobench_side["collection_s"]),
+        "training_time_ratio": sum(octobench_side["training_s"]) / sum(vmas_side["training_s"]),
         "targets": {"frames_per_s_ratio": f">= {RATIO_TARGET} (aim {RATIO_AIM})",
                     "octobench_collection_share": f"<= {COLLECTION_SHARE_TARGET}"},
         "targets_met": bool(ratio >= RATIO_TARGET and share <= COLLECTION_SHARE_TARGET),

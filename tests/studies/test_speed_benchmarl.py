@@ -35,6 +35,8 @@ def test_both_runs_collect_the_same_frames_and_report_benchmarls_timers(tmp_path
         assert 0 < figures["collection_share"] < 1
     assert result["frames_per_s_ratio"] == pytest.approx(
         result["octobench"]["frames_per_s"] / result["vmas"]["frames_per_s"])
+    assert result["collection_speedup"] == pytest.approx(
+        sum(result["vmas"]["collection_s"]) / sum(result["octobench"]["collection_s"]))
     assert result["targets_met"] == (result["frames_per_s_ratio"] >= 1.0
                                      and result["octobench"]["collection_share"] <= 0.25)
     with pytest.raises(ValueError, match=r"envs_per_worker = 0 is invalid"):
