@@ -13,6 +13,8 @@
                                         one episode of any policy rendered to an animation
                                         (.mp4 needs ffmpeg)
     octobench speed env [--json]        env throughput: batched, PettingZoo, dynamic reach/episode
+    octobench speed benchmarl [--envs-per-worker N] [--json]
+                                        BenchMARL MAPPO on forage-4arm-v1 beside VMAS balance
     octobench bench [--envs ...] [--policies ...] [--episodes N] [--train-seeds S ...] [--resume]
                     [--executor local|ray [--address auto|HOST:PORT] [--num-cpus N]]
                                         the benchmark: tables, plots and results/<run id>/

@@ -7,7 +7,7 @@ only when used, and a missing one raises ImportError naming the extra. The task 
 Train one run (one torch thread, CPU), stopped by the env-step budget or the wall clock, whichever
 comes first::
 
-    python -m octobench.integrations.benchmarl --algorithm mappo --env octobench/forage-2arm-v0 \\
+    python -m octobench.integrations.benchmarl --algorithm mappo --env octobench/forage-2arm-v1 \\
         [--train-seed 0] [--max-env-steps 1020000] [--max-minutes 30] [--out DIR] [--ship]
 
 ``DIR`` (default ``results/benchmarl/<algorithm>-<env>-seed<s>``) gets ``checkpoint.pt`` (the
@@ -41,12 +41,18 @@ otherwise, or the issue left room):
 - **Rewards are the env's own per-arm rewards** (they sum to the team reward). MAPPO's shared
   critic reads ``state()`` and regresses all arms' returns; QMIX trains on their mean (BenchMARL's
   global reward), IPPO each arm on its own.
-- **Env seeds** ``1_000_003 * (seed + 1) + copy``: distinct per env copy, disjoint from the
-  evaluation seeds (benchmarl_task).
+- **Env seeds** ``1_000_003 * (seed + 1) + row``: distinct per episode row of the vectorised
+  env, disjoint from the evaluation seeds (benchmarl_task).
 
-Speed (MAPPO, forage-2arm-v0, one thread, 2-core machine, 2026-12-16): 17.2 s per 6,000-step
-iteration (9.8 s collecting through torchrl's wrapper, 7.3 s training), about 350 env steps/s,
-so 1,020,000 env steps take about 49 minutes.
+Speed (``octobench speed benchmarl``, docs/performance.md "BenchMARL"): MAPPO with these defaults
+on forage-4arm-v1, one thread, on the 2-core machine shared with other jobs (three runs each,
+2026-12-25): 330-410 frames (env steps) per second, 14-18 s per 6,000-step iteration, of which
+collecting from the vectorised env is 8-9% at 10 envs per worker and 1-7% at 600; the rest is
+training, BenchMARL's own. VMAS's balance in the same process was 1.13-1.31x slower at 10 envs
+per worker and 0.89-1.10x at 600, where collecting is about 1% on both sides and the machine's
+load decides. Through the previous ``SerialEnv`` of ``PettingZooWrapper`` copies, collecting took
+12-13 s of such an iteration (210 frames/s). 1,020,000 env steps take about 45-50 minutes at
+these speeds.
 """
 
 from __future__ import annotations
@@ -314,7 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
     # octobench's flag grammar (docs/cli.md); --task and --seed, the spellings of the runs
     # shipped before it, stay accepted
     parser.add_argument("--env", "--task", dest="env", required=True,
-                        help="a registered id, e.g. octobench/forage-2arm-v0")
+                        help="a registered id, e.g. octobench/forage-2arm-v1")
     parser.add_argument("--train-seed", "--seed", dest="train_seed", type=int, default=0,
                         help="the training seed (default: 0)")
     parser.add_argument("--max-env-steps", type=int, default=MAX_ENV_STEPS)
