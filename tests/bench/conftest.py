@@ -1,5 +1,6 @@
 """Fixtures of the benchmark's tests."""
 
+import csv
 from pathlib import Path
 
 import pytest
@@ -20,6 +21,10 @@ def cluster():
 @pytest.fixture(scope="session")
 def committed_runs() -> list[Path]:
     """The committed runs behind the committed leaderboards (``committed_run`` of each board's
-    id), each once."""
-    ids = [path.stem.replace("__", "/") for path in sorted(committed_leaderboards().glob("*.csv"))]
-    return sorted({committed_run(env_id) for env_id in ids})
+    rows: a board may cite several runs), each once."""
+    runs = set()
+    for path in sorted(committed_leaderboards().glob("*.csv")):
+        with path.open(newline="") as handle:
+            policies = [row["policy"] for row in csv.DictReader(handle)]
+        runs |= {committed_run(path.stem.replace("__", "/"), policy) for policy in policies}
+    return sorted(runs)
