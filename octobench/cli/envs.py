@@ -30,7 +30,7 @@ def _envs(args: argparse.Namespace) -> None:
     result = {}
     for env_id, spec in octobench.envs.REGISTRY.items():
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)
+            warnings.simplefilter("ignore", octobench.envs.LegacyIdWarning)
             env = octobench.envs.make(env_id)
         agent = env.possible_agents[0]
         result[env_id] = {"scenario": spec.scenario, "control": spec.control,

@@ -14,6 +14,7 @@ from octobench.envs.registry import (
     OBSTACLES_STATIC_V2,
     REGISTRY,
     EnvSpec,
+    LegacyIdWarning,
     benchmarked_ids,
     figure_labels,
     make,
@@ -29,8 +30,8 @@ _LAZY = {"ForagingBatch": "octobench.envs.core", "EndToEndBatch": "octobench.env
 
 __all__ = [
     "OBSTACLES_STATIC_V1", "OBSTACLES_STATIC_V2", "REGISTRY", "EndToEndBatch", "EnvInfo", "EnvSpec",
-    "ForagingBatch", "OctopusParallelEnv", "RslRlVecEnv", "benchmarked_ids", "figure_labels", "make",
-    "make_batch", "register", "spec",
+    "ForagingBatch", "LegacyIdWarning", "OctopusParallelEnv", "RslRlVecEnv", "benchmarked_ids",
+    "figure_labels", "make", "make_batch", "register", "spec",
 ]
 
 

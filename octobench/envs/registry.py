@@ -176,12 +176,16 @@ def _split(env_id: str, overrides: dict[str, object]) -> tuple[ForagingConfig, d
 _WARNED_LEGACY: set[str] = set()
 
 
+class LegacyIdWarning(FutureWarning):
+    """``make`` of a legacy id (:attr:`EnvSpec.superseded_by`), once a process per id."""
+
+
 def _warn_if_legacy(env_id: str) -> None:
     replacement = spec(env_id).superseded_by
     if replacement and env_id not in _WARNED_LEGACY:
         _WARNED_LEGACY.add(env_id)
         warnings.warn(f"{env_id} is a legacy id, kept so that its committed records reproduce; "
-                      f"the current id is {replacement}", FutureWarning, stacklevel=4)
+                      f"the current id is {replacement}", LegacyIdWarning, stacklevel=4)
 
 
 def make(env_id: str, **overrides: object) -> OctopusParallelEnv:

@@ -483,3 +483,12 @@ def test_the_check_is_exact_on_forced_code_paths(name, host_reference, tmp_path)
                           capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, (name, done.stdout[-4000:], done.stderr[-4000:])
     assert f"{len(FORCED_PATH_UNITS)} units" in done.stdout and "all equal" in done.stdout
+
+
+def test_the_legacy_units_are_checked_without_the_legacy_id_warning(recwarn, monkeypatch):
+    from octobench.envs import LegacyIdWarning, registry
+
+    monkeypatch.setattr(registry, "_WARNED_LEGACY", set())   # as in a fresh process
+    legacy = "octobench/forage-4arm-v0|greedy|-1"
+    assert set(current_values([legacy])) == {legacy}
+    assert not [w for w in recwarn if issubclass(w.category, LegacyIdWarning)]

@@ -25,7 +25,7 @@ pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
-UNITS = ["octobench/forage-1arm-v0|greedy|-1", "octobench/forage-2arm-v0|q-policy|-1"]
+UNITS = ["octobench/forage-1arm-v1|greedy|-1", "octobench/forage-2arm-v1|q-policy|-1"]
 POLICY = """import numpy as np
 
 
@@ -94,7 +94,7 @@ def test_the_wheel_holds_the_committed_files_as_files(wheel_env):
         p.name for p in (ROOT / "leaderboards").glob("*.csv"))
     assert (Path(boards) / "reference.json").read_bytes() == (
         ROOT / "leaderboards" / "reference.json").read_bytes()
-    run = committed_run("octobench/forage-1arm-v0").name  # the run behind the committed board
+    run = committed_run("octobench/forage-1arm-v1").name  # the run behind the committed board
     assert (Path(results) / run / "manifest.json").is_file()
 
 
@@ -102,7 +102,7 @@ def test_compare_and_check_print_the_same_from_a_wheel_as_from_the_checkout(whee
     bin_dir, env, work = wheel_env
     (work / "my_policy.py").write_text(POLICY)
     made = _run([str(bin_dir / "octobench"), "eval", "--policy", "my_policy:make_policy",
-                 "--env", "octobench/forage-1arm-v0", "--episodes", "3", "--run-id", "mine"], work, env)
+                 "--env", "octobench/forage-1arm-v1", "--episodes", "3", "--run-id", "mine"], work, env)
     assert made.returncode == 0, made.stdout + made.stderr
     assert (work / "results" / "mine" / "manifest.json").is_file()    # ./results of the cwd
 

@@ -10,6 +10,7 @@ import pytest
 from pettingzoo.test import parallel_seed_test
 
 import octobench
+from octobench.envs import LegacyIdWarning
 
 STATIC_IDS = sorted(i for i in octobench.REGISTRY if "dynamic" not in i and "obstacles" not in i)
 
@@ -98,7 +99,7 @@ def test_a_legacy_id_warns_once_when_it_is_built(monkeypatch):
     from octobench.envs import registry
 
     monkeypatch.setattr(registry, "_WARNED_LEGACY", set())
-    with pytest.warns(FutureWarning, match="forage-2arm-v0 is a legacy id.*forage-2arm-v1"):
+    with pytest.warns(LegacyIdWarning, match="forage-2arm-v0 is a legacy id.*forage-2arm-v1"):
         registry.make("octobench/forage-2arm-v0")
     import warnings
 

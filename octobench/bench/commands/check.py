@@ -15,6 +15,7 @@ import functools
 import json
 import math
 import re
+import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,7 @@ from octobench.bench.core.metrics import METRICS, OBSTACLE_METRIC_NAMES
 from octobench.bench.core.results import committed_results, read_manifest
 from octobench.bench.core.runner import BenchConfig, Unit, default_envs, evaluate_detailed, units
 from octobench.bench.report.leaderboard import committed_leaderboards, compact_ranges, leaderboard_file
+from octobench.envs import LegacyIdWarning
 from octobench.files import atomic_write_text
 from octobench.provenance import MANIFEST_NAME, checkout_root, package_versions
 
@@ -117,8 +119,10 @@ def current_values(only: Iterable[str] | None = None, overrides: Mapping[str, An
     out = {}
     for cu in check_units(only, policies, envs):
         seeds = list(cu.episode_seeds)
-        records, details = evaluate_detailed(cu.unit, seeds, batch_size=len(seeds),
-                                             overrides=_config_overrides(overrides))
+        with warnings.catch_warnings():  # the legacy units are checked on purpose
+            warnings.simplefilter("ignore", LegacyIdWarning)
+            records, details = evaluate_detailed(cu.unit, seeds, batch_size=len(seeds),
+                                                 overrides=_config_overrides(overrides))
         out[cu.key] = {"episode_seeds": compact_ranges(seeds),
                        "values": unit_values(records, details)}
     return out
