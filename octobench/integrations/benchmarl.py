@@ -129,6 +129,9 @@ class TrainConfig:
     experiment: Mapping[str, Any] = field(default_factory=dict)
     """Further ExperimentConfig fields (e.g. ``on_policy_collected_frames_per_batch``), over
     BenchMARL's defaults and our fixed ones."""
+    algorithm_config: Mapping[str, Any] = field(default_factory=dict)
+    """Fields of the algorithm's ``*Config`` (e.g. MappoConfig's ``entropy_coef``) set over its
+    YAML defaults; ValueError for unknown ones. (Named so: ``algorithm`` is the name.)"""
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
@@ -147,10 +150,18 @@ class TrainConfig:
                              f"None or > 0")
 
 
-def _algorithm_config(algorithm: str):
+def _algorithm_config(algorithm: str, fields: Mapping[str, Any] | None = None):
+    """The algorithm's YAML-default config with ``fields`` set (ValueError naming unknown ones)."""
     from benchmarl.algorithms import IppoConfig, MappoConfig, QmixConfig
 
-    return {"mappo": MappoConfig, "ippo": IppoConfig, "qmix": QmixConfig}[algorithm].get_from_yaml()
+    config = {"mappo": MappoConfig, "ippo": IppoConfig, "qmix": QmixConfig}[algorithm].get_from_yaml()
+    unknown = sorted(set(fields or {}) - {f.name for f in dataclasses.fields(config)})
+    if unknown:
+        raise ValueError(f"TrainConfig.algorithm_config has unknown {type(config).__name__} "
+                         f"fields {unknown}")
+    for name, value in (fields or {}).items():
+        setattr(config, name, value)
+    return config
 
 
 def _experiment_config(fields: Mapping[str, Any]):
@@ -177,7 +188,7 @@ def iteration_env_steps(algorithm: str, experiment: Mapping[str, Any] | None = N
 def _configs(config: TrainConfig, folder: Path):
     from benchmarl.models import MlpConfig
 
-    algorithm = _algorithm_config(config.algorithm)
+    algorithm = _algorithm_config(config.algorithm, config.algorithm_config)
     experiment = _experiment_config({**FIXED, **config.experiment, "save_folder": str(folder)})
     per_iteration = experiment.collected_frames_per_batch(algorithm.on_policy())
     experiment.max_n_frames = None
@@ -284,7 +295,8 @@ def command(config: TrainConfig) -> str:
     """The command line of a run (``experiment`` fields, which it cannot carry, appended)."""
     minutes = 0 if config.max_minutes is None else config.max_minutes
     extra = "".join(f" ({what} overrides {dict(given)})" for what, given in
-                    (("octobench.make", config.env), ("ExperimentConfig", config.experiment)) if given)
+                    (("octobench.make", config.env), ("ExperimentConfig", config.experiment),
+                     (f"{config.algorithm} config", config.algorithm_config)) if given)
     return (f"python -m octobench.integrations.benchmarl --algorithm {config.algorithm} --env "
             f"{config.env_id} --train-seed {config.seed} --max-env-steps {config.max_env_steps} "
             f"--max-minutes {minutes:g}{extra}")
