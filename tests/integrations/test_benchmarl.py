@@ -194,3 +194,14 @@ def test_benchmarl_trains_on_any_hierarchical_id_and_names_bad_settings(tmp_path
         spec.train(env_id=ENV_ID, seed=0, iterations=1, out_dir=tmp_path, progress=False,
                    overrides={"lr": 0.1})
     assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_algorithm_config_sets_the_algorithms_fields_and_names_unknown_ones(tmp_path):
+    config = bm.TrainConfig(algorithm="mappo", env_id="octobench/forage-2arm-v1",
+                            algorithm_config={"entropy_coef": 0.01})
+    algorithm = bm._configs(config, tmp_path)[0]
+    assert algorithm.entropy_coef == 0.01
+    assert "(mappo config overrides {'entropy_coef': 0.01})" in bm.command(config)
+    with pytest.raises(ValueError, match=r"unknown MappoConfig fields \['nope'\]"):
+        bm._configs(bm.TrainConfig(algorithm="mappo", env_id="octobench/forage-2arm-v1",
+                                   algorithm_config={"nope": 1}), tmp_path)
