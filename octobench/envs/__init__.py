@@ -4,9 +4,9 @@ Only the registry loads with the package (no torch, no numba); the env classes l
 use, so ``import octobench`` stays cheap and still registers every id.
 
 >>> import octobench
->>> env = octobench.make("octobench/forage-2arm-v0")
+>>> env = octobench.make("octobench/forage-2arm-v1")
 >>> sorted(octobench.envs.REGISTRY)[:2]
-['octobench/forage-1arm-dynamic-v0', 'octobench/forage-1arm-e2e-v0']
+['octobench/forage-1arm-dynamic-v0', 'octobench/forage-1arm-dynamic-v1']
 """
 
 from octobench.envs.registry import (

@@ -17,7 +17,7 @@ from octobench.tasks import ForagingConfig, ObservationLayout
 class EnvInfo:
     """The public facts of an env id a policy reads its observations with.
 
-    >>> info = EnvInfo.of("octobench/forage-2arm-v0")
+    >>> info = EnvInfo.of("octobench/forage-2arm-v1")
     >>> info.control, info.agents, info.layout.size
     ('hierarchical', ['arm_0', 'arm_1'], 25)
     """

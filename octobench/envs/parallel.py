@@ -137,7 +137,7 @@ class OctopusParallelEnv(ParallelEnv):
                                              return_state=True)
 
     >>> import octobench
-    >>> env = octobench.make("octobench/forage-4arm-v0")
+    >>> env = octobench.make("octobench/forage-4arm-v1")
     >>> obs, infos = env.reset(seed=0)
     >>> obs, rewards, terminations, truncations, infos = env.step({a: 0 for a in env.agents})
 

@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from octobench.control.artifacts import (
+    CURRENT_NNES,
     SHIPPED_NNES,
     build_basis,
     data_path,
@@ -16,6 +17,7 @@ from octobench.control.es import energy_shaping_batch
 from octobench.control.nnes import train_nnes
 from octobench.control.workspace import default_workspace
 from octobench.sim import ArmConfig, static_map
+from octobench.tasks import ForagingConfig
 from tests.commands import parsed
 
 ARM = ArmConfig()
@@ -65,3 +67,8 @@ def test_the_shipped_nnes_retrains_bit_for_bit_from_its_seed(weights):
                               SHIPPED_NNES[weights], ARM, progress=False)
     for a, b in zip(shipped.network.parameters(), retrained.network.parameters(), strict=True):
         assert torch.equal(a, b)
+
+
+def test_the_envs_default_weights_are_the_current_shipped_ones():
+    # ForagingConfig names them without importing the controller (torch stays out of import)
+    assert ForagingConfig().nnes_weights == CURRENT_NNES and CURRENT_NNES in SHIPPED_NNES

@@ -225,10 +225,10 @@ def _make_batch(env_id: str, num_envs: int, overrides: dict):
     spec = octobench.envs.spec(env_id)
     batch_class = EndToEndBatch if spec.control == "end-to-end" else ForagingBatch
     config = spec.config(**overrides)
-    if callable(controller):  # the env's own weights, changed (octobench check's shifts)
-        controller = controller(shipped_controller(ArmConfig(), config.nnes_weights))
-    return batch_class(config, num_envs,
-                       controller=controller or shipped_controller(ArmConfig(), config.nnes_weights),
+    shipped = shipped_controller(ArmConfig(), config.nnes_weights)
+    # a callable changes the env's own weights (octobench check's shifts)
+    controller = controller(shipped) if callable(controller) else controller or shipped
+    return batch_class(config, num_envs, controller=controller,
                        workspace=shipped_workspace(ArmConfig()))
 
 
