@@ -75,7 +75,8 @@ def _sweep(args: argparse.Namespace) -> None:
         config = SweepConfig(policies=tuple(args.policies), envs=tuple(args.envs),
                              seeds=parse_seeds(args.train_seeds or ["0-2"]),
                              grid=parse_grid(args.set),
-                             iterations=args.iterations, episodes=args.episodes)
+                             iterations=args.iterations, episodes=args.episodes,
+                             validation=args.validation)
         with _executor(args) as executor:
             print(sweep(config, run_id=args.run_id, resume=args.resume, ship=args.ship,
                         root=Path(args.results), executor=executor))
@@ -214,6 +215,8 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--iterations", type=int, default=None,
                      help="training budget (default: the baseline's)")
     sub.add_argument("--episodes", type=int, default=100, help="evaluation episodes per checkpoint")
+    sub.add_argument("--validation", action="store_true", help="evaluate on the validation "
+                     "episodes (seeds 100000 + k), not the benchmark's: a tuning sweep")
     _add_run_arguments(sub, "sweep-<timestamp>")
     sub.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
     sub.add_argument("--ship", action="store_true", help="copy the checkpoints into the shipped "

@@ -49,10 +49,9 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from octobench.envs.registry import make_batch
-from octobench.tasks import conditions, episode_stats, net_energy
+from octobench.tasks import REWARDS, conditions, episode_stats, net_energy
 
 ROW_LAYOUTS = ("joint", "per_arm")
-REWARDS = ("own", "team")
 
 
 class RslRlVecEnv(VecEnv):

@@ -4,11 +4,11 @@ Needs the extra ``pip install 'octobench[benchmarl]'`` (BenchMARL 1.5.2, torchrl
 only when used, and a missing one raises ImportError naming the extra. The task classes live in
 :mod:`octobench.integrations.benchmarl_task` (:func:`make_task`, :func:`task_enum` here).
 
-Train one run (one torch thread, CPU), stopped by the env-step budget or the wall clock, whichever
-comes first::
+Train one run (one torch thread, CPU), stopped by its env-step budget::
 
     python -m octobench.integrations.benchmarl --algorithm mappo --env octobench/forage-2arm-v1 \\
-        [--train-seed 0] [--max-env-steps 1020000] [--max-minutes 30] [--out DIR] [--ship]
+        [--train-seed 0] [--max-env-steps 1020000] [--reward own|team] [--learning-rate LR] \\
+        [--max-minutes M] [--out DIR] [--ship]
 
 ``DIR`` (default ``results/benchmarl/<algorithm>-<env>-seed<s>``) gets ``checkpoint.pt`` (the
 trained actor in plain torch, :func:`export_policy`), ``curves.csv`` (long format: ``step`` =
@@ -32,15 +32,21 @@ otherwise, or the issue left room):
 - **No BenchMARL evaluation, rendering, checkpoints, marl-eval JSON or wandb**: we evaluate with
   ``octobench.evaluate`` (the benchmark's seeds); the loggers are ``["csv"]``.
 - **The env-step budget is whole iterations**, rounded down (at least one); 1,020,000 = 170 x
-  6,000, the PPO baselines' budget. **The wall clock** (from the start of setup) stops the run
-  after the iteration whose successor, at the last iteration's pace, would end past it; BenchMARL
-  has no hook for that, so a callback raises ``BudgetReached`` (a BaseException, so that
-  BenchMARL's "Experiment failed" handler lets it through) and the run is closed here. A slower
-  last iteration overruns (the first, 10-minute MAPPO run: 600.3 s). QMIX's epsilon still anneals over
-  a third of the env-step budget.
-- **Rewards are the env's own per-arm rewards** (they sum to the team reward). MAPPO's shared
-  critic reads ``state()`` and regresses all arms' returns; QMIX trains on their mean (BenchMARL's
-  global reward), IPPO each arm on its own.
+  6,000, the PPO baselines' budget. **A run stops by its env steps, never by a clock**: an
+  optional guard ``max_minutes`` (none by default) stops it after the iteration whose successor,
+  at the last iteration's pace, would end past it (BenchMARL has no hook for that, so a callback
+  raises ``BudgetReached``, a BaseException that BenchMARL's "Experiment failed" handler lets
+  through), and such a run is a failed training (``train_baseline`` raises; ``--ship`` refuses
+  it), never a shipped one.
+- **QMIX's exploration anneals within the budget**: epsilon falls linearly from 0.8 to 0.01 over
+  the first third of the run's env-step budget (BenchMARL's ``exploration_anneal_frames: null``,
+  a third of the iterations times 6,000: 340,000 env steps of 1,020,000) and stays at 0.01; the
+  shipped policy acts greedily on Q.
+- **Rewards: the env's own per-arm rewards by default** (they sum to the team reward), or with
+  ``reward="team"`` the team's on every arm (the BenchMARL task's ``reward``,
+  :data:`octobench.tasks.REWARDS`). MAPPO's shared critic reads ``state()`` and
+  regresses all arms' returns; QMIX trains on their mean (BenchMARL's global reward), IPPO each
+  arm on its own. ``learning_rate`` sets ExperimentConfig's ``lr`` (BenchMARL's 5e-5 by default).
 - **Env seeds** ``1_000_003 * (seed + 1) + row``: distinct per episode row of the vectorised
   env, disjoint from the evaluation seeds (benchmarl_task).
 
@@ -72,12 +78,13 @@ import octobench.envs
 from octobench.files import atomic_write_text
 from octobench.integrations.benchmarl_export import curves_csv, export_policy, ship
 from octobench.provenance import git_info
+from octobench.tasks import REWARDS
 
 EXTRA = "pip install 'octobench[benchmarl]'"
 ALGORITHMS = ("mappo", "ippo", "qmix")
-#: The default budgets: the PPO baselines' env steps (500 x 64 x 32, rounded to BenchMARL's
-#: 6,000-step iterations) and a wall clock.
-MAX_ENV_STEPS, MAX_MINUTES = 1_020_000, 30.0
+#: The default budget: the PPO baselines' env steps (500 x 64 x 32, rounded to BenchMARL's
+#: 6,000-step iterations).
+MAX_ENV_STEPS = 1_020_000
 #: ExperimentConfig fields we fix (module docstring).
 FIXED = {"loggers": ["csv"], "evaluation": False, "render": False, "create_json": False,
          "checkpoint_interval": 0, "checkpoint_at_end": False, "sampling_device": "cpu",
@@ -121,8 +128,12 @@ class TrainConfig:
     seed: int = 0
     max_env_steps: int = MAX_ENV_STEPS
     """Env-step budget, rounded down to whole iterations (at least one)."""
-    max_minutes: float | None = MAX_MINUTES
-    """Wall-clock budget from the start of setup; None: none."""
+    max_minutes: float | None = None
+    """A wall-clock guard from the start of setup (None: none); a run it stops is a failed one."""
+    reward: str = "own"
+    """What each arm trains on: its own share or the team's reward (``REWARDS``)."""
+    learning_rate: float | None = None
+    """ExperimentConfig's ``lr`` (None: BenchMARL's default, 5e-5)."""
     env: Mapping[str, Any] = field(default_factory=dict)
     """``octobench.make`` overrides (ForagingConfig fields, ``max_cycles``); the checkpoint
     records them (its ``stats``)."""
@@ -145,6 +156,13 @@ class TrainConfig:
             if not (isinstance(value, int) and value >= (0 if name == "seed" else 1)):
                 raise ValueError(f"TrainConfig.{name} = {value!r} is invalid: expected an integer "
                                  f">= {0 if name == 'seed' else 1}")
+        if self.reward not in REWARDS:
+            raise ValueError(f"TrainConfig.reward = {self.reward!r} is invalid: expected one of "
+                             f"{list(REWARDS)}")
+        if self.learning_rate is not None and not (isinstance(self.learning_rate, (int, float))
+                                                   and self.learning_rate > 0):
+            raise ValueError(f"TrainConfig.learning_rate = {self.learning_rate!r} is invalid: "
+                             f"expected None or a number > 0")
         if self.max_minutes is not None and not self.max_minutes > 0:
             raise ValueError(f"TrainConfig.max_minutes = {self.max_minutes!r} is invalid: expected "
                              f"None or > 0")
@@ -189,7 +207,8 @@ def _configs(config: TrainConfig, folder: Path):
     from benchmarl.models import MlpConfig
 
     algorithm = _algorithm_config(config.algorithm, config.algorithm_config)
-    experiment = _experiment_config({**FIXED, **config.experiment, "save_folder": str(folder)})
+    lr = {} if config.learning_rate is None else {"lr": float(config.learning_rate)}
+    experiment = _experiment_config({**FIXED, **config.experiment, **lr, "save_folder": str(folder)})
     per_iteration = experiment.collected_frames_per_batch(algorithm.on_policy())
     experiment.max_n_frames = None
     experiment.max_n_iters = max(1, config.max_env_steps // per_iteration)
@@ -224,7 +243,8 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True) -> Train
     try:
         algorithm, experiment_config, model, critic = _configs(config, folder)
         budget = BudgetCallback(start, config.max_minutes)
-        experiment = Experiment(task=make_task(config.env_id, **config.env), algorithm_config=algorithm,
+        experiment = Experiment(task=make_task(config.env_id, reward=config.reward, **config.env),
+                                algorithm_config=algorithm,
                                 model_config=model, critic_model_config=critic, seed=config.seed,
                                 config=experiment_config, callbacks=[budget])
         setup_s = time.perf_counter() - start
@@ -240,7 +260,7 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True) -> Train
                  "iterations": len(budget.rows), "wall_s": wall, "setup_s": setup_s,
                  "env_steps_per_s": experiment.total_frames / max(wall - setup_s, 1e-9),
                  "max_env_steps": config.max_env_steps, "max_minutes": config.max_minutes,
-                 "env_overrides": dict(config.env),
+                 "reward": config.reward, "env_overrides": dict(config.env),
                  "torch_threads": 1, "command": command(config)}
         export_policy(experiment, out_dir / "checkpoint.pt", algorithm=config.algorithm,
                       env_id=config.env_id, seed=config.seed, stats=stats)
@@ -258,7 +278,7 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True) -> Train
 
 
 #: The ``overrides`` (``octobench train/sweep --set``) :func:`train_baseline` takes: TrainConfig's.
-SETTINGS = ("max_minutes", "env", "experiment")
+SETTINGS = ("reward", "learning_rate", "algorithm_config", "experiment", "env", "max_minutes")
 
 
 def train_baseline(algorithm: str, *, env_id: str, seed: int, iterations: int | None,
@@ -267,7 +287,8 @@ def train_baseline(algorithm: str, *, env_id: str, seed: int, iterations: int | 
     """The registry's ``train`` of ``benchmarl-<algorithm>`` (``octobench train``, and each
     training of ``octobench sweep``, on any executor): :func:`train` with ``iterations``
     iterations as the env-step budget (None: :data:`MAX_ENV_STEPS`) and ``overrides`` among
-    :data:`SETTINGS` (``max_minutes`` 0: no clock). BenchMARL draws its own progress bar."""
+    :data:`SETTINGS` (``max_minutes`` 0: no clock). A run that a clock stopped raises
+    RuntimeError: a failed training, never a shipped one. BenchMARL draws its own progress bar."""
     from octobench.bench.core.baselines import TrainResult
 
     settings = dict(overrides or {})
@@ -283,6 +304,10 @@ def train_baseline(algorithm: str, *, env_id: str, seed: int, iterations: int | 
                          max_env_steps=max_env_steps, **settings)
     # train.json is train_run's, written once training is done (a sweep's mark of a finished run)
     stats = dict(train(config, Path(out_dir), write_stats=False).stats)
+    if stats["stopped_by"] != "max_env_steps":
+        raise RuntimeError(f"benchmarl-{algorithm} on {env_id} seed {seed} was stopped by its "
+                           f"{stats['max_minutes']}-minute clock at {stats['env_steps']} of "
+                           f"{max_env_steps} env steps: a failed training (runs stop by env steps)")
     full_config = stats.pop("config")
     stats["benchmarl_command"] = stats.pop("command")  # train.json's command: `octobench train`'s
     return TrainResult(checkpoint=Path(out_dir) / "checkpoint.pt",
@@ -292,14 +317,19 @@ def train_baseline(algorithm: str, *, env_id: str, seed: int, iterations: int | 
 
 
 def command(config: TrainConfig) -> str:
-    """The command line of a run (``experiment`` fields, which it cannot carry, appended)."""
-    minutes = 0 if config.max_minutes is None else config.max_minutes
+    """The command line of a run, its flags at their defaults left out (``experiment`` fields,
+    which it cannot carry, appended)."""
     extra = "".join(f" ({what} overrides {dict(given)})" for what, given in
                     (("octobench.make", config.env), ("ExperimentConfig", config.experiment),
                      (f"{config.algorithm} config", config.algorithm_config)) if given)
+    flags = "".join(f" --{flag} {value:g}" if isinstance(value, float) else f" --{flag} {value}"
+                    for flag, value, default in (("reward", config.reward, "own"),
+                                                 ("learning-rate", config.learning_rate, None),
+                                                 ("max-minutes", config.max_minutes, None))
+                    if value != default)
     return (f"python -m octobench.integrations.benchmarl --algorithm {config.algorithm} --env "
-            f"{config.env_id} --train-seed {config.seed} --max-env-steps {config.max_env_steps} "
-            f"--max-minutes {minutes:g}{extra}")
+            f"{config.env_id} --train-seed {config.seed} --max-env-steps {config.max_env_steps}"
+            f"{flags}{extra}")
 
 
 def _plain(values: Mapping[str, Any]) -> dict:
@@ -336,8 +366,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--train-seed", "--seed", dest="train_seed", type=int, default=0,
                         help="the training seed (default: 0)")
     parser.add_argument("--max-env-steps", type=int, default=MAX_ENV_STEPS)
-    parser.add_argument("--max-minutes", type=float, default=MAX_MINUTES,
-                        help="wall-clock budget (0: none)")
+    parser.add_argument("--reward", choices=REWARDS, default="own",
+                        help="each arm's own share (default) or the team's reward")
+    parser.add_argument("--learning-rate", type=float, default=None,
+                        help="ExperimentConfig.lr (default: BenchMARL's 5e-5)")
+    parser.add_argument("--max-minutes", type=float, default=0,
+                        help="a wall-clock guard (default 0: none); a run it stops is not shipped")
     parser.add_argument("--out", type=Path, help="default results/benchmarl/<algorithm>-<env>-seed<s>")
     parser.add_argument("--ship", action="store_true",
                         help="copy the result into the benchmarl-<algorithm> baseline's checkpoints")
@@ -348,13 +382,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     env_id = _env_id(args.env)
     config = TrainConfig(algorithm=args.algorithm, env_id=env_id, seed=args.train_seed,
-                         max_env_steps=args.max_env_steps, max_minutes=args.max_minutes or None)
+                         max_env_steps=args.max_env_steps, max_minutes=args.max_minutes or None,
+                         reward=args.reward, learning_rate=args.learning_rate)
     name = f"{args.algorithm}-{env_id.split('/')[-1]}-seed{args.train_seed}"
     out = args.out or Path("results/benchmarl") / name
     stats = train(config, out).stats
     print(f"{args.algorithm} on {env_id} seed {args.train_seed}: {stats['env_steps']} env steps in "
           f"{stats['iterations']} iterations, {stats['wall_s']:.0f} s, stopped by "
           f"{stats['stopped_by']}; wrote {out}")
+    if args.ship and stats["stopped_by"] != "max_env_steps":
+        print(f"not shipped: the clock stopped it before its {config.max_env_steps} env steps")
+        return 1
     if args.ship:
         print(f"shipped {ship(out, args.algorithm, env_id, args.train_seed)}")
     return 0

@@ -12,7 +12,8 @@ and names it when it is not (``pip install 'octobench[benchmarl]'``).
   docs/libraries.md, "torchrl"), with ``batch_size = [num_envs]``, so BenchMARL's experiment
   steps it as it is and wraps no ``SerialEnv`` of copies around it (it does that only for an
   env whose ``batch_size`` is empty). One group ``"arm"`` of all arms, categorical actions, each
-  arm's own reward (they sum to the team's) and ``state``, so MAPPO's and QMIX's centralised
+  arm's own reward (they sum to the team's; the config's ``"reward": "team"`` gives every arm the
+  team's, :data:`octobench.tasks.REWARDS`) and ``state``, so MAPPO's and QMIX's centralised
   parts read the global state; the specs BenchMARL reads are the env's unbatched ones.
 - :func:`task_enum` builds BenchMARL's ``Task`` enum of the hierarchical ids registered when it is
   called (an id registered later is in the next call's enum; :func:`make_task` takes any id).
@@ -41,6 +42,7 @@ from torchrl.envs import EnvBase
 import octobench
 import octobench.envs
 from octobench.integrations.torchrl import GROUP, NOT_HERE, OctobenchTorchRLEnv, make_torchrl
+from octobench.tasks import REWARDS
 
 
 def enum_name(env_id: str) -> str:
@@ -70,7 +72,8 @@ def _only(spec: Composite, keep: str) -> Composite:
 class OctobenchTaskClass(TaskClass):
     """BenchMARL's ``TaskClass`` of one hierarchical octobench id (module docstring).
 
-    ``config``: ``{"env_id": id, "overrides": {ForagingConfig field or max_cycles: value}}``.
+    ``config``: ``{"env_id": id, "overrides": {ForagingConfig field or max_cycles: value},
+    "reward": "own" or "team"}`` (``reward`` optional, default ``"own"``).
     """
 
     def __init__(self, name: str, config: dict[str, Any] | None) -> None:
@@ -79,6 +82,10 @@ class OctobenchTaskClass(TaskClass):
             raise ValueError(f"OctobenchTaskClass {name!r}: config {config!r} lacks 'env_id'")
         check_hierarchical(config["env_id"])
         config["overrides"] = dict(config.get("overrides") or {})
+        config["reward"] = config.get("reward", "own")
+        if config["reward"] not in REWARDS:
+            raise ValueError(f"OctobenchTaskClass {name!r}: reward = {config['reward']!r} is "
+                             f"invalid: expected one of {list(REWARDS)}")
         named = sorted(k for k in config["overrides"] if k in NOT_HERE)
         if named:
             raise ValueError(f"OctobenchTaskClass {name!r}: overrides {named} belong to "
@@ -104,10 +111,11 @@ class OctobenchTaskClass(TaskClass):
         seeds)."""
         if continuous_actions:
             raise ValueError(f"{self.env_id} has Discrete(2) actions; continuous ones are not offered")
-        env_id, overrides = self.env_id, dict(self.config["overrides"])
+        env_id, overrides, reward = self.env_id, dict(self.config["overrides"]), self.config["reward"]
 
         def make_env() -> OctobenchTorchRLEnv:
-            return make_torchrl(env_id, num_envs, device=device, seed=seed, **overrides)
+            return make_torchrl(env_id, num_envs, device=device, seed=seed, reward=reward,
+                                **overrides)
 
         return make_env
 
@@ -185,10 +193,12 @@ def task_enum() -> type[Enum]:
                               module=__name__)
 
 
-def make_task(env_id: str, **overrides: Any) -> OctobenchTaskClass:
-    """The task of any registered hierarchical id, with ``octobench.make`` overrides."""
+def make_task(env_id: str, reward: str = "own", **overrides: Any) -> OctobenchTaskClass:
+    """The task of any registered hierarchical id, with the arms' ``reward`` (own share or the
+    team's) and ``octobench.make`` overrides."""
     check_hierarchical(env_id)
-    return OctobenchTaskClass(enum_name(env_id), {"env_id": env_id, "overrides": overrides})
+    return OctobenchTaskClass(enum_name(env_id), {"env_id": env_id, "overrides": overrides,
+                                                  "reward": reward})
 
 
 class BudgetReached(BaseException):

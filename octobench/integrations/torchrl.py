@@ -14,7 +14,7 @@ torchrl's ``PettingZooWrapper`` with ``return_state=True`` and VMAS's, one agent
 |---|---|---|
 | ``("arm", "observation")`` | Bounded float32 (B, I, d) | each arm's observation (1-arm ids: Unbounded) |
 | ``("arm", "action")`` | Categorical(2) int64 (B, I) | 0 = reach all, 1 = crawl |
-| ``("arm", "reward")`` | Unbounded float32 (B, I, 1) | each arm's own reward (they sum to the team's) |
+| ``("arm", "reward")`` | Unbounded float32 (B, I, 1) | each arm's own reward (they sum to the team's); ``reward="team"``: the team's on every arm |
 | ``("arm", "done" / "terminated" / "truncated")`` | bool (B, I, 1) | every arm of an episode alike |
 | ``("arm", "info", "episode_<stat>")`` | int64 or float64 (B, I) | the running episode totals |
 | ``"state"`` | Bounded float32 (B, I d) | ``state()``: the arms' observations, arm 0 first |
@@ -24,6 +24,12 @@ torchrl's ``PettingZooWrapper`` with ``return_state=True`` and VMAS's, one agent
 ``PettingZooWrapper`` and of VMAS, what BenchMARL's octobench tasks use); ``False`` gives their
 one-hot alternative, ``OneHot(2)`` int64 (B, I, 2). An action of another shape, dtype or value
 raises ValueError naming the key, what it got and what is allowed; nothing steps then.
+
+**Reward.** ``reward="own"`` (the default) gives each arm its own share, as the PettingZoo env
+does; ``reward="team"`` gives every arm the team's reward (the sum of the shares, paper eq. 7),
+as ``RslRlVecEnv(..., reward="team")`` does for ``ppo-decentral``. An arm trained on its own
+share pays for its crawls while the food they bring is shared, which trains per-arm learners to
+idle (docs/experiments.md, "BenchMARL on octobench: which setting makes the difference").
 
 **Info.** ``("arm", "info")`` holds the ``episode_*`` running totals of the PettingZoo env's
 infos (every declared stat that applies to the id, :data:`octobench.tasks.STATS`;
@@ -61,7 +67,7 @@ from typing import Any
 import numpy as np
 
 from octobench.envs import REGISTRY, make_batch, spec
-from octobench.tasks import conditions, episode_stats
+from octobench.tasks import REWARDS, conditions, episode_stats
 
 EXTRA = "pip install 'octobench[interop]'"
 
@@ -91,11 +97,13 @@ def hierarchical_ids() -> list[str]:
 
 
 def make_torchrl(env_id: str, num_envs: int = 1, *, device: Any = "cpu", seed: int | None = None,
-                 categorical_actions: bool = True, **overrides: Any) -> OctobenchTorchRLEnv:
+                 categorical_actions: bool = True, reward: str = "own",
+                 **overrides: Any) -> OctobenchTorchRLEnv:
     """A torchrl env of ``num_envs`` episodes of the hierarchical id ``env_id`` (module
-    docstring); ``overrides``: ForagingConfig fields and ``max_cycles``, as ``make_batch`` takes."""
+    docstring); ``reward``: ``"own"`` or ``"team"`` (:data:`octobench.tasks.REWARDS`); ``overrides``: ForagingConfig fields and
+    ``max_cycles``, as ``make_batch`` takes."""
     return OctobenchTorchRLEnv(env_id, num_envs, device=device, seed=seed,
-                               categorical_actions=categorical_actions, **overrides)
+                               categorical_actions=categorical_actions, reward=reward, **overrides)
 
 
 class OctobenchTorchRLEnv(EnvBase):
@@ -103,7 +111,7 @@ class OctobenchTorchRLEnv(EnvBase):
     module docstring for the keys, the resets, the seeds and the device)."""
 
     def __init__(self, env_id: str, num_envs: int = 1, *, device: Any = "cpu",
-                 seed: int | None = None, categorical_actions: bool = True,
+                 seed: int | None = None, categorical_actions: bool = True, reward: str = "own",
                  **overrides: Any) -> None:
         env_spec = spec(env_id)  # KeyError naming the registered ids
         if env_spec.control != "hierarchical":
@@ -114,6 +122,8 @@ class OctobenchTorchRLEnv(EnvBase):
             raise ValueError(f"num_envs = {num_envs!r} is invalid: expected an integer >= 1")
         if not isinstance(categorical_actions, (bool, np.bool_)):
             raise TypeError(f"categorical_actions must be a bool, got {categorical_actions!r}")
+        if reward not in REWARDS:
+            raise ValueError(f"reward = {reward!r} is invalid: expected one of {list(REWARDS)}")
         named = sorted(k for k in overrides if k in NOT_HERE)
         if named:
             raise TypeError(f"make_torchrl({env_id!r}) got {named}: those belong to "
@@ -125,6 +135,7 @@ class OctobenchTorchRLEnv(EnvBase):
         self.batch = make_batch(env_id, int(num_envs), **overrides)
         self.num_envs, self.n_arms = int(num_envs), self.batch.n_arms
         self.categorical_actions = bool(categorical_actions)
+        self.reward = reward
         config = self.batch.config
         #: (info key, episode stat, torch dtype) of the running totals, in the PettingZoo infos' order.
         met = conditions(config.n_obstacles, config.physics, self.batch.control)
@@ -227,7 +238,9 @@ class OctobenchTorchRLEnv(EnvBase):
         done = out.terminated | out.truncated
         self._ended = done.copy()
         td = self._observation(out.episode)
-        td[GROUP]["reward"] = torch.tensor(out.rewards, dtype=torch.float32).unsqueeze(-1)
+        rewards = (np.repeat(out.team_reward[:, None], self.n_arms, axis=1)
+                   if self.reward == "team" else out.rewards)
+        td[GROUP]["reward"] = torch.tensor(rewards, dtype=torch.float32).unsqueeze(-1)
         n = self.n_arms
         for key, value in (("done", done), ("terminated", out.terminated),
                            ("truncated", out.truncated)):

@@ -16,6 +16,7 @@ from octobench.tasks.foraging import (
     net_energy,
 )
 from octobench.tasks.observation import ObservationLayout
+from octobench.tasks.records import REWARDS
 from octobench.tasks.obstacles import (
     CIRCLE,
     NO_SECTION,
@@ -41,7 +42,7 @@ from octobench.tasks.stats import STATS, Stat, conditions, episode_stats
 
 __all__ = [
     "CIRCLE", "CRAWL", "EPISODE_STATS", "NO_SECTION", "OBSTACLE_SHAPES", "REACH", "RECTANGLE",
-    "SCENARIOS", "STATS", "ForagingConfig", "ForagingTask", "ObservationLayout", "Obstacles",
+    "REWARDS", "SCENARIOS", "STATS", "ForagingConfig", "ForagingTask", "ObservationLayout", "Obstacles",
     "ReachCandidates", "ReachResult", "Stat", "StepOutput", "conditions", "episode_stats",
     "forage_1arm", "forage_2arm", "forage_2arm_sparse", "forage_4arm", "forage_4arm_obstacles",
     "forage_8arm", "in_footprint", "net_energy", "occluded", "plane_sections", "sample_food",

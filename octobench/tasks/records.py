@@ -46,6 +46,11 @@ class ReachResult(NamedTuple):
     """(A,) bool, optional (dynamic physics): the arm's simulation diverged, ending its reach."""
 
 
+#: What a per-arm learner can train on: each arm's own share of the reward (``StepOutput.rewards``)
+#: or the team's (``StepOutput.team_reward``, on every arm).
+REWARDS = ("own", "team")
+
+
 class StepOutput(NamedTuple):
     rewards: np.ndarray
     """(B, I) per-arm rewards (their sum over arms is the team reward)."""

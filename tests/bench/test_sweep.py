@@ -67,6 +67,20 @@ def test_settings_are_labelled_rows_and_resume_does_not_retrain(tmp_path, capsys
     assert {p: p.stat().st_mtime_ns for p in done} == before and len(done) == 2
 
 
+def test_a_validation_sweep_scores_on_episodes_no_board_reports(tmp_path, capsys):
+    """``--validation`` (tuning): the checkpoints are evaluated on seeds 100000 + k, not on the
+    benchmark's 0..99, and such a sweep cannot be shipped."""
+    args = ["sweep", "--policies", "ppo-central", "--envs", ONE, "--train-seeds", "7",
+            "--iterations", "1", "--episodes", "2", "--validation", "--run-id", "tune",
+            "--results", str(tmp_path)]
+    cli.main(args)
+    frame = EpisodeStore(tmp_path / "tune").frame()
+    assert sorted(set(frame["episode_seed"])) == [100_000, 100_001]
+    assert read_manifest(tmp_path / "tune")["seeds"] == [100_000, 100_001]
+    with pytest.raises(ValueError, match="run a --validation sweep without --ship"):
+        sweep(SweepConfig(policies=("ppo-central",), envs=(ONE,), validation=True), ship=True)
+
+
 def test_a_training_that_fails_is_reported(tmp_path):
     config = SweepConfig(policies=("ppo-central",), envs=(ONE,), seeds=(0,), iterations=1,
                          episodes=2, grid={"no_such_setting": [1]})

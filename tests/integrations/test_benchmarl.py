@@ -170,8 +170,7 @@ def test_octobench_sweep_trains_benchmarl_and_evaluates_what_it_trained(tmp_path
     assert info["command"] == (f"octobench train --policy benchmarl-mappo --env {ENV_ID} "
                                "--train-seed 4 --iterations 1 --ship")
     assert info["benchmarl_command"] == (f"python -m octobench.integrations.benchmarl --algorithm "
-                                         f"mappo --env {ENV_ID} --train-seed 4 --max-env-steps 6000 "
-                                         f"--max-minutes 30")
+                                         f"mappo --env {ENV_ID} --train-seed 4 --max-env-steps 6000")
     assert (info["env_steps"], info["stopped_by"], info["checkpoint"]) == (6000, "max_env_steps",
                                                                            "checkpoint.pt")
     assert (info_path.parent / "curves.csv").is_file()
@@ -205,3 +204,30 @@ def test_algorithm_config_sets_the_algorithms_fields_and_names_unknown_ones(tmp_
     with pytest.raises(ValueError, match=r"unknown MappoConfig fields \['nope'\]"):
         bm._configs(bm.TrainConfig(algorithm="mappo", env_id="octobench/forage-2arm-v1",
                                    algorithm_config={"nope": 1}), tmp_path)
+
+
+def test_the_reward_and_learning_rate_settings_reach_the_task_and_the_optimiser(tmp_path):
+    """``octobench train/sweep --set reward=team --set learning_rate=...``: the task trains on the
+    team reward, ExperimentConfig's lr is set, and the command line says both."""
+    spec = baseline("benchmarl-mappo")
+    result = spec.train(env_id=TRAIN_ID, seed=0, iterations=1, out_dir=tmp_path, progress=False,
+                        overrides={"reward": "team", "learning_rate": 1e-3,
+                                   "env": {"max_cycles": 20}, "experiment": TINY})
+    assert result.stats["reward"] == "team" and result.stats["stopped_by"] == "max_env_steps"
+    assert result.config["experiment"]["lr"] == 1e-3
+    assert "--reward team --learning-rate 0.001" in result.stats["benchmarl_command"]
+    with pytest.raises(ValueError, match=r"TrainConfig.reward = 'all' is invalid"):
+        bm.TrainConfig(algorithm="mappo", env_id=TRAIN_ID, reward="all")
+    with pytest.raises(ValueError, match=r"TrainConfig.learning_rate = -1 is invalid"):
+        bm.TrainConfig(algorithm="mappo", env_id=TRAIN_ID, learning_rate=-1)
+
+
+def test_a_run_the_clock_stopped_is_a_failed_training(tmp_path):
+    """Runs stop by env steps: a clock guard that ends one early makes ``train`` (what
+    ``octobench train`` and each sweep training call) raise, so it is recorded as failed."""
+    spec = baseline("benchmarl-ippo")
+    with pytest.raises(RuntimeError, match=r"stopped by its 1e-06-minute clock at 60 of 120 env "
+                                           r"steps: a failed training"):
+        spec.train(env_id=TRAIN_ID, seed=0, iterations=2, out_dir=tmp_path, progress=False,
+                   overrides={"max_minutes": 1e-6, "env": {"max_cycles": 20}, "experiment": TINY})
+    assert bm.TrainConfig(algorithm="ippo", env_id=TRAIN_ID).max_minutes is None  # no clock

@@ -56,6 +56,24 @@ def test_the_task_env_is_one_vectorised_env_with_the_specs_benchmarl_reads():
         bm.make_task(ENV_ID, episode_dict=True)
 
 
+def test_the_task_trains_on_the_team_reward_when_asked():
+    """``make_task(id, reward="team")``: every arm's reward in the task env is the team's (the
+    sum of the shares the default task gives) for the same seeds and actions."""
+    (_, own), (_, team) = task_env(2, seed=1), task_env(2, seed=1, reward="team")
+    assert team.reward == "team" and own.reward == "own"
+    a, b = own.reset(), team.reset()
+    for step in range(6):
+        action = torch.tensor([[step % 2, 1], [1, 0]])
+        a["arm", "action"], b["arm", "action"] = action, action.clone()
+        a, b = own.step(a)["next"], team.step(b)["next"]
+        shares = a["arm", "reward"][..., 0]
+        assert torch.allclose(b["arm", "reward"][..., 0], shares.sum(-1, keepdim=True).expand(2, 2),
+                              rtol=0, atol=1e-5)
+        assert torch.equal(a["arm", "observation"], b["arm", "observation"])
+    with pytest.raises(ValueError, match=r"reward = 'mean' is invalid: expected one of"):
+        bm.make_task(ENV_ID, reward="mean")
+
+
 def test_benchmarls_experiment_steps_the_env_itself_not_a_serial_env_of_copies(tmp_path):
     from benchmarl.algorithms import MappoConfig
     from benchmarl.experiment import Experiment, ExperimentConfig

@@ -154,6 +154,28 @@ def test_rollouts_reset_finished_rows_and_log_their_episodes():
     torch.testing.assert_close(returns[:, 2], rewards[:, :3].sum(1), rtol=0, atol=1e-4)
 
 
+def test_the_team_reward_puts_the_sum_of_the_shares_on_every_arm():
+    """reward="team": each arm's reward is the team's, the sum of the shares the default gives;
+    everything else in the rollout is the same."""
+    actions = torch.tensor([[0, 1, 1, 0], [1, 1, 0, 0]] * 5).reshape(5, 2, 4)
+    rollouts = {}
+    for reward in otr.REWARDS:
+        env = octobench.make_torchrl("octobench/forage-4arm-v1", num_envs=2, seed=3, reward=reward)
+        td, steps = env.reset(), []
+        for a in actions:
+            td["arm", "action"] = a
+            out, td = env.step_and_maybe_reset(td)
+            steps.append(out["next"].clone())
+        rollouts[reward] = torch.stack(steps)
+    own, team = (rollouts[r]["arm", "reward"][..., 0] for r in ("own", "team"))
+    assert (own != own[..., :1]).any()  # the shares differ between arms
+    torch.testing.assert_close(team, own.sum(-1, keepdim=True).expand_as(own), rtol=0, atol=1e-5)
+    for key in (("arm", "observation"), "state", "done", ("arm", "info", "episode_return")):
+        assert torch.equal(rollouts["own"][key], rollouts["team"][key])
+    with pytest.raises(ValueError, match=r"reward = 'shared' is invalid: expected one of"):
+        octobench.make_torchrl(STATIC_ID, reward="shared")
+
+
 def test_seeds_follow_the_training_convention():
     assert otr.TRAIN_SEED_BASE == 1_000_003
     ppo = pytest.importorskip("baselines.ppo")

@@ -42,7 +42,14 @@ from octobench.bench.commands import run, summary, train
 from octobench.bench.core.baselines import baseline, env_name
 from octobench.bench.core.executors import Executor, LocalExecutor
 from octobench.bench.core.results import RESULTS, EpisodeStore
-from octobench.bench.core.runner import EPISODE_SEED_BASE, Unit, as_json, check_resumable, run_units
+from octobench.bench.core.runner import (
+    EPISODE_SEED_BASE,
+    VALIDATION_SEED_BASE,
+    Unit,
+    as_json,
+    check_resumable,
+    run_units,
+)
 from octobench.envs import EnvInfo
 from octobench.provenance import write_manifest
 
@@ -135,6 +142,9 @@ class SweepConfig:
     """The training budget (None: each baseline's default)."""
     episodes: int = 100
     batch_size: int = 100
+    validation: bool = False
+    """Evaluate on the validation episodes (``VALIDATION_SEED_BASE + k``), not the benchmark's:
+    a tuning sweep (docs/protocol.md, "Tuning")."""
 
     def __post_init__(self) -> None:
         for name in ("policies", "envs", "seeds"):
@@ -164,7 +174,8 @@ class SweepConfig:
 
     @property
     def episode_seeds(self) -> list[int]:
-        return [EPISODE_SEED_BASE + k for k in range(self.episodes)]
+        base = VALIDATION_SEED_BASE if self.validation else EPISODE_SEED_BASE
+        return [base + k for k in range(self.episodes)]
 
 
 def train_one(training: Training, iterations: int | None, out: Path) -> dict:
@@ -178,6 +189,9 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
           executor: Executor | None = None) -> str:
     """Train and evaluate the grid into ``root/run_id``; returns the report (tables, trainings,
     failures). Raises :class:`.run.RunFailedError` when a training or unit failed."""
+    if ship and config.validation:
+        raise ValueError("--ship copies checkpoints evaluated on the benchmark's episodes: run a "
+                         "--validation sweep without --ship")
     if ship and config.grid:
         raise ValueError("--ship copies a sweep's checkpoints into the shipped ones, which hold the "
                          "baselines' default settings: run it without --set")

@@ -39,6 +39,10 @@ from octobench.provenance import write_manifest
 from octobench.tasks import conditions
 
 EPISODE_SEED_BASE = 0
+#: Tuning sweeps (``octobench sweep --validation``) evaluate on episode seeds
+#: ``VALIDATION_SEED_BASE + k``: disjoint from the benchmark's (0, 1, ...) and below every training
+#: episode's seed (1,000,003 and up), so that settings are chosen on episodes no board reports.
+VALIDATION_SEED_BASE = 100_000
 
 
 def default_envs() -> tuple[str, ...]:
