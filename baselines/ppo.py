@@ -33,7 +33,7 @@ import io
 import json
 import shutil
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from itertools import chain
 from pathlib import Path
@@ -56,6 +56,7 @@ from baselines.ppo_settings import (  # noqa: F401  (baselines.ppo's names, as b
 )
 from octobench import numeric_mode
 from octobench.bench.baselines import TrainResult as BaselineTrainResult
+from octobench.bench.baselines import snapshot_iterations
 from octobench.envs import RslRlVecEnv
 from octobench.files import atomic_write_bytes, load_versioned
 from octobench.fixed_order import FixedOrderMLP, sample_categorical, standard_normal
@@ -116,11 +117,16 @@ class TrainResult:
     env_steps: int
     """Episode steps simulated (rows x steps; per-arm rows count once per episode)."""
     stats: dict = field(default_factory=dict)
+    snapshots: tuple[tuple[int, int, Path], ...] = ()
+    """(asked env steps, env steps trained, file) of the policies saved on the way."""
 
 
-def train(config: PPOConfig, out_dir: Path, progress: bool = True) -> TrainResult:
+def train(config: PPOConfig, out_dir: Path, progress: bool = True,
+          snapshot_at: Sequence[int] = ()) -> TrainResult:
     """Train, write ``out_dir/checkpoint.pt`` (atomically) and TensorBoard logs under
-    ``out_dir/tensorboard``. Runs on one torch thread, so it is deterministic from
+    ``out_dir/tensorboard``; with ``snapshot_at`` (env steps) also ``snapshot_<steps>.pt``, the
+    policy after the first iteration that reaches each (:func:`octobench.bench.baselines.
+    snapshot_iterations`; the same weights a training of that many iterations ends with). Runs on one torch thread, so it is deterministic from
     ``config.seed`` on this machine; in a process started in the pinned numeric mode
     (``octobench train``; docs/protocol.md, "What rebuilds bit for bit") on any x86-64 CPU. The
     stats record the mode and the CPU. A policy that cannot act in ``config.env_id`` raises
@@ -129,12 +135,13 @@ def train(config: PPOConfig, out_dir: Path, progress: bool = True) -> TrainResul
     threads = torch.get_num_threads()
     torch.set_num_threads(numeric_mode.TORCH_THREADS)
     try:
-        return _train(config, Path(out_dir), progress)
+        return _train(config, Path(out_dir), progress, tuple(snapshot_at))
     finally:
         torch.set_num_threads(threads)
 
 
-def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
+def _train(config: PPOConfig, out_dir: Path, progress: bool, snapshot_at: tuple[int, ...]
+           ) -> TrainResult:
     from rsl_rl.runners import OnPolicyRunner
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -144,6 +151,9 @@ def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
                           seed=TRAIN_SEED_BASE * (config.seed + 1),
                           reward="team" if config.team_reward else "own")
     shared = config.shared_trunk and config.policy == "ppo-central"
+    per_iteration = config.num_steps_per_env * config.num_envs
+    wanted = snapshot_iterations(snapshot_at, per_iteration, config.iterations)
+    snapshots: list[tuple[int, int, Path]] = []
     start = time.perf_counter()
     total = config.iterations * config.num_steps_per_env
     with (tqdm(total=total, desc=f"{config.policy} {config.env_id} seed {config.seed}",
@@ -155,6 +165,17 @@ def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
             _share_trunk(runner.alg)
         runner.logger.git_status_repos = []  # rsl-rl would run git diff on our checkout
         env.bar = bar
+
+        def save_snapshot(runner, it: int, *_) -> None:  # rsl-rl's iteration callback
+            done = it + 1
+            if done in wanted:
+                path = out_dir / f"snapshot_{wanted[done]}.pt"
+                save_checkpoint(path, config, runner.alg.actor, env,
+                                {"env_steps": done * per_iteration, "iterations": done,
+                                 "numeric_mode": numeric_mode.describe()})
+                snapshots.append((wanted[done], done * per_iteration, path))
+
+        runner.iteration_callbacks.append(save_snapshot)
         runner.learn(config.iterations)
     for extra in (out_dir / "tensorboard").glob("model_*.pt"):  # rsl-rl's own, with optimizer
         extra.unlink()
@@ -164,12 +185,12 @@ def _train(config: PPOConfig, out_dir: Path, progress: bool) -> TrainResult:
              "numeric_mode": numeric_mode.describe()}
     path = out_dir / "checkpoint.pt"
     save_checkpoint(path, config, runner.alg.actor, env, stats)
-    return TrainResult(path, wall, env_steps, stats)
+    return TrainResult(path, wall, env_steps, stats, tuple(snapshots))
 
 
 def train_baseline(policy: str, *, env_id: str, seed: int, iterations: int | None, out_dir: Path,
-                   progress: bool = True, overrides: Mapping[str, object] | None = None
-                   ) -> BaselineTrainResult:
+                   progress: bool = True, overrides: Mapping[str, object] | None = None,
+                   snapshot_at: Sequence[int] = ()) -> BaselineTrainResult:
     """``octobench train --policy NAME --env ID`` (the registry's ``train``): :meth:`PPOConfig.for_env` with
     ``iterations`` (None: :attr:`PPOConfig.iterations`) and ``overrides`` (PPOConfig fields,
     ``--set``; lists become tuples), trained into ``out_dir``."""
@@ -182,8 +203,9 @@ def train_baseline(policy: str, *, env_id: str, seed: int, iterations: int | Non
         raise ValueError(f"training settings {unknown} are invalid for {policy}: expected PPOConfig "
                          f"fields {allowed}")
     config = PPOConfig.for_env(policy, env_id, seed=seed, iterations=iterations, **settings)
-    result = train(config, out_dir, progress=progress)
+    result = train(config, out_dir, progress=progress, snapshot_at=snapshot_at)
     return BaselineTrainResult(checkpoint=result.checkpoint, iterations=iterations,
+                               snapshots=result.snapshots,
                                env_steps=result.env_steps, wall_s=result.wall_s, stats=result.stats,
                                config=json.loads(json.dumps(config.__dict__, default=list)),
                                curves=read_curves(Path(out_dir) / "tensorboard"))

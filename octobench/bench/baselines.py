@@ -21,9 +21,11 @@ from octobench.bench.core.baselines import (
     installed_entry_points,
     register,
     registered,
+    snapshot_iterations,
     train_command,
 )
 
 __all__ = ["ENTRY_POINT_GROUP", "NAME", "REGISTRY", "BaselineRegistry", "BaselineSpec", "PluginError",
            "Policy", "TrainResult", "Trainer", "act_on_dict", "baseline", "compatible", "env_name",
-           "installed_entry_points", "register", "registered", "train_command"]
+           "installed_entry_points", "register", "registered", "snapshot_iterations",
+           "train_command"]

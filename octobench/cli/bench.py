@@ -76,7 +76,7 @@ def _sweep(args: argparse.Namespace) -> None:
                              seeds=parse_seeds(args.train_seeds or ["0-2"]),
                              grid=parse_grid(args.set),
                              iterations=args.iterations, episodes=args.episodes,
-                             validation=args.validation)
+                             validation=args.validation, snapshots=tuple(args.snapshots))
         with _executor(args) as executor:
             print(sweep(config, run_id=args.run_id, resume=args.resume, ship=args.ship,
                         root=Path(args.results), executor=executor))
@@ -215,6 +215,9 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--iterations", type=int, default=None,
                      help="training budget (default: the baseline's)")
     sub.add_argument("--episodes", type=int, default=100, help="evaluation episodes per checkpoint")
+    sub.add_argument("--snapshots", type=int, nargs="+", default=[], metavar="ENV_STEPS",
+                     help="also save and evaluate each training's policy after the first "
+                     "iteration reaching these env steps (e.g. 250000 500000)")
     sub.add_argument("--validation", action="store_true", help="evaluate on the validation "
                      "episodes (seeds 100000 + k), not the benchmark's: a tuning sweep")
     _add_run_arguments(sub, "sweep-<timestamp>")

@@ -180,7 +180,11 @@ class NNESController:
                              f"{payload['config_hash'][:12]}, not {config_hash(arm)[:12]} (the "
                              f"ArmConfig given); retrain with `octobench control train-nnes`")
         basis = ActivationBasis(**{k: v.numpy() for k, v in payload["basis"].items()})
-        network = NNESNetwork(3 * basis.n_components, **payload["network_shape"])
+        # the layers' random initialisation, overwritten at once, must not draw from torch's
+        # global generator: loading the env's controller (once per process) would shift the
+        # random numbers of whatever a caller seeded before building an env
+        with torch.random.fork_rng(devices=[]):
+            network = NNESNetwork(3 * basis.n_components, **payload["network_shape"])
         network.load_state_dict(payload["network"])
         return cls(network, basis, arm, mirrored=bool(payload.get("mirrored", False)))
 

@@ -221,16 +221,22 @@ class Trained:
     """``train.json``'s content."""
     experiment: Any
     """BenchMARL's (closed) Experiment; ``experiment.policy`` is the trained policy."""
+    snapshots: tuple[tuple[int, int, Path], ...] = ()
+    """(asked env steps, env steps trained, file) of the actors exported on the way."""
 
 
-def train(config: TrainConfig, out_dir: Path, write_stats: bool = True) -> Trained:
+def train(config: TrainConfig, out_dir: Path, write_stats: bool = True,
+          snapshot_at: Sequence[int] = ()) -> Trained:
     """Train into ``out_dir`` (module docstring); ``write_stats`` False: no ``train.json`` (the
-    caller writes its own, as ``octobench train`` does)."""
+    caller writes its own, as ``octobench train`` does); ``snapshot_at``: env steps after which
+    the actor is also exported, to ``snapshot_<steps>.pt`` (``Trained.snapshots``), after the
+    first iteration that reaches each (:func:`octobench.bench.baselines.snapshot_iterations`)."""
     require()
     import torch
     from benchmarl.experiment import Experiment
 
-    from octobench.integrations.benchmarl_task import BudgetCallback, BudgetReached
+    from octobench.bench.core.baselines import snapshot_iterations
+    from octobench.integrations.benchmarl_task import BudgetCallback, BudgetReached, SnapshotCallback
 
     git = git_info()  # the commit the run trains at, and whether the tree is dirty, before it writes
     out_dir = Path(out_dir)
@@ -243,10 +249,24 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True) -> Train
     try:
         algorithm, experiment_config, model, critic = _configs(config, folder)
         budget = BudgetCallback(start, config.max_minutes)
+        per_iteration = experiment_config.collected_frames_per_batch(algorithm.on_policy())
+        snapshots: list[tuple[int, int, Path]] = []
+
+        def save_snapshot(experiment: Any, at: int) -> None:
+            path = out_dir / f"snapshot_{at}.pt"
+            steps = int(experiment.total_frames)
+            export_policy(experiment, path, algorithm=config.algorithm, env_id=config.env_id,
+                          seed=config.seed, stats={"env_steps": steps,
+                                                   "wall_s": time.perf_counter() - start})
+            snapshots.append((at, steps, path))
+
+        snapshot = SnapshotCallback(snapshot_iterations(snapshot_at, per_iteration,
+                                                        experiment_config.max_n_iters),
+                                    per_iteration, save_snapshot)
         experiment = Experiment(task=make_task(config.env_id, reward=config.reward, **config.env),
                                 algorithm_config=algorithm,
                                 model_config=model, critic_model_config=critic, seed=config.seed,
-                                config=experiment_config, callbacks=[budget])
+                                config=experiment_config, callbacks=[budget, snapshot])
         setup_s = time.perf_counter() - start
         stopped_by = "max_env_steps"
         try:
@@ -274,7 +294,7 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True) -> Train
     stats["git"] = git
     if write_stats:
         atomic_write_text(out_dir / "train.json", json.dumps(stats, indent=2) + "\n")
-    return Trained(stats, experiment)
+    return Trained(stats, experiment, tuple(snapshots))
 
 
 #: The ``overrides`` (``octobench train/sweep --set``) :func:`train_baseline` takes: TrainConfig's.
@@ -283,7 +303,7 @@ SETTINGS = ("reward", "learning_rate", "algorithm_config", "experiment", "env", 
 
 def train_baseline(algorithm: str, *, env_id: str, seed: int, iterations: int | None,
                    out_dir: Path, progress: bool = False,
-                   overrides: Mapping[str, Any] | None = None):
+                   overrides: Mapping[str, Any] | None = None, snapshot_at: Sequence[int] = ()):
     """The registry's ``train`` of ``benchmarl-<algorithm>`` (``octobench train``, and each
     training of ``octobench sweep``, on any executor): :func:`train` with ``iterations``
     iterations as the env-step budget (None: :data:`MAX_ENV_STEPS`) and ``overrides`` among
@@ -303,7 +323,8 @@ def train_baseline(algorithm: str, *, env_id: str, seed: int, iterations: int | 
     config = TrainConfig(algorithm=algorithm, env_id=env_id, seed=seed,
                          max_env_steps=max_env_steps, **settings)
     # train.json is train_run's, written once training is done (a sweep's mark of a finished run)
-    stats = dict(train(config, Path(out_dir), write_stats=False).stats)
+    trained = train(config, Path(out_dir), write_stats=False, snapshot_at=snapshot_at)
+    stats = dict(trained.stats)
     if stats["stopped_by"] != "max_env_steps":
         raise RuntimeError(f"benchmarl-{algorithm} on {env_id} seed {seed} was stopped by its "
                            f"{stats['max_minutes']}-minute clock at {stats['env_steps']} of "
@@ -313,7 +334,7 @@ def train_baseline(algorithm: str, *, env_id: str, seed: int, iterations: int | 
     return TrainResult(checkpoint=Path(out_dir) / "checkpoint.pt",
                        iterations=max(1, max_env_steps // per_iteration),
                        env_steps=stats["env_steps"], wall_s=stats["wall_s"], stats=stats,
-                       config=full_config)
+                       config=full_config, snapshots=trained.snapshots)
 
 
 def command(config: TrainConfig) -> str:

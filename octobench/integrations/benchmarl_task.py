@@ -232,3 +232,24 @@ class BudgetCallback(Callback):
         budget_left = experiment.total_frames < experiment.config.get_max_n_frames(experiment.on_policy)
         if self.max_minutes is not None and budget_left and now - self.start + pace > 60 * self.max_minutes:
             raise BudgetReached
+
+
+class SnapshotCallback(Callback):
+    """Calls ``save(experiment, asked env steps)`` after the training of each iteration that
+    :func:`octobench.bench.baselines.snapshot_iterations` names (``wanted``: {iterations done:
+    asked env steps}; ``per_iteration`` env steps each): the policy the next collection acts
+    with."""
+
+    def __init__(self, wanted: dict[int, int], per_iteration: int,
+                 save: Callable[[Any, int], None]) -> None:
+        super().__init__()
+        self.wanted, self.per_iteration, self.save = dict(wanted), per_iteration, save
+
+    def __getstate__(self) -> dict:
+        """BenchMARL pickles its callbacks with the config: what is asked, not the saver."""
+        return {"wanted": self.wanted, "per_iteration": self.per_iteration, "experiment": None}
+
+    def on_train_end(self, training_td: TensorDictBase, group: str) -> None:
+        done = self.experiment.total_frames // self.per_iteration
+        if done in self.wanted:
+            self.save(self.experiment, self.wanted.pop(done))

@@ -4,6 +4,8 @@ trained policy's sampling and the learning curves."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -220,6 +222,47 @@ def test_decentral_training_is_deterministic(tmp_path):
     a = load_checkpoint(train(config, tmp_path / "a", progress=False).checkpoint)["actor_state_dict"]
     b = load_checkpoint(train(config, tmp_path / "b", progress=False).checkpoint)["actor_state_dict"]
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_a_snapshot_is_the_policy_a_shorter_training_ends_with(tmp_path):
+    """``snapshot_at``: the policy after the first iteration reaching the asked env steps (32
+    per iteration here: 33 -> after 2 of 3 iterations), the weights a 2-iteration run ends with;
+    the final checkpoint is the 3-iteration run's, unchanged by taking snapshots."""
+    config = PPOConfig(policy="ppo-decentral", env_id=TWO, seed=2, **{**TINY, "iterations": 3})
+    result = train(config, tmp_path / "snap", progress=False, snapshot_at=(33,))
+    [(at, steps, path)] = result.snapshots
+    assert (at, steps, path.name) == (33, 64, "snapshot_33.pt")
+    shorter = train(PPOConfig(policy="ppo-decentral", env_id=TWO, seed=2, **TINY),
+                    tmp_path / "short", progress=False)
+    snap, two = (load_checkpoint(p) for p in (path, shorter.checkpoint))
+    assert snap["stats"]["env_steps"] == 64 and snap["stats"]["iterations"] == 2
+    assert all(torch.equal(v, two["actor_state_dict"][k]) for k, v in snap["actor_state_dict"].items())
+    plain = train(config, tmp_path / "plain", progress=False)
+    final, again = (load_checkpoint(p)["actor_state_dict"] for p in (result.checkpoint, plain.checkpoint))
+    assert all(torch.equal(v, again[k]) for k, v in final.items())
+    with pytest.raises(ValueError, match=r"snapshot_at = 96 is invalid: the training's 3 iterations "
+                                         r"of 32 env steps end at 96"):
+        train(config, tmp_path / "late", progress=False, snapshot_at=(96,))
+
+
+def test_the_first_training_in_a_process_trains_what_a_later_one_does(tmp_path):
+    """In a fresh process (where the env's NN-ES is loaded for the first time, after the seed),
+    two trainings of one config give the same weights: a run does not depend on what the
+    process did before (a sweep's Ray worker trains several)."""
+    script = f"""
+import torch
+from rsl_rl.utils.logger import Logger
+Logger._store_code_state = lambda self: []
+torch.set_num_threads(1)
+from baselines.ppo import PPOConfig, train, load_checkpoint
+config = PPOConfig(policy="ppo-decentral", env_id="octobench/forage-2arm-v1", seed=2, **{TINY!r})
+a, b = (load_checkpoint(train(config, r"{tmp_path}" + f"/{{i}}", progress=False).checkpoint)
+        ["actor_state_dict"] for i in range(2))
+print(all(torch.equal(a[k], b[k]) for k in a))
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=300, check=True)
+    assert done.stdout.strip().splitlines()[-1] == "True"
 
 
 def _spy_share_trunk(monkeypatch) -> list:

@@ -81,6 +81,21 @@ def test_a_validation_sweep_scores_on_episodes_no_board_reports(tmp_path, capsys
         sweep(SweepConfig(policies=("ppo-central",), envs=(ONE,), validation=True), ship=True)
 
 
+def test_snapshots_are_evaluated_as_units_of_their_own(tmp_path):
+    """``--snapshots``: each training also saves its policy on the way; the records name it
+    ``<policy>@<env steps asked>``, and train.json and the manifest say how many it trained."""
+    args = ["sweep", "--policies", "ppo-central", "--envs", ONE, "--train-seeds", "0",
+            "--iterations", "3", "--episodes", "2", "--snapshots", "2049", "--run-id", "snap",
+            "--results", str(tmp_path)]
+    cli.main(args)
+    run = tmp_path / "snap"
+    assert set(EpisodeStore(run).frame()["policy"]) == {"ppo-central", "ppo-central@2049"}
+    [training] = read_manifest(run)["trainings"]
+    assert training["snapshots"] == [{"at": 2049, "env_steps": 4096,
+                                      "checkpoint": "snapshot_2049.pt"}]
+    assert (Training("ppo-central", ONE, 0).directory(run) / "snapshot_2049.pt").is_file()
+
+
 def test_a_training_that_fails_is_reported(tmp_path):
     config = SweepConfig(policies=("ppo-central",), envs=(ONE,), seeds=(0,), iterations=1,
                          episodes=2, grid={"no_such_setting": [1]})

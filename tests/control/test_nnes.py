@@ -79,6 +79,17 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path, basis):
         NNESController.load(tmp_path / "future.pt", ARM)
 
 
+def test_loading_leaves_torchs_global_generator_alone(tmp_path, basis):
+    """An env loads its controller once per process: if that drew from torch's generator, the
+    first training seeded before building its env would differ from every later one."""
+    path = tmp_path / "nnes.pt"
+    NNESController(NNESNetwork(), basis, ARM).save(path, NNESTrainConfig(), {})
+    torch.manual_seed(0)
+    before = torch.random.get_rng_state()
+    NNESController.load(path, ARM)
+    assert torch.equal(torch.random.get_rng_state(), before)
+
+
 def test_a_mirrored_network_sees_only_targets_above_the_arm(basis):
     torch.manual_seed(0)
     controller = NNESController(NNESNetwork(), basis, ARM, mirrored=True)

@@ -231,3 +231,21 @@ def test_a_run_the_clock_stopped_is_a_failed_training(tmp_path):
         spec.train(env_id=TRAIN_ID, seed=0, iterations=2, out_dir=tmp_path, progress=False,
                    overrides={"max_minutes": 1e-6, "env": {"max_cycles": 20}, "experiment": TINY})
     assert bm.TrainConfig(algorithm="ippo", env_id=TRAIN_ID).max_minutes is None  # no clock
+
+
+def test_a_snapshot_is_the_actor_a_shorter_run_ends_with(tmp_path):
+    """``snapshot_at``: the actor exported after the first iteration reaching the asked env steps
+    (60 per iteration: 61 -> after 2 of 3), as a 2-iteration run of the same seed exports it."""
+    spec = baseline("benchmarl-mappo")
+    settings = {"env": {"max_cycles": 20}, "experiment": TINY}
+    result = spec.train(env_id=TRAIN_ID, seed=3, iterations=3, out_dir=tmp_path / "a",
+                        progress=False, overrides=settings, snapshot_at=(61,))
+    [(at, steps, path)] = result.snapshots
+    assert (at, steps, path.name) == (61, 120, "snapshot_61.pt")
+    shorter = spec.train(env_id=TRAIN_ID, seed=3, iterations=2, out_dir=tmp_path / "b",
+                         progress=False, overrides=settings)
+    snap, two = (torch.load(p, weights_only=False) for p in (path, shorter.checkpoint))
+    assert snap["env_steps"] == 120 == two["env_steps"]
+    for mine, theirs in zip(snap["actor_state_dicts"], two["actor_state_dicts"], strict=True):
+        assert all(torch.equal(v, theirs[k]) for k, v in mine.items())
+    assert BenchmarlPolicy(path, TRAIN_ID).algorithm == "mappo"

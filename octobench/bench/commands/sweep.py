@@ -113,8 +113,8 @@ class Training:
         """The records' ``policy`` of its checkpoint (:attr:`Unit.name`)."""
         return self.unit(Path()).name
 
-    def unit(self, checkpoint: Path) -> Unit:
-        return Unit(self.env_id, self.policy, self.seed, checkpoint, self.label)
+    def unit(self, checkpoint: Path, snapshot: int | None = None) -> Unit:
+        return Unit(self.env_id, self.policy, self.seed, checkpoint, self.label, snapshot)
 
     @property
     def folder(self) -> Path:
@@ -145,6 +145,9 @@ class SweepConfig:
     validation: bool = False
     """Evaluate on the validation episodes (``VALIDATION_SEED_BASE + k``), not the benchmark's:
     a tuning sweep (docs/protocol.md, "Tuning")."""
+    snapshots: tuple[int, ...] = ()
+    """Env steps at which each training also saves its policy; each snapshot is evaluated as
+    a unit of its own, ``<policy>@<env steps>`` (docs/protocol.md, "Budgets")."""
 
     def __post_init__(self) -> None:
         for name in ("policies", "envs", "seeds"):
@@ -178,10 +181,11 @@ class SweepConfig:
         return [base + k for k in range(self.episodes)]
 
 
-def train_one(training: Training, iterations: int | None, out: Path) -> dict:
+def train_one(training: Training, iterations: int | None, out: Path,
+              snapshots: tuple[int, ...] = ()) -> dict:
     """One training of a sweep (an executor task): :func:`.train.train_run`."""
     return train.train_run(training.policy, training.env_id, training.seed, iterations,
-                                    out, dict(training.settings))
+                           out, dict(training.settings), snapshot_at=snapshots)
 
 
 def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
@@ -212,7 +216,8 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
                unit="run", disable=None if progress else True)
     with bar:
         for training, outcome in executor.map(
-                train_one, todo, lambda t: (t, config.iterations, t.directory(run_dir))):
+                train_one, todo,
+                lambda t: (t, config.iterations, t.directory(run_dir), config.snapshots)):
             if not outcome.ok:
                 failed.append({"unit": f"train {training.name} on {training.env_id} seed "
                                        f"{training.seed}",
@@ -221,6 +226,8 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
     trained = {t: json.loads((t.directory(run_dir) / "train.json").read_text())
                for t in trainings if (t.directory(run_dir) / "train.json").is_file()}
     units = [t.unit(t.directory(run_dir) / info["checkpoint"]) for t, info in trained.items()]
+    units += [t.unit(t.directory(run_dir) / snap["checkpoint"], snap["at"])
+              for t, info in trained.items() for snap in info.get("snapshots", [])]
     store = EpisodeStore(run_dir)
     failed += run_units(store, units, config.episode_seeds, config.batch_size, executor, progress)
     shipped = [str(train.ship(t.policy, t.env_id, t.seed, t.directory(run_dir)))
@@ -232,7 +239,8 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
         **executor.describe(), "failed": failed, "shipped": shipped,
         "trainings": [{"policy": t.policy, "name": t.name, "env_id": t.env_id, "seed": t.seed,
                        "settings": dict(t.settings), "directory": str(t.folder),
-                       **{k: info[k] for k in ("command", "wall_s", "env_steps", "iterations")
+                       **{k: info[k] for k in ("command", "wall_s", "env_steps", "iterations",
+                                               "snapshots")
                           if k in info}}
                       for t, info in trained.items()]})
     text = run.report(run_id, run_dir, store.frame(), manifest, [],

@@ -15,11 +15,13 @@ from octobench.files import atomic_write_bytes, atomic_write_text
 
 
 def train_run(policy: str, env_id: str, seed: int, iterations: int | None, out: Path,
-              overrides: dict | None = None, progress: bool = False) -> dict:
+              overrides: dict | None = None, progress: bool = False,
+              snapshot_at: tuple[int, ...] = ()) -> dict:
     """Train one trainable baseline (its spec's ``train``) into ``out``: the checkpoint, its
     ``curves.csv`` and, written last, ``train.json`` (statistics, the command that rebuilds it,
-    the config, ``checkpoint``: the file's path inside ``out``). Returns what ``train.json``
-    holds. ``octobench train`` and each training of ``octobench sweep`` run this same call, so
+    the config, ``checkpoint``: the file's path inside ``out``; with ``snapshot_at``,
+    ``snapshots``: the policies saved on the way, ``{"at", "env_steps", "checkpoint"}`` each).
+    Returns what ``train.json`` holds. ``octobench train`` and each training of ``octobench sweep`` run this same call, so
     they give the same weights."""
     spec = baseline(policy)
     if spec.train is None:
@@ -28,7 +30,8 @@ def train_run(policy: str, env_id: str, seed: int, iterations: int | None, out: 
     if not spec.can_train_on(EnvInfo.of(env_id)):
         raise ValueError(f"{policy} does not train on {env_id}; see `octobench envs` and the "
                          f"baselines registry")
-    extra = {"overrides": dict(overrides)} if overrides else {}
+    extra = {**({"overrides": dict(overrides)} if overrides else {}),
+             **({"snapshot_at": tuple(snapshot_at)} if snapshot_at else {})}
     result = spec.train(env_id=env_id, seed=seed, iterations=iterations, out_dir=out,
                         progress=progress, **extra)
     if result.curves is not None:
@@ -37,6 +40,9 @@ def train_run(policy: str, env_id: str, seed: int, iterations: int | None, out: 
                                                      overrides),
             "config": result.config, "env_steps": result.env_steps, "wall_s": result.wall_s,
             "checkpoint": str(Path(result.checkpoint).relative_to(out))}
+    if snapshot_at:
+        info["snapshots"] = [{"at": at, "env_steps": steps, "checkpoint": str(Path(path).relative_to(out))}
+                             for at, steps, path in result.snapshots]
     atomic_write_text(out / "train.json", json.dumps(info, indent=2) + "\n")
     return info
 

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import re
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
@@ -71,16 +71,41 @@ class TrainResult:
     """The full training config, JSON-able."""
     curves: pd.DataFrame | None = None
     """Learning curves (columns step, metric, value), or None."""
+    snapshots: tuple[tuple[int, int, Path], ...] = ()
+    """The policies saved on the way (``snapshot_at``): (asked env steps, the env steps trained
+    when saved, the file inside ``out_dir``)."""
+
+
+def snapshot_iterations(snapshot_at: Sequence[int], per_iteration: int,
+                        iterations: int) -> dict[int, int]:
+    """{iterations done: asked env steps}: a policy is saved after the first iteration that
+    reaches each asked number of env steps (``per_iteration`` a training iteration's env steps),
+    so budgets compare at equal or slightly more samples (docs/protocol.md, "Budgets").
+    ValueError for a number that is not an integer >= 1 or that the ``iterations`` would not
+    reach before their end (the final checkpoint is the policy at the whole budget)."""
+    out = {}
+    for steps in snapshot_at:
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+            raise ValueError(f"snapshot_at = {steps!r} is invalid: expected env steps >= 1")
+        done = -(-steps // per_iteration)
+        if done >= iterations:
+            raise ValueError(f"snapshot_at = {steps} is invalid: the training's {iterations} "
+                             f"iterations of {per_iteration} env steps end at "
+                             f"{iterations * per_iteration}; snapshots come before the end")
+        out[done] = steps
+    return out
 
 
 class Trainer(Protocol):
     def __call__(self, *, env_id: str, seed: int, iterations: int | None, out_dir: Path,
-                 progress: bool, overrides: Mapping[str, Any] | None = None) -> TrainResult:
+                 progress: bool, overrides: Mapping[str, Any] | None = None,
+                 snapshot_at: Sequence[int] = ()) -> TrainResult:
         """Train on ``env_id`` from ``seed`` for ``iterations`` (None: the baseline's default
         budget) into ``out_dir``. ``overrides``: training settings by name (``octobench train
-        --set``, ``octobench sweep --set``); it is passed only when not empty, so a trainer
-        without settings may omit the argument, and one with settings raises ValueError naming
-        an unknown one."""
+        --set``, ``octobench sweep --set``); ``snapshot_at``: env steps after which the policy is
+        also saved (:func:`snapshot_iterations`; ``octobench sweep --snapshots``). Each is passed
+        only when not empty, so a trainer without settings or snapshots may omit the argument,
+        and one with settings raises ValueError naming an unknown one."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

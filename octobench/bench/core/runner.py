@@ -93,11 +93,16 @@ class Unit:
     variant: str = ""
     """A sweep's training settings (``octobench sweep --set``), e.g. ``learning_rate=0.001``;
     empty for the benchmark's own units."""
+    snapshot: int | None = None
+    """A sweep's snapshot (``octobench sweep --snapshots``): the env steps asked of it; None: the
+    training's final checkpoint."""
 
     @property
     def name(self) -> str:
-        """The records' ``policy``: the policy, with its variant in brackets if it has one."""
-        return f"{self.policy}[{self.variant}]" if self.variant else self.policy
+        """The records' ``policy``: the policy, with its variant in brackets if it has one and
+        ``@<env steps>`` for a snapshot (``ppo-central@250000``)."""
+        name = f"{self.policy}[{self.variant}]" if self.variant else self.policy
+        return name if self.snapshot is None else f"{name}@{self.snapshot}"
 
 
 def units(config: BenchConfig) -> tuple[list[Unit], list[str]]:
