@@ -149,6 +149,7 @@ def _plot(args: argparse.Namespace) -> None:
 
 def _leaderboard(args: argparse.Namespace) -> None:
     from octobench.bench.commands.boards import (
+        leaderboard_budgets,
         leaderboard_compare,
         leaderboard_rebuild,
         leaderboard_update,
@@ -156,17 +157,21 @@ def _leaderboard(args: argparse.Namespace) -> None:
 
     with _user_errors():
         directory = Path(args.leaderboards) if args.leaderboards else None
-        if (args.run is None) != (args.action == "rebuild"):
-            raise SystemExit(f"octobench leaderboard {args.action}: "
-                             + ("takes no RUN (it rebuilds from the runs the boards cite)"
-                                if args.run else "needs a RUN"))
-        if args.action == "rebuild":
+        wanted = {"rebuild": "no RUN (it rebuilds from the runs the boards cite)",
+                  "budgets": "one RUN or more"}.get(args.action, "one RUN")
+        if (len(args.run) == 0) != (args.action == "rebuild") or \
+                (len(args.run) > 1 and args.action in ("update", "compare")):
+            raise SystemExit(f"octobench leaderboard {args.action} takes {wanted}, got "
+                             f"{args.run or 'none'}")
+        if args.action == "budgets":
+            print(leaderboard_budgets(args.run, root=Path(args.results), directory=directory))
+        elif args.action == "rebuild":
             print(leaderboard_rebuild(root=Path(args.results), directory=directory))
         elif args.action == "compare":
-            print(leaderboard_compare(args.run, root=Path(args.results), directory=directory,
+            print(leaderboard_compare(args.run[0], root=Path(args.results), directory=directory,
                                       wide=args.wide))
         else:
-            print(leaderboard_update(args.run, root=Path(args.results), directory=directory))
+            print(leaderboard_update(args.run[0], root=Path(args.results), directory=directory))
 
 
 def _oracle(args: argparse.Namespace) -> None:
@@ -267,10 +272,12 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
         sub.set_defaults(handler=_table if name == "table" else _plot)
     sub = commands.add_parser("leaderboard", help="update: leaderboards/<env>.csv and .md from a "
                               "run; compare: a run's outside policies beside them; rebuild: every "
-                              "board from the runs it cites, in the current columns")
-    sub.add_argument("action", choices=["update", "compare", "rebuild"])
-    sub.add_argument("run", metavar="RUN", nargs="?", help="update, compare: a run's name in the "
-                     "results directory, or a run directory (a path with a '/')")
+                              "board from the runs it cites, in the current columns; budgets: "
+                              "scores at equal training budgets of sweeps with snapshots")
+    sub.add_argument("action", choices=["update", "compare", "rebuild", "budgets"])
+    sub.add_argument("run", metavar="RUN", nargs="*", help="update, compare: a run's name in the "
+                     "results directory, or a run directory (a path with a '/'); budgets: the "
+                     "sweeps to read")
     _add_results_argument(sub)
     sub.add_argument("--leaderboards", default=None, metavar="DIR", help="the leaderboards to "
                      "update, compare with or rebuild (default: the committed ones, found through the "

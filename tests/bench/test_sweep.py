@@ -3,6 +3,7 @@ gives, on Ray as locally; settings are labelled rows; a resumed sweep does not r
 
 from __future__ import annotations
 
+import pandas as pd
 import pytest
 import torch
 
@@ -81,19 +82,35 @@ def test_a_validation_sweep_scores_on_episodes_no_board_reports(tmp_path, capsys
         sweep(SweepConfig(policies=("ppo-central",), envs=(ONE,), validation=True), ship=True)
 
 
-def test_snapshots_are_evaluated_as_units_of_their_own(tmp_path):
+def test_snapshots_are_evaluated_as_units_of_their_own_and_tabled_at_equal_budgets(tmp_path,
+                                                                                    capsys):
     """``--snapshots``: each training also saves its policy on the way; the records name it
-    ``<policy>@<env steps asked>``, and train.json and the manifest say how many it trained."""
-    args = ["sweep", "--policies", "ppo-central", "--envs", ONE, "--train-seeds", "0",
+    ``<policy>@<env steps asked>``, and train.json and the manifest say how many it trained.
+    ``leaderboard budgets`` tables both budgets per id and plots them."""
+    args = ["sweep", "--policies", "ppo-central", "--envs", ONE, "--train-seeds", "0-1",
             "--iterations", "3", "--episodes", "2", "--snapshots", "2049", "--run-id", "snap",
             "--results", str(tmp_path)]
     cli.main(args)
     run = tmp_path / "snap"
     assert set(EpisodeStore(run).frame()["policy"]) == {"ppo-central", "ppo-central@2049"}
-    [training] = read_manifest(run)["trainings"]
-    assert training["snapshots"] == [{"at": 2049, "env_steps": 4096,
-                                      "checkpoint": "snapshot_2049.pt"}]
+    trainings = read_manifest(run)["trainings"]
+    assert [t["snapshots"] for t in trainings] == [[{"at": 2049, "env_steps": 4096,
+                                                     "checkpoint": "snapshot_2049.pt"}]] * 2
     assert (Training("ppo-central", ONE, 0).directory(run) / "snapshot_2049.pt").is_file()
+    capsys.readouterr()
+    cli.main(["leaderboard", "budgets", "snap", "--results", str(tmp_path),
+              "--leaderboards", str(tmp_path / "boards")])
+    out = capsys.readouterr().out
+    assert "0.00205M" in out and "0.00614M" in out  # budgets in M, three digits
+    table = pd.read_csv(tmp_path / "boards" / "budgets" / "budgets.csv")
+    food = table[table["metric"] == "food_vs_oracle_pct"]
+    assert food[["budget", "env_steps", "seeds"]].values.tolist() == [["0.00205M", 4096, 2],
+                                                                      ["0.00614M", 6144, 2]]
+    md = (tmp_path / "boards" / "budgets" / "octobench__forage-1arm-v0.md").read_text()
+    assert "| ppo-central |" in md and "4,096 / 6,144" in md
+    assert (tmp_path / "boards" / "budgets" / "sample-efficiency.png").is_file()
+    with pytest.raises(SystemExit, match="takes one RUN or more"):
+        cli.main(["leaderboard", "budgets", "--results", str(tmp_path)])
 
 
 def test_a_training_that_fails_is_reported(tmp_path):

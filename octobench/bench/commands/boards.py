@@ -1,5 +1,6 @@
 """``octobench leaderboard update`` and ``leaderboard compare``: a run's rows merged into the
 leaderboards, or an outside policy's rows set beside the committed ones (docs/protocol.md 8);
+``leaderboard budgets``: the scores at equal training budgets of sweeps that took snapshots;
 :func:`leaderboard_rebuild`: every board re-aggregated from the committed runs it cites (after
 a change of :data:`~octobench.bench.report.leaderboard.LEADERBOARD_COLUMNS`). Each returns
 what it printed.
@@ -21,8 +22,14 @@ from octobench.bench.report.leaderboard import (
     update_leaderboard,
     write_leaderboards,
 )
+from octobench.bench.report import budgets
 from octobench.bench.report.normalised import add_normalised
+from octobench.files import atomic_path, atomic_write_text
 from octobench.provenance import checkout_root
+
+#: Where ``leaderboard budgets`` writes, inside the leaderboards directory (a folder of its own:
+#: the boards are the directory's own ``*.csv``).
+BUDGETS_DIR = "budgets"
 
 
 def _writable(directory: Path | None, command: str) -> Path:
@@ -88,3 +95,40 @@ def leaderboard_rebuild(root: Path = RESULTS, directory: Path | None = None) -> 
         return f"no leaderboard in {directory}"
     paths = write_leaderboards(directory, pd.concat(rows, ignore_index=True))
     return "\n".join(f"wrote {p} and {p.with_suffix('.md')}" for p in paths)
+
+
+def leaderboard_budgets(run_ids: list[str], root: Path = RESULTS,
+                        directory: Path | None = None) -> str:
+    """The scores at equal budgets (:mod:`~octobench.bench.report.budgets`) of the sweeps
+    ``run_ids`` (each took ``--snapshots``): ``<directory>/budgets/budgets.csv`` (every id,
+    policy, budget and score), ``<id>.md`` per id (food vs oracle, IQM over seeds at each
+    budget, with the runs it came from) and ``sample-efficiency.png``; None: the committed
+    leaderboards, in a source checkout."""
+    if not run_ids:
+        raise ValueError("leaderboard budgets needs the sweeps to read: RUN [RUN ...]")
+    out = _writable(directory, "budgets") / BUDGETS_DIR
+    frames, trainings = [], []
+    for run_id in run_ids:
+        run_dir = find_run(run_id, root)
+        manifest = read_manifest(run_dir)
+        if manifest.get("kind") != "sweep" or not manifest["config"].get("snapshots"):
+            raise ValueError(f"run {run_id} is not a sweep that took snapshots "
+                             f"(`octobench sweep --snapshots ...`)")
+        frames.append(EpisodeStore(run_dir).frame())
+        trainings += manifest["trainings"]
+    table = budgets.budget_table(add_normalised(pd.concat(frames, ignore_index=True)), trainings)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [atomic_write_text(out / "budgets.csv", table.to_csv(index=False))]
+    lines = []
+    for env_id in sorted(set(table["env_id"])):
+        text = (f"# Equal budgets: {env_id}\n\nfood_vs_oracle_pct (% of the episode's oracle food "
+                f"bound): IQM over training seeds of per-seed means [95% stratified-bootstrap CI], "
+                f"on the benchmark's episodes, at each budget of env steps (docs/protocol.md, "
+                f"\"Budgets\"). From the sweeps {', '.join(run_ids)}.\n\n"
+                f"{budgets.format_budgets(table, env_id)}\n")
+        written.append(atomic_write_text(out / f"{env_id.replace('/', '__')}.md", text))
+        lines.append(text)
+    with atomic_path(out / "sample-efficiency.png") as tmp:
+        budgets.sample_efficiency(table).savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+    written.append(out / "sample-efficiency.png")
+    return "\n".join([*lines, *(f"wrote {p}" for p in written)])
