@@ -34,6 +34,20 @@ SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
 }
 
 
+#: The campaign of equal budgets (docs/protocol.md, "Tuning" and "Budgets") trains on these ids.
+EQUAL_BUDGET_IDS = ("octobench/forage-2arm-v1", "octobench/forage-4arm-v1", "octobench/forage-8arm-v1")
+#: What the equal tuning protocol chose on forage-4arm-v1 (4 runs per trained baseline: the
+#: learning rate {3e-4, 1e-3} x entropy 0.001/0.01 for ppo-central, x own/team reward for
+#: ppo-decentral; the best mean validation net energy; results/sweep-v1-tuning-ppo-*), for every
+#: id of the campaign, over :data:`SCENARIO_SETTINGS` (exact ids: the other versions keep theirs).
+TUNED: dict[tuple[str, str], dict[str, float | bool]] = {
+    **{("ppo-central", env_id): {"learning_rate": 1e-3, "entropy_coef": 0.01}
+       for env_id in EQUAL_BUDGET_IDS},
+    **{("ppo-decentral", env_id): {"learning_rate": 3e-4, "team_reward": True}
+       for env_id in EQUAL_BUDGET_IDS},
+}
+
+
 def id_name(env_id: str) -> str:
     """``octobench/forage-4arm-v1`` -> ``octobench/forage-4arm``: an id without its version."""
     name, _, version = env_id.rpartition("-v")
@@ -43,10 +57,11 @@ def id_name(env_id: str) -> str:
 def settings_for(policy: str, env_id: str) -> dict[str, float | bool]:
     """The settings ``policy`` trains with on ``env_id``: those of its ``tuned_like`` id (the
     obstacle-trained track and 8 arms train with their kind's 4-arm settings, the sparse 2-arm
-    tier with its 2-arm ones), then its own."""
+    tier with its 2-arm ones), then its own, then the equal tuning protocol's (:data:`TUNED`)."""
     like = octobench.envs.spec(env_id).tuned_like
     return {**(SCENARIO_SETTINGS.get((policy, id_name(like)), {}) if like else {}),
-            **SCENARIO_SETTINGS.get((policy, id_name(env_id)), {})}
+            **SCENARIO_SETTINGS.get((policy, id_name(env_id)), {}),
+            **TUNED.get((policy, env_id), {})}
 
 
 @dataclass(frozen=True)

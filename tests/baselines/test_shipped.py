@@ -173,7 +173,7 @@ def test_a_retrained_seed_lies_within_the_shipped_seeds_spread(retrained_e2e):
 
 
 def test_every_version_of_an_id_trains_with_its_tuned_settings():
-    from baselines.ppo_settings import id_name, settings_for
+    from baselines.ppo_settings import EQUAL_BUDGET_IDS, TUNED, id_name, settings_for
 
     assert id_name("octobench/forage-4arm-obstacles-static-v2") == "octobench/forage-4arm-obstacles-static"
     pairs = [(old, spec.superseded_by or old.replace("-v0", "-v1"))
@@ -182,6 +182,13 @@ def test_every_version_of_an_id_trains_with_its_tuned_settings():
     assert len(pairs) == 8
     for old, new in pairs:
         for policy in ("ppo-central", "ppo-decentral"):
-            assert settings_for(policy, new) == settings_for(policy, old), (policy, new)
+            if (policy, new) in TUNED:  # retuned by the equal tuning protocol
+                assert settings_for(policy, new) == {**settings_for(policy, old),
+                                                     **TUNED[policy, new]}, (policy, new)
+            else:
+                assert settings_for(policy, new) == settings_for(policy, old), (policy, new)
+    # the protocol's choice for ppo-decentral differs from v0's settings on every campaign id
+    assert all(settings_for("ppo-decentral", i) != settings_for("ppo-decentral", i[:-1] + "0")
+               for i in EQUAL_BUDGET_IDS)
     assert settings_for("ppo-decentral", "octobench/forage-4arm-obstacles-static-v2") == settings_for(
         "ppo-decentral", "octobench/forage-4arm-obstacles-static-v1") != {}
