@@ -125,9 +125,9 @@ def train(config: PPOConfig, out_dir: Path, progress: bool = True,
           snapshot_at: Sequence[int] = ()) -> TrainResult:
     """Train, write ``out_dir/checkpoint.pt`` (atomically) and TensorBoard logs under
     ``out_dir/tensorboard``; with ``snapshot_at`` (env steps) also ``snapshot_<steps>.pt``, the
-    policy after the first iteration that reaches each (:func:`octobench.bench.baselines.
-    snapshot_iterations`; the same weights a training of that many iterations ends with). Runs on one torch thread, so it is deterministic from
-    ``config.seed`` on this machine; in a process started in the pinned numeric mode
+    policy after the first iteration that reaches each (``snapshot_iterations``; the weights a
+    training of that many iterations ends with). Runs on one torch thread, so it is
+    deterministic from ``config.seed`` on this machine; in a process started in the pinned numeric mode
     (``octobench train``; docs/protocol.md, "What rebuilds bit for bit") on any x86-64 CPU. The
     stats record the mode and the CPU. A policy that cannot act in ``config.env_id`` raises
     ValueError first."""

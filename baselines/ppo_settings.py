@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import octobench.envs
+from octobench.bench.baselines import EQUAL_BUDGET_IDS
 from octobench.envs import EnvInfo
 
 POLICIES = {"ppo-central": "joint", "ppo-decentral": "per_arm", "e2e": "joint"}
@@ -34,12 +35,11 @@ SCENARIO_SETTINGS: dict[tuple[str, str], dict[str, float | bool]] = {
 }
 
 
-#: The campaign of equal budgets (docs/protocol.md, "Tuning" and "Budgets") trains on these ids.
-EQUAL_BUDGET_IDS = ("octobench/forage-2arm-v1", "octobench/forage-4arm-v1", "octobench/forage-8arm-v1")
-#: What the equal tuning protocol chose on forage-4arm-v1 (4 runs per trained baseline: the
-#: learning rate {3e-4, 1e-3} x entropy 0.001/0.01 for ppo-central, x own/team reward for
-#: ppo-decentral; the best mean validation net energy; results/sweep-v1-tuning-ppo-*), for every
-#: id of the campaign, over :data:`SCENARIO_SETTINGS` (exact ids: the other versions keep theirs).
+#: What the equal tuning protocol (docs/protocol.md 7.2) chose on forage-4arm-v1 (4 runs per
+#: trained baseline: the learning rate {3e-4, 1e-3} x entropy 0.001/0.01 for ppo-central, x
+#: own/team reward for ppo-decentral; the best mean validation net energy;
+#: results/sweep-v1-tuning-ppo-*), for every id of the campaign, over :data:`SCENARIO_SETTINGS`
+#: (exact ids: the other versions keep theirs).
 TUNED: dict[tuple[str, str], dict[str, float | bool]] = {
     **{("ppo-central", env_id): {"learning_rate": 1e-3, "entropy_coef": 0.01}
        for env_id in EQUAL_BUDGET_IDS},

@@ -6,8 +6,10 @@ the registry are implemented and documented; octobench's own modules import that
 
 from octobench.bench.core.baselines import (
     ENTRY_POINT_GROUP,
+    EQUAL_BUDGET_IDS,
     NAME,
     REGISTRY,
+    SNAPSHOT_BUDGETS,
     BaselineRegistry,
     BaselineSpec,
     PluginError,
@@ -25,7 +27,7 @@ from octobench.bench.core.baselines import (
     train_command,
 )
 
-__all__ = ["ENTRY_POINT_GROUP", "NAME", "REGISTRY", "BaselineRegistry", "BaselineSpec", "PluginError",
-           "Policy", "TrainResult", "Trainer", "act_on_dict", "baseline", "compatible", "env_name",
-           "installed_entry_points", "register", "registered", "snapshot_iterations",
-           "train_command"]
+__all__ = ["ENTRY_POINT_GROUP", "EQUAL_BUDGET_IDS", "NAME", "REGISTRY", "BaselineRegistry",
+           "BaselineSpec", "PluginError", "Policy", "SNAPSHOT_BUDGETS", "TrainResult", "Trainer",
+           "act_on_dict", "baseline", "compatible", "env_name", "installed_entry_points", "register",
+           "registered", "snapshot_iterations", "train_command"]

@@ -79,7 +79,7 @@ def _sweep(args: argparse.Namespace) -> None:
                              validation=args.validation, snapshots=tuple(args.snapshots))
         with _executor(args) as executor:
             print(sweep(config, run_id=args.run_id, resume=args.resume, ship=args.ship,
-                        root=Path(args.results), executor=executor))
+                        root=Path(args.results), executor=executor, limit=args.limit))
 
 
 def _run_name(text: str) -> str:
@@ -227,6 +227,9 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
                      "episodes (seeds 100000 + k), not the benchmark's: a tuning sweep")
     _add_run_arguments(sub, "sweep-<timestamp>")
     sub.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    sub.add_argument("--limit", type=int, default=None, metavar="N", help="train at most N of the "
+                     "trainings not yet done (a chunk of a long campaign; evaluation waits for "
+                     "the call that finishes the last; continue with --resume)")
     sub.add_argument("--ship", action="store_true", help="copy the checkpoints into the shipped "
                      "ones (only without --set)")
     _add_executor_arguments(sub)

@@ -297,6 +297,12 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True,
     return Trained(stats, experiment, tuple(snapshots))
 
 
+#: What the equal tuning protocol chose (docs/protocol.md 7.2) for each algorithm on the ids of
+#: the campaign of equal budgets (``EQUAL_BUDGET_IDS``): TrainConfig fields that
+#: :func:`train_baseline` (``octobench train``/``sweep``) sets over BenchMARL's defaults, before
+#: the ``--set`` overrides. Other ids train with BenchMARL's defaults.
+TUNED: dict[tuple[str, str], dict[str, Any]] = {}
+
 #: The ``overrides`` (``octobench train/sweep --set``) :func:`train_baseline` takes: TrainConfig's.
 SETTINGS = ("reward", "learning_rate", "algorithm_config", "experiment", "env", "max_minutes")
 
@@ -306,16 +312,17 @@ def train_baseline(algorithm: str, *, env_id: str, seed: int, iterations: int | 
                    overrides: Mapping[str, Any] | None = None, snapshot_at: Sequence[int] = ()):
     """The registry's ``train`` of ``benchmarl-<algorithm>`` (``octobench train``, and each
     training of ``octobench sweep``, on any executor): :func:`train` with ``iterations``
-    iterations as the env-step budget (None: :data:`MAX_ENV_STEPS`) and ``overrides`` among
-    :data:`SETTINGS` (``max_minutes`` 0: no clock). A run that a clock stopped raises
-    RuntimeError: a failed training, never a shipped one. BenchMARL draws its own progress bar."""
+    iterations as the env-step budget (None: :data:`MAX_ENV_STEPS`), the :data:`TUNED` settings
+    of the id and ``overrides`` among :data:`SETTINGS` over them (``max_minutes`` 0: no clock).
+    A run that a clock stopped raises RuntimeError: a failed training, never a shipped one.
+    BenchMARL draws its own progress bar."""
     from octobench.bench.core.baselines import TrainResult
 
-    settings = dict(overrides or {})
-    unknown = sorted(set(settings) - set(SETTINGS))
+    unknown = sorted(set(overrides or {}) - set(SETTINGS))
     if unknown:
         raise ValueError(f"training settings {unknown} are invalid for benchmarl-{algorithm}: "
                          f"expected {list(SETTINGS)}")
+    settings = {**TUNED.get((algorithm, env_id), {}), **(overrides or {})}
     if "max_minutes" in settings:
         settings["max_minutes"] = settings["max_minutes"] or None
     per_iteration = iteration_env_steps(algorithm, settings.get("experiment"))

@@ -14,7 +14,7 @@ torchrl's ``PettingZooWrapper`` with ``return_state=True`` and VMAS's, one agent
 |---|---|---|
 | ``("arm", "observation")`` | Bounded float32 (B, I, d) | each arm's observation (1-arm ids: Unbounded) |
 | ``("arm", "action")`` | Categorical(2) int64 (B, I) | 0 = reach all, 1 = crawl |
-| ``("arm", "reward")`` | Unbounded float32 (B, I, 1) | each arm's own reward (they sum to the team's); ``reward="team"``: the team's on every arm |
+| ``("arm", "reward")`` | Unbounded float32 (B, I, 1) | each arm's reward (``reward="team"``: the team's) |
 | ``("arm", "done" / "terminated" / "truncated")`` | bool (B, I, 1) | every arm of an episode alike |
 | ``("arm", "info", "episode_<stat>")`` | int64 or float64 (B, I) | the running episode totals |
 | ``"state"`` | Bounded float32 (B, I d) | ``state()``: the arms' observations, arm 0 first |
@@ -100,8 +100,8 @@ def make_torchrl(env_id: str, num_envs: int = 1, *, device: Any = "cpu", seed: i
                  categorical_actions: bool = True, reward: str = "own",
                  **overrides: Any) -> OctobenchTorchRLEnv:
     """A torchrl env of ``num_envs`` episodes of the hierarchical id ``env_id`` (module
-    docstring); ``reward``: ``"own"`` or ``"team"`` (:data:`octobench.tasks.REWARDS`); ``overrides``: ForagingConfig fields and
-    ``max_cycles``, as ``make_batch`` takes."""
+    docstring); ``reward``: ``"own"`` or ``"team"`` (:data:`octobench.tasks.REWARDS`);
+    ``overrides``: ForagingConfig fields and ``max_cycles``, as ``make_batch`` takes."""
     return OctobenchTorchRLEnv(env_id, num_envs, device=device, seed=seed,
                                categorical_actions=categorical_actions, reward=reward, **overrides)
 

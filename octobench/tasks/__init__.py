@@ -16,7 +16,6 @@ from octobench.tasks.foraging import (
     net_energy,
 )
 from octobench.tasks.observation import ObservationLayout
-from octobench.tasks.records import REWARDS
 from octobench.tasks.obstacles import (
     CIRCLE,
     NO_SECTION,
@@ -27,6 +26,7 @@ from octobench.tasks.obstacles import (
     plane_sections,
     sample_obstacles,
 )
+from octobench.tasks.records import REWARDS
 from octobench.tasks.scenarios import (
     SCENARIOS,
     forage_1arm,

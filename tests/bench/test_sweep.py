@@ -3,6 +3,8 @@ gives, on Ray as locally; settings are labelled rows; a resumed sweep does not r
 
 from __future__ import annotations
 
+import json
+
 import pandas as pd
 import pytest
 import torch
@@ -111,6 +113,29 @@ def test_snapshots_are_evaluated_as_units_of_their_own_and_tabled_at_equal_budge
     assert (tmp_path / "boards" / "budgets" / "sample-efficiency.png").is_file()
     with pytest.raises(SystemExit, match="takes one RUN or more"):
         cli.main(["leaderboard", "budgets", "--results", str(tmp_path)])
+
+
+def test_a_campaign_runs_in_chunks_and_keeps_its_first_calls_commit(tmp_path):
+    """``--limit N``: a call trains at most N trainings and evaluates nothing while some are
+    pending; ``--resume`` continues. The manifest keeps the first call's commit and lists every
+    call's; each train.json records its own commit."""
+    config = SweepConfig(policies=("ppo-central",), envs=(ONE,), seeds=(0, 1), iterations=1,
+                         episodes=2)
+    text = sweep(config, run_id="chunks", root=tmp_path, progress=False, limit=1)
+    assert "1 of 2 trainings done (1 this call); continue with --resume" in text
+    run = tmp_path / "chunks"
+    first = read_manifest(run)
+    assert first["pending"] == ["ppo-central octobench/forage-1arm-v0 seed 1"]
+    assert not (run / "episodes").exists() or not any((run / "episodes").iterdir())
+    text = sweep(config, run_id="chunks", root=tmp_path, progress=False, resume=True, limit=5)
+    manifest = read_manifest(run)
+    assert "pending" not in manifest and len(manifest["trainings"]) == 2
+    assert [c["created"] for c in manifest["calls"]][0] == first["created"] == manifest["created"]
+    assert len(manifest["calls"]) == 2 and manifest["git"] == first["git"]
+    assert set(EpisodeStore(run).frame()["train_seed"]) == {0, 1}
+    assert all("git" in json.loads(p.read_text()) for p in run.rglob("train.json"))
+    with pytest.raises(ValueError, match="sweep limit = 0 is invalid"):
+        sweep(config, run_id="chunks", root=tmp_path, progress=False, resume=True, limit=0)
 
 
 def test_a_training_that_fails_is_reported(tmp_path):

@@ -14,6 +14,7 @@ import pandas as pd
 
 from octobench.bench.core.baselines import registered
 from octobench.bench.core.results import RESULTS, EpisodeStore, find_run, read_manifest
+from octobench.bench.report import budgets
 from octobench.bench.report.leaderboard import (
     cited_rows,
     committed_leaderboards,
@@ -22,7 +23,6 @@ from octobench.bench.report.leaderboard import (
     update_leaderboard,
     write_leaderboards,
 )
-from octobench.bench.report import budgets
 from octobench.bench.report.normalised import add_normalised
 from octobench.files import atomic_path, atomic_write_text
 from octobench.provenance import checkout_root

@@ -41,7 +41,7 @@ from octobench.assignments import parse_value, split_assignment, split_values
 from octobench.bench.commands import run, summary, train
 from octobench.bench.core.baselines import baseline, env_name
 from octobench.bench.core.executors import Executor, LocalExecutor
-from octobench.bench.core.results import RESULTS, EpisodeStore
+from octobench.bench.core.results import RESULTS, EpisodeStore, read_manifest
 from octobench.bench.core.runner import (
     EPISODE_SEED_BASE,
     VALIDATION_SEED_BASE,
@@ -51,7 +51,7 @@ from octobench.bench.core.runner import (
     run_units,
 )
 from octobench.envs import EnvInfo
-from octobench.provenance import write_manifest
+from octobench.provenance import git_info, write_manifest
 
 CHECKPOINTS_DIR = "checkpoints"
 #: The longest settings folder name of a training (:attr:`Training.folder`).
@@ -190,9 +190,16 @@ def train_one(training: Training, iterations: int | None, out: Path,
 
 def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
           root: Path = RESULTS, ship: bool = False, progress: bool = True,
-          executor: Executor | None = None) -> str:
+          executor: Executor | None = None, limit: int | None = None) -> str:
     """Train and evaluate the grid into ``root/run_id``; returns the report (tables, trainings,
-    failures). Raises :class:`.run.RunFailedError` when a training or unit failed."""
+    failures). Raises :class:`.run.RunFailedError` when a training or unit failed.
+
+    ``limit``: train at most that many of the trainings not yet done, a chunk of a campaign too
+    long for one sitting; the evaluation (and ``ship``) waits for the call that finishes the last
+    training (``--resume`` continues). The manifest keeps the first call's ``git`` and
+    ``created``, and lists every call's in ``calls``; each ``train.json`` records its own commit."""
+    if limit is not None and not (isinstance(limit, int) and limit >= 1):
+        raise ValueError(f"sweep limit = {limit!r} is invalid: expected None or an integer >= 1")
     if ship and config.validation:
         raise ValueError("--ship copies checkpoints evaluated on the benchmark's episodes: run a "
                          "--validation sweep without --ship")
@@ -206,11 +213,19 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
     stored = as_json({**dataclasses.asdict(config), "episode_seeds": config.episode_seeds})
     check_resumable(run_dir, stored, resume)
     executor = executor or LocalExecutor()
+    previous = read_manifest(run_dir) if (run_dir / "manifest.json").is_file() else None
+    call = {"created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "git": git_info()}
+    first = previous or call
+    calls = [*(previous or {}).get("calls", [{k: first[k] for k in ("created", "git")}]), call] \
+        if previous else [call]
     started = write_manifest(run_dir, {"config": stored, "seeds": config.episode_seeds,
-                                       "kind": "sweep"})
+                                       "kind": "sweep", "git": first["git"],
+                                       "created": first["created"], "calls": calls})
     start = time.perf_counter()
     trainings = config.trainings()
     todo = [t for t in trainings if not (t.directory(run_dir) / "train.json").is_file()]
+    todo = todo if limit is None else todo[:limit]
     failed = []
     bar = tqdm(total=len(trainings), initial=len(trainings) - len(todo), desc="train",
                unit="run", disable=None if progress else True)
@@ -225,6 +240,12 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
             bar.update()
     trained = {t: json.loads((t.directory(run_dir) / "train.json").read_text())
                for t in trainings if (t.directory(run_dir) / "train.json").is_file()}
+    pending = [t for t in trainings if t not in trained]
+    if pending and not failed:
+        write_manifest(run_dir, {**started, "pending": [f"{t.name} {t.env_id} seed {t.seed}"
+                                                       for t in pending]})
+        return (f"sweep {run_id}: {len(trained)} of {len(trainings)} trainings done ({len(todo)} "
+                f"this call); continue with --resume (evaluation waits for the last)")
     units = [t.unit(t.directory(run_dir) / info["checkpoint"]) for t, info in trained.items()]
     units += [t.unit(t.directory(run_dir) / snap["checkpoint"], snap["at"])
               for t, info in trained.items() for snap in info.get("snapshots", [])]
@@ -234,7 +255,7 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
                for t in trained] if ship and not failed else []
     manifest = write_manifest(run_dir, {
         "config": stored, "seeds": config.episode_seeds, "kind": "sweep", "git": started["git"],
-        "created": started["created"], "wall_time_s": time.perf_counter() - start,
+        "created": started["created"], "calls": calls, "wall_time_s": time.perf_counter() - start,
         "numeric_mode": numeric_mode.MODE if numeric_mode.is_pinned() else "native",
         **executor.describe(), "failed": failed, "shipped": shipped,
         "trainings": [{"policy": t.policy, "name": t.name, "env_id": t.env_id, "seed": t.seed,

@@ -12,6 +12,7 @@ from octobench.bench.core.baselines import baseline, env_name, registered, train
 from octobench.bench.core.results import RESULTS
 from octobench.envs import EnvInfo
 from octobench.files import atomic_write_bytes, atomic_write_text
+from octobench.provenance import git_info
 
 
 def train_run(policy: str, env_id: str, seed: int, iterations: int | None, out: Path,
@@ -21,8 +22,8 @@ def train_run(policy: str, env_id: str, seed: int, iterations: int | None, out: 
     ``curves.csv`` and, written last, ``train.json`` (statistics, the command that rebuilds it,
     the config, ``checkpoint``: the file's path inside ``out``; with ``snapshot_at``,
     ``snapshots``: the policies saved on the way, ``{"at", "env_steps", "checkpoint"}`` each).
-    Returns what ``train.json`` holds. ``octobench train`` and each training of ``octobench sweep`` run this same call, so
-    they give the same weights."""
+    Returns what ``train.json`` holds. ``octobench train`` and each training of ``octobench
+    sweep`` run this same call, so they give the same weights."""
     spec = baseline(policy)
     if spec.train is None:
         trainable = sorted(name for name, s in registered().items() if s.train is not None)
@@ -40,6 +41,7 @@ def train_run(policy: str, env_id: str, seed: int, iterations: int | None, out: 
                                                      overrides),
             "config": result.config, "env_steps": result.env_steps, "wall_s": result.wall_s,
             "checkpoint": str(Path(result.checkpoint).relative_to(out))}
+    info.setdefault("git", git_info())  # the commit it trained at (BenchMARL's stats hold it)
     if snapshot_at:
         info["snapshots"] = [{"at": at, "env_steps": steps, "checkpoint": str(Path(path).relative_to(out))}
                              for at, steps, path in result.snapshots]
