@@ -134,10 +134,14 @@ def _eval(args: argparse.Namespace) -> None:
 
 
 def _table(args: argparse.Namespace) -> None:
-    from octobench.bench.commands.summary import aggregate_report, table
+    from octobench.bench.commands.summary import aggregate_report, table, tuning_report
 
     with _user_errors():
-        print((aggregate_report if args.aggregate else table)(args.run, root=Path(args.results)))
+        if args.aggregate and args.tuning:
+            raise SystemExit("octobench table: --aggregate and --tuning are two different tables; "
+                             "give one")
+        report = aggregate_report if args.aggregate else tuning_report if args.tuning else table
+        print(report(args.run, root=Path(args.results)))
 
 
 def _plot(args: argparse.Namespace) -> None:
@@ -272,6 +276,9 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
                              "tables: IQM, probability of improvement and performance profiles of "
                              "the normalised scores across env ids (writes aggregate.csv, "
                              "probability-of-improvement.csv, performance-profile.png into RUN)")
+            sub.add_argument("--tuning", action="store_true", help="a tuning sweep's cells: mean "
+                             "net energy and food per setting, and the chosen one per policy "
+                             "(docs/protocol.md 7.2)")
         sub.set_defaults(handler=_table if name == "table" else _plot)
     sub = commands.add_parser("leaderboard", help="update: leaderboards/<env>.csv and .md from a "
                               "run; compare: a run's outside policies beside them; rebuild: every "

@@ -64,6 +64,13 @@ def test_settings_are_labelled_rows_and_resume_does_not_retrain(tmp_path, capsys
     assert "--set learning_rate=0.0003 --ship" in out             # the command that rebuilds it
     policies = set(EpisodeStore(tmp_path / "lr").frame()["policy"])
     assert policies == {"ppo-central[learning_rate=0.001]", "ppo-central[learning_rate=0.0003]"}
+    cli.main(["table", "--tuning", "lr", "--results", str(tmp_path)])  # the protocol's choice
+    tuning = capsys.readouterr().out
+    frame = EpisodeStore(tmp_path / "lr").frame()
+    energy = frame[frame["metric"] == "net_energy"].groupby("policy")["value"].mean()
+    best = energy.idxmax().split("[")[1].rstrip("]")
+    assert f"## ppo-central on {ONE}: chose {best}" in tuning
+    assert tuning.count("| learning_rate=") == 2
     done = sorted((tmp_path / "lr").rglob("train.json"))
     before = {p: p.stat().st_mtime_ns for p in done}
     cli.main([*args, "--resume"])

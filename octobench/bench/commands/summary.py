@@ -153,3 +153,28 @@ def aggregate_report(run_id: str, root: Path | None = None, n_boot: int = 2000, 
     written.append(run_dir / "performance-profile.png")
     return "\n".join([f"run {run_id}: aggregates over env ids\n", format_aggregate(iqm, poi),
                       "", *(f"wrote {p}" for p in written)])
+
+
+def tuning_report(run_id: str, root: Path | None = None) -> str:
+    """``octobench table --tuning RUN``: the equal tuning protocol's choice (docs/protocol.md 7.2).
+
+    Per policy of the sweep (its records' ``policy`` without the ``[settings]`` label), every
+    setting's mean net energy and mean food collected over its episodes and training seeds, best
+    first; the chosen setting is the one with the best mean net energy (the boards' ranking
+    metric)."""
+    df = EpisodeStore(find_run(run_id, RESULTS if root is None else root)).frame()
+    means = (df[df["metric"].isin(["net_energy", "food_collected_pct"])]
+             .pivot_table(index=["env_id", "policy"], columns="metric", values="value",
+                          aggfunc="mean").reset_index())
+    means["baseline"] = means["policy"].str.replace(r"\[.*\]$", "", regex=True)
+    means["settings"] = means["policy"].str.extract(r"\[(.*)\]$", expand=False).fillna("")
+    out = [f"run {run_id}: mean over episodes and training seeds; the chosen setting first"]
+    for (env_id, name), group in means.groupby(["env_id", "baseline"], sort=True):
+        group = group.sort_values("net_energy", ascending=False, kind="stable")
+        frame = pd.DataFrame({"settings": group["settings"],
+                              "net_energy": group["net_energy"].map(lambda v: f"{v:.2f}"),
+                              "food_collected_pct": group["food_collected_pct"].map(
+                                  lambda v: f"{v:.1f}")})
+        out += [f"\n## {name} on {env_id}: chose {group['settings'].iloc[0] or '(no settings)'}\n",
+                tables.markdown_table(frame)]
+    return "\n".join(out)
