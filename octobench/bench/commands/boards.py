@@ -123,8 +123,8 @@ def leaderboard_budgets(run_ids: list[str], root: Path = RESULTS,
     for env_id in sorted(set(table["env_id"])):
         text = (f"# Equal budgets: {env_id}\n\nfood_vs_oracle_pct (% of the episode's oracle food "
                 f"bound): IQM over training seeds of per-seed means [95% stratified-bootstrap CI], "
-                f"on the benchmark's episodes, at each budget of env steps (docs/protocol.md, "
-                f"\"Budgets\"). From the sweeps {', '.join(run_ids)}.\n\n"
+                f"on the benchmark's episodes, at each budget of env steps (docs/protocol.md "
+                f"7.3). From the sweeps {', '.join(run_ids)}.\n\n"
                 f"{budgets.format_budgets(table, env_id)}\n")
         written.append(atomic_write_text(out / f"{env_id.replace('/', '__')}.md", text))
         lines.append(text)

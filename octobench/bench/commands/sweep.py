@@ -144,10 +144,10 @@ class SweepConfig:
     batch_size: int = 100
     validation: bool = False
     """Evaluate on the validation episodes (``VALIDATION_SEED_BASE + k``), not the benchmark's:
-    a tuning sweep (docs/protocol.md, "Tuning")."""
+    a tuning sweep (docs/protocol.md 7.2)."""
     snapshots: tuple[int, ...] = ()
     """Env steps at which each training also saves its policy; each snapshot is evaluated as
-    a unit of its own, ``<policy>@<env steps>`` (docs/protocol.md, "Budgets")."""
+    a unit of its own, ``<policy>@<env steps>`` (docs/protocol.md 7.3)."""
 
     def __post_init__(self) -> None:
         for name in ("policies", "envs", "seeds"):

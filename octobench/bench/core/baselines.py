@@ -87,7 +87,7 @@ def snapshot_iterations(snapshot_at: Sequence[int], per_iteration: int,
                         iterations: int) -> dict[int, int]:
     """{iterations done: asked env steps}: a policy is saved after the first iteration that
     reaches each asked number of env steps (``per_iteration`` a training iteration's env steps),
-    so budgets compare at equal or slightly more samples (docs/protocol.md, "Budgets").
+    so budgets compare at equal or slightly more samples (docs/protocol.md 7.3).
     ValueError for a number that is not an integer >= 1 or that the ``iterations`` would not
     reach before their end (the final checkpoint is the policy at the whole budget)."""
     out = {}

@@ -1,4 +1,4 @@
-"""Scores at equal training budgets (docs/protocol.md, "Budgets"): the snapshots a sweep saved on
+"""Scores at equal training budgets (docs/protocol.md 7.3): the snapshots a sweep saved on
 the way (``octobench sweep --snapshots``, records named ``<policy>@<env steps asked>``) beside
 each training's final checkpoint, per env id.
 
