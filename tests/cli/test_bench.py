@@ -188,7 +188,8 @@ def test_train_serves_any_trainable_baseline_and_ships_it(fake_trained, tmp_path
     info = json.loads(shipped.with_suffix(".json").read_text())
     assert info == {"iterations": 7, "command": f"octobench train --policy fake --env {ONE} --train-seed 3 "
                                                     "--iterations 7 --ship",
-                    "config": {"env_id": ONE}, "env_steps": 11, "wall_s": 0.5}
+                    "config": {"env_id": ONE}, "env_steps": 11, "wall_s": 0.5,
+                    "git": {"commit": "0123abc", "dirty": False}}  # the commit it trained at
     assert json.loads((run / "train.json").read_text()) == {**info, "checkpoint": "weights.bin"}
     assert shipped.read_bytes() == bytes([3])
     assert (fake_trained / "fake" / "forage-1arm-v0" / "seed_3.curves.csv").is_file()
