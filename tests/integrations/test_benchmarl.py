@@ -249,3 +249,20 @@ def test_a_snapshot_is_the_actor_a_shorter_run_ends_with(tmp_path):
     for mine, theirs in zip(snap["actor_state_dicts"], two["actor_state_dicts"], strict=True):
         assert all(torch.equal(v, theirs[k]) for k, v in mine.items())
     assert BenchmarlPolicy(path, TRAIN_ID).algorithm == "mappo"
+
+
+def test_the_tuned_settings_of_an_id_apply_before_the_overrides(tmp_path, monkeypatch):
+    """``TUNED[(algorithm, id)]`` (the equal tuning protocol's choice) is what ``octobench train``
+    trains with on that id; a ``--set`` override still wins; other ids keep BenchMARL's defaults."""
+    monkeypatch.setitem(bm.TUNED, ("mappo", TRAIN_ID), {"reward": "team", "learning_rate": 1e-3})
+    spec = baseline("benchmarl-mappo")
+    tiny = {"env": {"max_cycles": 20}, "experiment": TINY}
+    tuned = spec.train(env_id=TRAIN_ID, seed=0, iterations=1, out_dir=tmp_path / "a",
+                       progress=False, overrides=tiny)
+    assert (tuned.stats["reward"], tuned.config["experiment"]["lr"]) == ("team", 1e-3)
+    mine = spec.train(env_id=TRAIN_ID, seed=0, iterations=1, out_dir=tmp_path / "b",
+                      progress=False, overrides={**tiny, "reward": "own"})
+    assert (mine.stats["reward"], mine.config["experiment"]["lr"]) == ("own", 1e-3)
+    other = spec.train(env_id=ENV_ID, seed=0, iterations=1, out_dir=tmp_path / "c",
+                       progress=False, overrides=tiny)
+    assert (other.stats["reward"], other.config["experiment"]["lr"]) == ("own", 5e-5)
