@@ -213,12 +213,13 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
     stored = as_json({**dataclasses.asdict(config), "episode_seeds": config.episode_seeds})
     check_resumable(run_dir, stored, resume)
     executor = executor or LocalExecutor()
-    previous = read_manifest(run_dir) if (run_dir / "manifest.json").is_file() else None
     call = {"created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "git": git_info()}
-    first = previous or call
-    calls = [*(previous or {}).get("calls", [{k: first[k] for k in ("created", "git")}]), call] \
-        if previous else [call]
+    calls = [call]
+    if (run_dir / "manifest.json").is_file():  # resumed: the earlier calls come first
+        previous = read_manifest(run_dir)
+        calls = [*previous.get("calls", [{k: previous[k] for k in ("created", "git")}]), call]
+    first = calls[0]
     started = write_manifest(run_dir, {"config": stored, "seeds": config.episode_seeds,
                                        "kind": "sweep", "git": first["git"],
                                        "created": first["created"], "calls": calls})
