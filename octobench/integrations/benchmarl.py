@@ -77,6 +77,7 @@ from typing import Any
 import octobench.envs
 from octobench.files import atomic_write_text
 from octobench.integrations.benchmarl_export import curves_csv, export_policy, ship
+from octobench.bench.core.baselines import EQUAL_BUDGET_IDS
 from octobench.provenance import git_info
 from octobench.tasks import REWARDS
 
@@ -300,8 +301,12 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True,
 #: What the equal tuning protocol chose (docs/protocol.md 7.2) for each algorithm on the ids of
 #: the campaign of equal budgets (``EQUAL_BUDGET_IDS``): TrainConfig fields that
 #: :func:`train_baseline` (``octobench train``/``sweep``) sets over BenchMARL's defaults, before
-#: the ``--set`` overrides. Other ids train with BenchMARL's defaults.
-TUNED: dict[tuple[str, str], dict[str, Any]] = {}
+#: the ``--set`` overrides. Other ids train with BenchMARL's defaults. The grid and its cells:
+#: ``results/sweep-v1-tuning-benchmarl`` (``octobench table --tuning``); an algorithm whose 4
+#: tuning runs are not all done has no entry yet.
+TUNED: dict[tuple[str, str], dict[str, Any]] = {
+    **{("mappo", env_id): {"reward": "team", "learning_rate": 5e-5} for env_id in EQUAL_BUDGET_IDS},
+}
 
 #: The ``overrides`` (``octobench train/sweep --set``) :func:`train_baseline` takes: TrainConfig's.
 SETTINGS = ("reward", "learning_rate", "algorithm_config", "experiment", "env", "max_minutes")
