@@ -75,9 +75,9 @@ from pathlib import Path
 from typing import Any
 
 import octobench.envs
+from octobench.bench.core.baselines import EQUAL_BUDGET_IDS
 from octobench.files import atomic_write_text
 from octobench.integrations.benchmarl_export import curves_csv, export_policy, ship
-from octobench.bench.core.baselines import EQUAL_BUDGET_IDS
 from octobench.provenance import git_info
 from octobench.tasks import REWARDS
 

@@ -36,7 +36,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 import octobench.envs
-from octobench import numeric_mode
+from octobench import numeric_mode, provenance
 from octobench.assignments import parse_value, split_assignment, split_values
 from octobench.bench.commands import run, summary, train
 from octobench.bench.core.baselines import baseline, env_name
@@ -51,7 +51,7 @@ from octobench.bench.core.runner import (
     run_units,
 )
 from octobench.envs import EnvInfo
-from octobench.provenance import git_info, write_manifest
+from octobench.provenance import write_manifest
 
 CHECKPOINTS_DIR = "checkpoints"
 #: The longest settings folder name of a training (:attr:`Training.folder`).
@@ -214,7 +214,7 @@ def sweep(config: SweepConfig, run_id: str | None = None, resume: bool = False,
     check_resumable(run_dir, stored, resume)
     executor = executor or LocalExecutor()
     call = {"created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "git": git_info()}
+            "git": provenance.git_info()}
     calls = [call]
     if (run_dir / "manifest.json").is_file():  # resumed: the earlier calls come first
         previous = read_manifest(run_dir)

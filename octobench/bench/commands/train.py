@@ -8,11 +8,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from octobench import provenance
 from octobench.bench.core.baselines import baseline, env_name, registered, train_command
 from octobench.bench.core.results import RESULTS
 from octobench.envs import EnvInfo
 from octobench.files import atomic_write_bytes, atomic_write_text
-from octobench.provenance import git_info
 
 
 def train_run(policy: str, env_id: str, seed: int, iterations: int | None, out: Path,
@@ -41,7 +41,7 @@ def train_run(policy: str, env_id: str, seed: int, iterations: int | None, out: 
                                                      overrides),
             "config": result.config, "env_steps": result.env_steps, "wall_s": result.wall_s,
             "checkpoint": str(Path(result.checkpoint).relative_to(out))}
-    info.setdefault("git", git_info())  # the commit it trained at (BenchMARL's stats hold it)
+    info.setdefault("git", provenance.git_info())  # the commit it trained at
     if snapshot_at:
         info["snapshots"] = [{"at": at, "env_steps": steps, "checkpoint": str(Path(path).relative_to(out))}
                              for at, steps, path in result.snapshots]
