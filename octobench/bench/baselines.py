@@ -9,7 +9,6 @@ from octobench.bench.core.baselines import (
     EQUAL_BUDGET_IDS,
     NAME,
     REGISTRY,
-    SNAPSHOT_BUDGETS,
     BaselineRegistry,
     BaselineSpec,
     PluginError,
@@ -28,6 +27,6 @@ from octobench.bench.core.baselines import (
 )
 
 __all__ = ["ENTRY_POINT_GROUP", "EQUAL_BUDGET_IDS", "NAME", "REGISTRY", "BaselineRegistry",
-           "BaselineSpec", "PluginError", "Policy", "SNAPSHOT_BUDGETS", "TrainResult", "Trainer",
+           "BaselineSpec", "PluginError", "Policy", "TrainResult", "Trainer",
            "act_on_dict", "baseline", "compatible", "env_name", "installed_entry_points", "register",
            "registered", "snapshot_iterations", "train_command"]

@@ -77,10 +77,9 @@ class TrainResult:
 
 
 #: The campaign of equal budgets (docs/protocol.md 7.3): every trained baseline on these ids,
-#: with the settings the equal tuning protocol chose (7.2) and a snapshot at each of
-#: :data:`SNAPSHOT_BUDGETS` env steps.
+#: with the settings the equal tuning protocol chose (7.2), snapshots at 0.25 M and 0.5 M env
+#: steps (``octobench sweep --snapshots 250000 500000``).
 EQUAL_BUDGET_IDS = ("octobench/forage-2arm-v1", "octobench/forage-4arm-v1", "octobench/forage-8arm-v1")
-SNAPSHOT_BUDGETS = (250_000, 500_000)
 
 
 def snapshot_iterations(snapshot_at: Sequence[int], per_iteration: int,
