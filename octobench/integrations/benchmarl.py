@@ -58,7 +58,8 @@ training, BenchMARL's own. VMAS's balance in the same process was 1.13-1.31x slo
 per worker and 0.89-1.10x at 600, where collecting is about 1% on both sides and the machine's
 load decides. Through the previous ``SerialEnv`` of ``PettingZooWrapper`` copies, collecting took
 12-13 s of such an iteration (210 frames/s). 1,020,000 env steps take about 45-50 minutes at
-these speeds.
+these speeds; in a sweep (the pinned numeric mode, two runs sharing the 2 cores) a 4-arm
+iteration took about 45 s, so about 2 hours (docs/experiments.md, "The equal tuning protocol").
 """
 
 from __future__ import annotations

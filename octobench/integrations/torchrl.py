@@ -26,10 +26,11 @@ one-hot alternative, ``OneHot(2)`` int64 (B, I, 2). An action of another shape, 
 raises ValueError naming the key, what it got and what is allowed; nothing steps then.
 
 **Reward.** ``reward="own"`` (the default) gives each arm its own share, as the PettingZoo env
-does; ``reward="team"`` gives every arm the team's reward (the sum of the shares, paper eq. 7),
-as ``RslRlVecEnv(..., reward="team")`` does for ``ppo-decentral``. An arm trained on its own
-share pays for its crawls while the food they bring is shared, which trains per-arm learners to
-idle (docs/experiments.md, "BenchMARL on octobench: which setting makes the difference").
+does; ``reward="team"`` gives every arm the team's reward (the sum of the shares, paper eq.
+``multi_arm_reward``), as ``RslRlVecEnv(..., reward="team")`` does for ``ppo-decentral``. An
+arm trained on its own share pays for its crawls while the food they bring is shared, which
+trains per-arm learners to idle (docs/experiments.md, "BenchMARL on octobench: which setting
+makes the difference").
 
 **Info.** ``("arm", "info")`` holds the ``episode_*`` running totals of the PettingZoo env's
 infos (every declared stat that applies to the id, :data:`octobench.tasks.STATS`;
