@@ -23,6 +23,8 @@ from octobench.bench.commands.train import train_run
 from octobench.bench.core.executors import RayExecutor
 from octobench.bench.core.results import EpisodeStore, read_manifest
 from octobench.bench.core.runner import evaluate
+from octobench.bench.report.aggregate import equal_weight_iqm
+from octobench.bench.report.normalised import add_normalised
 from octobench.testing import assert_same_records
 
 ONE = "octobench/forage-1arm-v0"
@@ -118,6 +120,15 @@ def test_snapshots_are_evaluated_as_units_of_their_own_and_tabled_at_equal_budge
     md = (tmp_path / "boards" / "budgets" / "octobench__forage-1arm-v0.md").read_text()
     assert "| ppo-central |" in md and "4,096 / 6,144" in md
     assert (tmp_path / "boards" / "budgets" / "sample-efficiency.png").is_file()
+    iqm = pd.read_csv(tmp_path / "boards" / "budgets" / "aggregate.csv")  # across ids, per budget
+    food = iqm[iqm["kind"] == "food_vs_oracle"]
+    assert food[["budget", "policy", "episodes"]].values.tolist() == [
+        ["0.00205M", "ppo-central", 4], ["0.00614M", "ppo-central", 4]]
+    records = add_normalised(EpisodeStore(run).frame())
+    snapshot = records[(records["policy"] == "ppo-central@2049")
+                       & (records["metric"] == "food_vs_oracle_pct")]["value"] / 100
+    assert food["iqm"].iloc[0] == pytest.approx(equal_weight_iqm(snapshot.to_numpy(), [4]))
+    assert "## 0.00205M env steps" in (tmp_path / "boards" / "budgets" / "aggregate.md").read_text()
     with pytest.raises(SystemExit, match="takes one RUN or more"):
         cli.main(["leaderboard", "budgets", "--results", str(tmp_path)])
 

@@ -102,8 +102,9 @@ def leaderboard_budgets(run_ids: list[str], root: Path = RESULTS,
     """The scores at equal budgets (:mod:`~octobench.bench.report.budgets`) of the sweeps
     ``run_ids`` (each took ``--snapshots``): ``<directory>/budgets/budgets.csv`` (every id,
     policy, budget and score), ``<id>.md`` per id (food vs oracle, IQM over seeds at each
-    budget, with the runs it came from) and ``sample-efficiency.png``; None: the committed
-    leaderboards, in a source checkout."""
+    budget, with the runs it came from), ``sample-efficiency.png``, and the aggregates across
+    ids at each budget (``aggregate.csv``, ``probability-of-improvement.csv``, ``aggregate.md``);
+    None: the committed leaderboards, in a source checkout."""
     if not run_ids:
         raise ValueError("leaderboard budgets needs the sweeps to read: RUN [RUN ...]")
     out = _writable(directory, "budgets") / BUDGETS_DIR
@@ -116,7 +117,9 @@ def leaderboard_budgets(run_ids: list[str], root: Path = RESULTS,
                              f"(`octobench sweep --snapshots ...`)")
         frames.append(EpisodeStore(run_dir).frame())
         trainings += manifest["trainings"]
-    table = budgets.budget_table(add_normalised(pd.concat(frames, ignore_index=True)), trainings)
+    records = add_normalised(pd.concat(frames, ignore_index=True))
+    table = budgets.budget_table(records, trainings)
+    iqm, poi = budgets.budget_aggregates(records, trainings)
     out.mkdir(parents=True, exist_ok=True)
     written = [atomic_write_text(out / "budgets.csv", table.to_csv(index=False))]
     lines = []
@@ -131,4 +134,11 @@ def leaderboard_budgets(run_ids: list[str], root: Path = RESULTS,
     with atomic_path(out / "sample-efficiency.png") as tmp:
         budgets.sample_efficiency(table).savefig(tmp, format="png", dpi=110, bbox_inches="tight")
     written.append(out / "sample-efficiency.png")
+    written += [atomic_write_text(out / "aggregate.csv", iqm.to_csv(index=False)),
+                atomic_write_text(out / "probability-of-improvement.csv", poi.to_csv(index=False)),
+                atomic_write_text(out / "aggregate.md", (
+                    f"# Equal budgets: aggregates across env ids\n\nFrom the sweeps "
+                    f"{', '.join(run_ids)}; at each budget only the policies trained to it are "
+                    f"compared (docs/protocol.md 7.3).\n\n"
+                    f"{budgets.format_budget_aggregates(iqm, poi)}\n"))]
     return "\n".join([*lines, *(f"wrote {p}" for p in written)])

@@ -9,6 +9,9 @@ steps its trainings record, labelled with three significant digits of millions
 (1,024,000 and 1,020,000 are both "1.02M"). The score is the per-seed mean of a metric
 (``food_vs_oracle_pct`` by default), summarised over training seeds by its IQM with a 95%
 stratified-bootstrap interval (:func:`octobench.bench.report.tables.seed_summary`).
+Across ids, each budget gets the aggregates of :mod:`~octobench.bench.report.aggregate` (IQM of
+the normalised scores, probability of improvement) over the policies at that budget only, so
+no comparison mixes budgets.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
 
+from octobench.bench.report.aggregate import format_aggregate, improvement_table, iqm_table
 from octobench.bench.report.tables import format_number, markdown_table, seed_summary
 
 #: ``ppo-central@250000`` -> ("ppo-central", 250000).
@@ -41,6 +45,18 @@ def budget_label(env_steps: int) -> str:
     return f"{env_steps / 1e6:.3g}M"
 
 
+def _trained(trainings: Sequence[Mapping]) -> dict[tuple[str, str, int | None], list[int]]:
+    """(env id, policy, snapshot's asked env steps or None for the final checkpoint) -> the env
+    steps each training of it trained."""
+    trained: dict[tuple[str, str, int | None], list[int]] = {}
+    for t in trainings:
+        trained.setdefault((t["env_id"], t["name"], None), []).append(int(t["env_steps"]))
+        for snap in t.get("snapshots", []):
+            trained.setdefault((t["env_id"], t["name"], int(snap["at"])), []).append(
+                int(snap["env_steps"]))
+    return trained
+
+
 def budget_table(df: pd.DataFrame, trainings: Sequence[Mapping],
                  metrics: Sequence[str] = DEFAULT_METRICS) -> pd.DataFrame:
     """Per (env id, policy, budget, metric): the IQM over training seeds of per-seed means.
@@ -51,12 +67,7 @@ def budget_table(df: pd.DataFrame, trainings: Sequence[Mapping],
         trainings: the sweeps' manifests' ``trainings`` (``name``, ``env_id``, ``env_steps``,
             ``snapshots``): what each policy trained.
     """
-    trained: dict[tuple[str, str, int | None], list[int]] = {}
-    for t in trainings:
-        trained.setdefault((t["env_id"], t["name"], None), []).append(int(t["env_steps"]))
-        for snap in t.get("snapshots", []):
-            trained.setdefault((t["env_id"], t["name"], int(snap["at"])), []).append(
-                int(snap["env_steps"]))
+    trained = _trained(trainings)
     rows = df[df["metric"].isin(metrics)]
     summary = seed_summary(rows)
     out = []
@@ -71,6 +82,48 @@ def budget_table(df: pd.DataFrame, trainings: Sequence[Mapping],
     table = pd.DataFrame(out, columns=list(BUDGET_COLUMNS))
     return table.sort_values(["env_id", "policy", "env_steps", "metric"], kind="stable",
                              ignore_index=True)
+
+
+def budget_aggregates(df: pd.DataFrame, trainings: Sequence[Mapping], n_boot: int = 2000,
+                      seed: int = 0) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Per budget, across env ids: :func:`~octobench.bench.report.aggregate.iqm_table` and
+    :func:`~octobench.bench.report.aggregate.improvement_table` of the sweeps' trainings at that
+    budget (the policies named without their ``@<steps>``), each with a ``budget`` column first.
+
+    Args:
+        df, trainings: as :func:`budget_table`.
+        n_boot, seed: the bootstrap's, the same for every budget.
+    """
+    trained = _trained(trainings)
+    names = df["policy"].map(split_snapshot)
+    label = {key: budget_label(key[2] if key[2] is not None else max(steps))
+             for key, steps in trained.items()}
+    budget = [label.get((env_id, policy, at)) for env_id, (policy, at) in zip(df["env_id"], names,
+                                                                            strict=True)]
+    records = df.assign(policy=[policy for policy, _ in names], budget=budget).dropna(
+        subset=["budget"])
+    if records.empty:
+        raise ValueError("no records of the sweeps' trainings to aggregate at equal budgets")
+    iqm, poi = [], []
+    for name, group in sorted(records.groupby("budget"), key=lambda g: float(g[0][:-1])):
+        iqm.append(iqm_table(group, n_boot=n_boot, seed=seed).assign(budget=name))
+        poi.append(improvement_table(group, n_boot=n_boot, seed=seed).assign(budget=name))
+
+    def budget_first(frames: list[pd.DataFrame]) -> pd.DataFrame:
+        out = pd.concat(frames, ignore_index=True)
+        return out[["budget", *(c for c in out.columns if c != "budget")]]
+
+    return budget_first(iqm), budget_first(poi)
+
+
+def format_budget_aggregates(iqm: pd.DataFrame, poi: pd.DataFrame) -> str:
+    """Markdown: per budget, a heading and
+    :func:`~octobench.bench.report.aggregate.format_aggregate` of the policies at it."""
+    parts = []
+    for name in dict.fromkeys(iqm["budget"]):
+        at = [t[t["budget"] == name].drop(columns="budget") for t in (iqm, poi)]
+        parts.append(f"## {name} env steps\n\n{format_aggregate(*at)}")
+    return "\n\n".join(parts)
 
 
 def format_budgets(table: pd.DataFrame, env_id: str, metric: str = "food_vs_oracle_pct") -> str:
