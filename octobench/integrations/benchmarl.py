@@ -15,7 +15,9 @@ trained actor in plain torch, :func:`export_policy`), ``curves.csv`` (long forma
 iteration, ``env_steps``, ``metric``, ``value``; every scalar BenchMARL logs to CSV under its file
 name, plus ``mean_reward``, ``food_collected_pct`` and ``net_energy`` as octobench's curves name
 them), ``train.json`` (``stopped_by``: ``max_env_steps`` or ``max_minutes``, ``env_steps``,
-``wall_s``, the configs) and BenchMARL's own folder ``benchmarl/``. ``--ship`` copies the three
+``wall_s``, ``resumed``, the configs) and BenchMARL's own folder ``benchmarl/``; while it runs,
+``resume.pt``: the same command on the same ``DIR`` continues a stopped run where it was, bit for
+bit (:mod:`octobench.integrations.benchmarl_resume`). ``--ship`` copies the three
 into the baseline ``benchmarl-<algorithm>``'s checkpoints (``seed_<s>.pt``, ``.json``,
 ``.curves.csv``; ``BaselineSpec.checkpoint_path``), found through bench's baseline registry
 (the checkpoint, the curves and the copy: :mod:`octobench.integrations.benchmarl_export`).
@@ -228,31 +230,43 @@ class Trained:
 
 
 def train(config: TrainConfig, out_dir: Path, write_stats: bool = True,
-          snapshot_at: Sequence[int] = ()) -> Trained:
+          snapshot_at: Sequence[int] = (), resume_every_s: float | None = None) -> Trained:
     """Train into ``out_dir`` (module docstring); ``write_stats`` False: no ``train.json`` (the
     caller writes its own, as ``octobench train`` does); ``snapshot_at``: env steps after which
     the actor is also exported, to ``snapshot_<steps>.pt`` (``Trained.snapshots``), after the
-    first iteration that reaches each (:func:`octobench.bench.baselines.snapshot_iterations`)."""
+    first iteration that reaches each (:func:`octobench.bench.baselines.snapshot_iterations`).
+
+    A run saves its state to ``out_dir/resume.pt`` every ``resume_every_s`` seconds (None:
+    :data:`~octobench.integrations.benchmarl_resume.EVERY_S`); a run on a directory that holds
+    one of the same config, snapshots, commit and numeric mode continues from it, bit for bit
+    (:mod:`~octobench.integrations.benchmarl_resume`); the file goes when the run ends."""
     require()
     import torch
     from benchmarl.experiment import Experiment
 
     from octobench.bench.core.baselines import snapshot_iterations
+    from octobench.integrations import benchmarl_resume
     from octobench.integrations.benchmarl_task import BudgetCallback, BudgetReached, SnapshotCallback
 
     git = git_info()  # the commit the run trains at, and whether the tree is dirty, before it writes
     out_dir = Path(out_dir)
     folder = out_dir / "benchmarl"
-    shutil.rmtree(folder, ignore_errors=True)  # one run per directory
-    folder.mkdir(parents=True)
+    resume = benchmarl_resume.ResumeFile(
+        out_dir / benchmarl_resume.FILE, _fingerprint(config, snapshot_at, git),
+        benchmarl_resume.EVERY_S if resume_every_s is None else resume_every_s)
+    saved = resume.load()
+    if saved is None:
+        shutil.rmtree(folder, ignore_errors=True)  # one run per directory
+        folder.mkdir(parents=True)
+    own = saved["own"] if saved else {"rows": [], "segments": [], "elapsed": 0.0, "snapshots": []}
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    start = time.perf_counter()
+    start = time.perf_counter() - own["elapsed"]
     try:
         algorithm, experiment_config, model, critic = _configs(config, folder)
-        budget = BudgetCallback(start, config.max_minutes)
+        budget = BudgetCallback(start, config.max_minutes, rows=own["rows"])
         per_iteration = experiment_config.collected_frames_per_batch(algorithm.on_policy())
-        snapshots: list[tuple[int, int, Path]] = []
+        snapshots = [(at, steps, Path(path)) for at, steps, path in own["snapshots"]]
 
         def save_snapshot(experiment: Any, at: int) -> None:
             path = out_dir / f"snapshot_{at}.pt"
@@ -262,14 +276,21 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True,
                                                    "wall_s": time.perf_counter() - start})
             snapshots.append((at, steps, path))
 
-        snapshot = SnapshotCallback(snapshot_iterations(snapshot_at, per_iteration,
-                                                        experiment_config.max_n_iters),
-                                    per_iteration, save_snapshot)
+        wanted = snapshot_iterations(snapshot_at, per_iteration, experiment_config.max_n_iters)
+        snapshot = SnapshotCallback(own.get("wanted", wanted), per_iteration, save_snapshot)
         experiment = Experiment(task=make_task(config.env_id, reward=config.reward, **config.env),
                                 algorithm_config=algorithm,
                                 model_config=model, critic_model_config=critic, seed=config.seed,
                                 config=experiment_config, callbacks=[budget, snapshot])
-        setup_s = time.perf_counter() - start
+        setup_s = own.get("setup_s", time.perf_counter() - start)
+        segments = [*own["segments"], experiment.folder_name.name]
+
+        def own_state() -> dict:
+            return {"rows": list(budget.rows), "segments": segments, "setup_s": setup_s,
+                    "elapsed": time.perf_counter() - start, "wanted": dict(snapshot.wanted),
+                    "snapshots": [(at, steps, str(path)) for at, steps, path in snapshots]}
+
+        resume.attach(experiment, own_state, saved)
         stopped_by = "max_env_steps"
         try:
             experiment.run()
@@ -281,6 +302,7 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True,
                  "stopped_by": stopped_by, "env_steps": int(experiment.total_frames),
                  "iterations": len(budget.rows), "wall_s": wall, "setup_s": setup_s,
                  "env_steps_per_s": experiment.total_frames / max(wall - setup_s, 1e-9),
+                 "resumed": len(segments) - 1,
                  "max_env_steps": config.max_env_steps, "max_minutes": config.max_minutes,
                  "reward": config.reward, "env_overrides": dict(config.env),
                  "torch_threads": 1, "command": command(config)}
@@ -288,7 +310,8 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True,
                       env_id=config.env_id, seed=config.seed, stats=stats)
     finally:
         torch.set_num_threads(threads)
-    atomic_write_text(out_dir / "curves.csv", curves_csv(experiment.folder_name, budget.rows))
+    atomic_write_text(out_dir / "curves.csv", curves_csv([folder / s for s in segments], budget.rows))
+    resume.remove()
     stats["config"] = {"experiment": _plain(experiment_config.__dict__),
                        "algorithm": _plain(algorithm.__dict__), "model": _plain(model.__dict__),
                        "critic_model": _plain(critic.__dict__)}
@@ -297,6 +320,16 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True,
     if write_stats:
         atomic_write_text(out_dir / "train.json", json.dumps(stats, indent=2) + "\n")
     return Trained(stats, experiment, tuple(snapshots))
+
+
+def _fingerprint(config: TrainConfig, snapshot_at: Sequence[int], git: Mapping[str, Any]) -> dict:
+    """What a saved state must share with a run that resumes it: the config, the snapshots
+    asked, the commit (and whether the tree was dirty) and the numeric mode."""
+    from octobench import numeric_mode
+
+    return {"config": repr(config), "snapshot_at": sorted(int(s) for s in snapshot_at),
+            "git": {k: git.get(k) for k in ("commit", "dirty")},
+            "numeric_mode": numeric_mode.MODE if numeric_mode.is_pinned() else "native"}
 
 
 #: What the equal tuning protocol chose (docs/protocol.md 7.2) for each algorithm on the ids of

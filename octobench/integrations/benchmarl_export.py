@@ -7,7 +7,7 @@ copy of both into the baseline ``benchmarl-<algorithm>``'s checkpoints (:func:`s
 from __future__ import annotations
 
 import io
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,20 +25,23 @@ CURVE_ALIASES = {"collection_reward_episode_reward_mean": "mean_reward",
                  "collection_octobench_net_energy": "net_energy"}
 
 
-def curves_csv(experiment_folder: Path, rows: list[dict]) -> str:
+def curves_csv(experiment_folders: Sequence[Path], rows: list[dict]) -> str:
     """``curves.csv``: every BenchMARL CSV scalar (``<folder>/<name>/scalars/*.csv``, lines
-    ``iteration,value``) and our per-iteration env steps and wall time, long format."""
+    ``iteration,value``) and our per-iteration env steps and wall time, long format. A resumed
+    run logged into one folder per start (in order): an iteration logged twice, before a stop
+    and again after, keeps its later row."""
     import pandas as pd
 
     env_steps = {r["step"]: r["env_steps"] for r in rows}
     frames = [pd.DataFrame([{"step": r["step"], "metric": m, "value": r[m]} for r in rows
                             for m in ("wall_s", "iteration_s")], columns=["step", "metric", "value"])]
-    for path in sorted(Path(experiment_folder).glob("*/scalars/*.csv")):
-        for name in (path.stem, CURVE_ALIASES.get(path.stem)):
-            if name is not None:
-                frame = pd.read_csv(path, header=None, names=["step", "value"])
-                frames.append(frame.assign(metric=name)[["step", "metric", "value"]])
-    curve = pd.concat(frames, ignore_index=True)
+    for folder in experiment_folders:
+        for path in sorted(Path(folder).glob("*/scalars/*.csv")):
+            for name in (path.stem, CURVE_ALIASES.get(path.stem)):
+                if name is not None:
+                    frame = pd.read_csv(path, header=None, names=["step", "value"])
+                    frames.append(frame.assign(metric=name)[["step", "metric", "value"]])
+    curve = pd.concat(frames, ignore_index=True).drop_duplicates(["step", "metric"], keep="last")
     curve = curve[curve["step"].isin(env_steps)]  # an iteration cut short by the budget logs no row
     curve.insert(1, "env_steps", curve["step"].map(env_steps).astype(int))
     return curve.sort_values(["step", "metric"], kind="stable").to_csv(index=False)

@@ -28,7 +28,7 @@ and names it when it is not (``pip install 'octobench[benchmarl]'``).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from enum import Enum
 from typing import Any
 
@@ -212,11 +212,13 @@ class BudgetCallback(Callback):
     the iteration whose successor, at its pace, would end more than ``max_minutes`` after
     ``start`` (None: no budget), unless the env-step budget ends the run there anyway."""
 
-    def __init__(self, start: float, max_minutes: float | None) -> None:
+    def __init__(self, start: float, max_minutes: float | None, rows: Sequence[dict] = ()) -> None:
+        """``rows``: those of the iterations before a resumed run's restart (then the next
+        ``iteration_s`` counts from now)."""
         super().__init__()
         self.start, self.max_minutes = start, max_minutes
-        self.rows: list[dict] = []
-        self._last = start
+        self.rows: list[dict] = list(rows)
+        self._last = time.perf_counter() if rows else start
 
     def __getstate__(self) -> dict:
         """BenchMARL pickles its callbacks with the config: the budget, not the experiment."""

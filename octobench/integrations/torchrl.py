@@ -63,6 +63,7 @@ CPU.
 
 from __future__ import annotations
 
+import pickle
 from typing import Any
 
 import numpy as np
@@ -302,6 +303,22 @@ class OctobenchTorchRLEnv(EnvBase):
             raise ValueError(f"action {key} of arm_{arm} (episode row {row}) is "
                              f"{int(values[row, arm])}: expected 0 (reach all) or 1 (crawl)")
         return values
+
+    # ---- episodes in progress ----------------------------------------------------------------
+    def save_episodes(self) -> bytes:
+        """Every row's episode in progress (its simulation, generators, totals and next seed) as
+        bytes: with :meth:`load_episodes`, what resuming an interrupted training needs
+        (docs/protocol.md 7.3)."""
+        return pickle.dumps((self.batch, self._next_seeds, self._ended))
+
+    def load_episodes(self, blob: bytes) -> None:
+        """Continue the episodes :meth:`save_episodes` saved, on an env of the same id, rows and
+        overrides (ValueError otherwise, the env unchanged)."""
+        batch, next_seeds, ended = pickle.loads(blob)
+        if (batch.config, batch.num_envs) != (self.batch.config, self.batch.num_envs):
+            raise ValueError(f"the saved episodes are of {batch.num_envs} rows of another config; "
+                             f"this env has {self.num_envs} rows of {self.env_id}")
+        self.batch, self._next_seeds, self._ended = batch, next_seeds, ended
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(env_id={self.env_id!r}, num_envs={self.num_envs}, "

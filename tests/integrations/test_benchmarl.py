@@ -12,6 +12,7 @@ import json
 import sys
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -266,3 +267,49 @@ def test_the_tuned_settings_of_an_id_apply_before_the_overrides(tmp_path, monkey
     other = spec.train(env_id=ENV_ID, seed=0, iterations=1, out_dir=tmp_path / "c",
                        progress=False, overrides=tiny)
     assert (other.stats["reward"], other.config["experiment"]["lr"]) == ("own", 5e-5)
+
+
+@pytest.mark.parametrize("algorithm", ["mappo", "qmix"])
+def test_an_interrupted_run_resumes_where_it_stopped_bit_for_bit(tmp_path, monkeypatch, algorithm):
+    """A run stopped in its 4th iteration (Ctrl-C) and started again on its directory continues
+    from the state saved before that iteration's collection, and ends with the actor, the
+    snapshot and the curves (all but the clocks) of the same run never stopped. QMIX: its replay
+    buffer, target network and annealing epsilon come back too."""
+    from octobench.integrations import benchmarl_resume
+    from octobench.integrations.benchmarl_task import SnapshotCallback
+
+    monkeypatch.setattr(benchmarl_resume, "EVERY_S", 0.0)  # save before every iteration
+    spec = baseline(f"benchmarl-{algorithm}")
+
+    def run(name: str):
+        return spec.train(env_id=TRAIN_ID, seed=3, iterations=5, out_dir=tmp_path / name,
+                          progress=False, overrides={"env": {"max_cycles": 20}, "experiment": TINY},
+                          snapshot_at=(61,))
+
+    whole = run("whole")
+    original = SnapshotCallback.on_train_end
+
+    def stop_in_the_fourth(self, training_td, group):
+        original(self, training_td, group)
+        if self.experiment.n_iters_performed == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(SnapshotCallback, "on_train_end", stop_in_the_fourth)
+    with pytest.raises(KeyboardInterrupt):
+        run("cut")
+    assert (tmp_path / "cut" / "resume.pt").is_file() and not (tmp_path / "cut" / "checkpoint.pt").exists()
+    monkeypatch.setattr(SnapshotCallback, "on_train_end", original)
+    resumed = run("cut")
+    assert (resumed.stats["resumed"], whole.stats["resumed"]) == (1, 0)
+    assert not (tmp_path / "cut" / "resume.pt").exists()
+    for mine, theirs in ((resumed.checkpoint, whole.checkpoint),
+                         (resumed.snapshots[0][2], whole.snapshots[0][2])):
+        a, b = (torch.load(p, weights_only=False)["actor_state_dicts"] for p in (mine, theirs))
+        for x, y in zip(a, b, strict=True):
+            assert x.keys() == y.keys() and all(torch.equal(x[k], y[k]) for k in x)
+    curves = [pd.read_csv(tmp_path / name / "curves.csv") for name in ("cut", "whole")]
+    clocks = [c["metric"].str.contains("time") | c["metric"].isin(["wall_s", "iteration_s"])
+              for c in curves]
+    kept = [c[~t].reset_index(drop=True) for c, t in zip(curves, clocks, strict=True)]
+    assert len(kept[0]) > 5 * 10 and sorted(set(kept[0]["step"])) == [0, 1, 2, 3, 4]
+    pd.testing.assert_frame_equal(kept[0], kept[1])

@@ -277,3 +277,25 @@ def test_a_missing_torchrl_names_the_extra():
             "except ImportError as exc:\n    print(exc)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "needs torchrl: pip install 'octobench[interop]'" in out.stdout
+
+
+def test_saved_episodes_continue_on_another_env_of_the_same_id_and_rows():
+    """``save_episodes``/``load_episodes`` (what a resumed training restores): an env loaded with
+    another's episodes steps as that one does; an env of other rows refuses them, unchanged."""
+    envs = [otr.make_torchrl("octobench/forage-2arm-v1", num_envs=3, seed=s, max_cycles=20)
+            for s in (5, 9)]
+    td = envs[0].reset()
+    envs[1].reset()
+    crawl = torch.ones((3, 2), dtype=torch.int64)
+    for _ in range(3):
+        td = envs[0].step_and_maybe_reset(td.set(("arm", "action"), crawl))[1]
+    envs[1].load_episodes(envs[0].save_episodes())
+    for _ in range(25):  # past the end of the 20-step episodes: the resets continue too
+        a, b = (env.step_and_maybe_reset(td.clone().set(("arm", "action"), crawl)) for env in envs)
+        assert (a[0]["next"] == b[0]["next"]).all() and (a[1] == b[1]).all()
+        td = a[1]
+    other = otr.make_torchrl("octobench/forage-2arm-v1", num_envs=2, seed=5, max_cycles=20)
+    before = other.save_episodes()
+    with pytest.raises(ValueError, match="2 rows of octobench/forage-2arm-v1"):
+        other.load_episodes(envs[0].save_episodes())
+    assert other.save_episodes() == before
