@@ -175,7 +175,8 @@ def _leaderboard(args: argparse.Namespace) -> None:
             print(leaderboard_compare(args.run[0], root=Path(args.results), directory=directory,
                                       wide=args.wide))
         else:
-            print(leaderboard_update(args.run[0], root=Path(args.results), directory=directory))
+            print(leaderboard_update(args.run[0], root=Path(args.results), directory=directory,
+                                     policies=args.policies))
 
 
 def _oracle(args: argparse.Namespace) -> None:
@@ -292,6 +293,8 @@ def add_parsers(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--leaderboards", default=None, metavar="DIR", help="the leaderboards to "
                      "update, compare with or rebuild (default: the committed ones, found through the "
                      "package from any directory; update rewrites them only in a source checkout)")
+    add_policies(sub, note="; update: only these units of the run (default: all; e.g. a "
+                 "sweep's final checkpoints without its <policy>@<steps> snapshots)")
     sub.add_argument("--wide", action="store_true", help="compare: every column of the boards "
                      "(default: the medians of food %%, net energy and its normalised score, a "
                      "table of at most about 120 columns)")

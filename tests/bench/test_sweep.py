@@ -129,6 +129,13 @@ def test_snapshots_are_evaluated_as_units_of_their_own_and_tabled_at_equal_budge
                        & (records["metric"] == "food_vs_oracle_pct")]["value"] / 100
     assert food["iqm"].iloc[0] == pytest.approx(equal_weight_iqm(snapshot.to_numpy(), [4]))
     assert "## 0.00205M env steps" in (tmp_path / "boards" / "budgets" / "aggregate.md").read_text()
+    boards = ["--results", str(tmp_path), "--leaderboards", str(tmp_path / "boards")]
+    cli.main(["leaderboard", "update", "snap", "--policies", "ppo-central", *boards])  # no snapshot
+    board = pd.read_csv(tmp_path / "boards" / "octobench__forage-1arm-v0.csv")
+    assert set(board["policy"]) == {"ppo-central"}
+    with pytest.raises(SystemExit, match=r"no episodes of --policies \['ppo'\]; its policies: "
+                                         r"\['ppo-central', 'ppo-central@2049'\]"):
+        cli.main(["leaderboard", "update", "snap", "--policies", "ppo", *boards])
     with pytest.raises(SystemExit, match="takes one RUN or more"):
         cli.main(["leaderboard", "budgets", "--results", str(tmp_path)])
 

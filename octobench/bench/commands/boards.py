@@ -44,12 +44,22 @@ def _writable(directory: Path | None, command: str) -> Path:
     return committed_leaderboards()
 
 
-def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path | None = None) -> str:
+def leaderboard_update(run_id: str, root: Path = RESULTS, directory: Path | None = None,
+                       policies: list[str] | None = None) -> str:
     """Merge a run's rows into the leaderboards in ``directory``; None: the committed ones, which
-    only a source checkout may rewrite (a wheel's copies are not the repository's files)."""
+    only a source checkout may rewrite (a wheel's copies are not the repository's files).
+    ``policies``: only these units of the run (e.g. a sweep's final checkpoints, not its
+    snapshots)."""
     directory = _writable(directory, "update")
     run_dir = find_run(run_id, root)
-    rows = leaderboard_rows(add_normalised(EpisodeStore(run_dir).frame()), read_manifest(run_dir))
+    frame = EpisodeStore(run_dir).frame()
+    if policies:
+        missing = sorted(set(policies) - set(frame["policy"]))
+        if missing:
+            raise ValueError(f"run {run_id} has no episodes of --policies {missing}; its policies: "
+                             f"{sorted(set(frame['policy']))}")
+        frame = frame[frame["policy"].isin(policies)]
+    rows = leaderboard_rows(add_normalised(frame), read_manifest(run_dir))
     paths = update_leaderboard(directory, rows)
     return "\n".join(f"wrote {p} and {p.with_suffix('.md')}" for p in paths)
 
