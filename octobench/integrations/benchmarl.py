@@ -336,10 +336,12 @@ def _fingerprint(config: TrainConfig, snapshot_at: Sequence[int], git: Mapping[s
 #: the campaign of equal budgets (``EQUAL_BUDGET_IDS``): TrainConfig fields that
 #: :func:`train_baseline` (``octobench train``/``sweep``) sets over BenchMARL's defaults, before
 #: the ``--set`` overrides. Other ids train with BenchMARL's defaults. The grid and its cells:
-#: ``results/sweep-v1-tuning-benchmarl`` (``octobench table --tuning``); an algorithm whose 4
-#: tuning runs are not all done has no entry yet.
+#: ``results/sweep-v1-tuning-benchmarl`` (``octobench table --tuning``): the team reward for all
+#: three, BenchMARL's learning rate for MAPPO and IPPO, 1e-3 for QMIX.
 TUNED: dict[tuple[str, str], dict[str, Any]] = {
-    **{("mappo", env_id): {"reward": "team", "learning_rate": 5e-5} for env_id in EQUAL_BUDGET_IDS},
+    (algorithm, env_id): {"reward": "team", "learning_rate": lr}
+    for algorithm, lr in (("mappo", 5e-5), ("ippo", 5e-5), ("qmix", 1e-3))
+    for env_id in EQUAL_BUDGET_IDS
 }
 
 #: The ``overrides`` (``octobench train/sweep --set``) :func:`train_baseline` takes: TrainConfig's.

@@ -155,22 +155,30 @@ def aggregate_report(run_id: str, root: Path | None = None, n_boot: int = 2000, 
                       "", *(f"wrote {p}" for p in written)])
 
 
-def tuning_report(run_id: str, root: Path | None = None) -> str:
-    """``octobench table --tuning RUN``: the equal tuning protocol's choice (docs/protocol.md 7.2).
-
-    Per policy of the sweep (its records' ``policy`` without the ``[settings]`` label), every
-    setting's mean net energy and mean food collected over its episodes and training seeds, best
-    first; the chosen setting is the one with the best mean net energy (the boards' ranking
-    metric)."""
+def tuning_cells(run_id: str, root: Path | None = None) -> pd.DataFrame:
+    """The cells of a tuning sweep (docs/protocol.md 7.2): per env id and policy of its records
+    (``policy`` with its ``[settings]`` label), ``baseline`` (without it), ``settings`` (the
+    label), ``net_energy`` and ``food_collected_pct`` (means over its episodes and training
+    seeds) and ``chosen``: the best mean net energy of its baseline and id (the boards' ranking
+    metric); best first."""
     df = EpisodeStore(find_run(run_id, RESULTS if root is None else root)).frame()
     means = (df[df["metric"].isin(["net_energy", "food_collected_pct"])]
              .pivot_table(index=["env_id", "policy"], columns="metric", values="value",
                           aggfunc="mean").reset_index())
     means["baseline"] = means["policy"].str.replace(r"\[.*\]$", "", regex=True)
     means["settings"] = means["policy"].str.extract(r"\[(.*)\]$", expand=False).fillna("")
+    means = means.sort_values(["env_id", "baseline", "net_energy"], ascending=[True, True, False],
+                              kind="stable", ignore_index=True)
+    means["chosen"] = ~means.duplicated(["env_id", "baseline"])
+    return means
+
+
+def tuning_report(run_id: str, root: Path | None = None) -> str:
+    """``octobench table --tuning RUN``: the equal tuning protocol's choice (docs/protocol.md 7.2),
+    every cell of :func:`tuning_cells`, per baseline and id."""
     out = [f"run {run_id}: mean over episodes and training seeds; the chosen setting first"]
-    for (env_id, name), group in means.groupby(["env_id", "baseline"], sort=True):
-        group = group.sort_values("net_energy", ascending=False, kind="stable")
+    for (env_id, name), group in tuning_cells(run_id, root).groupby(["env_id", "baseline"],
+                                                                    sort=True):
         frame = pd.DataFrame({"settings": group["settings"],
                               "net_energy": group["net_energy"].map(lambda v: f"{v:.2f}"),
                               "food_collected_pct": group["food_collected_pct"].map(
