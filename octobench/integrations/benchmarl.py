@@ -266,7 +266,7 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True,
         algorithm, experiment_config, model, critic = _configs(config, folder)
         budget = BudgetCallback(start, config.max_minutes, rows=own["rows"])
         per_iteration = experiment_config.collected_frames_per_batch(algorithm.on_policy())
-        snapshots = [(at, steps, Path(path)) for at, steps, path in own["snapshots"]]
+        snapshots = [(at, steps, out_dir / name) for at, steps, name in own["snapshots"]]
 
         def save_snapshot(experiment: Any, at: int) -> None:
             path = out_dir / f"snapshot_{at}.pt"
@@ -288,7 +288,7 @@ def train(config: TrainConfig, out_dir: Path, write_stats: bool = True,
         def own_state() -> dict:
             return {"rows": list(budget.rows), "segments": segments, "setup_s": setup_s,
                     "elapsed": time.perf_counter() - start, "wanted": dict(snapshot.wanted),
-                    "snapshots": [(at, steps, str(path)) for at, steps, path in snapshots]}
+                    "snapshots": [(at, steps, path.name) for at, steps, path in snapshots]}
 
         resume.attach(experiment, own_state, saved)
         stopped_by = "max_env_steps"
