@@ -53,15 +53,12 @@ otherwise, or the issue left room):
   env, disjoint from the evaluation seeds (benchmarl_task).
 
 Speed (``octobench speed benchmarl``, docs/performance.md "BenchMARL"): MAPPO with these defaults
-on forage-4arm-v1, one thread, on the 2-core machine shared with other jobs (three runs each,
-2026-12-25): 330-410 frames (env steps) per second, 14-18 s per 6,000-step iteration, of which
-collecting from the vectorised env is 8-9% at 10 envs per worker and 1-7% at 600; the rest is
-training, BenchMARL's own. VMAS's balance in the same process was 1.13-1.31x slower at 10 envs
-per worker and 0.89-1.10x at 600, where collecting is about 1% on both sides and the machine's
-load decides. Through the previous ``SerialEnv`` of ``PettingZooWrapper`` copies, collecting took
-12-13 s of such an iteration (210 frames/s). 1,020,000 env steps take about 45-50 minutes at
-these speeds; in a sweep (the pinned numeric mode, two runs sharing the 2 cores) a 4-arm
-iteration took about 45 s, so about 2 hours (docs/experiments.md, "The equal tuning protocol").
+on forage-4arm-v1, one thread, on the idle 2-core machine: 337-360 frames (env steps) per second,
+about 17 s per 6,000-step iteration, 1.18x VMAS's balance at 10 envs per worker (collecting is
+11% of an iteration) and 0.99-1.05x at 600, where collecting is about 1% on both sides and the
+rest is training, BenchMARL's own. In a sweep (the pinned numeric mode, two runs sharing the 2
+cores) a 4-arm iteration takes about 45 s, so a 1,020,000-step run about 2 hours
+(docs/experiments.md, "The equal tuning protocol").
 """
 
 from __future__ import annotations
