@@ -57,6 +57,12 @@ def _trained(trainings: Sequence[Mapping]) -> dict[tuple[str, str, int | None], 
     return trained
 
 
+def _budget(at: int | None, steps: list[int]) -> str:
+    """The budget label of a snapshot asked at ``at`` env steps, or (None) of the final
+    checkpoint of trainings of ``steps`` env steps."""
+    return budget_label(at if at is not None else max(steps))
+
+
 def budget_table(df: pd.DataFrame, trainings: Sequence[Mapping],
                  metrics: Sequence[str] = DEFAULT_METRICS) -> pd.DataFrame:
     """Per (env id, policy, budget, metric): the IQM over training seeds of per-seed means.
@@ -76,7 +82,7 @@ def budget_table(df: pd.DataFrame, trainings: Sequence[Mapping],
         steps = trained.get((r.env_id, policy, at))
         if steps is None:
             continue  # not a training of these sweeps
-        out.append((r.env_id, policy, budget_label(at if at is not None else max(steps)),
+        out.append((r.env_id, policy, _budget(at, steps),
                     int(np.median(steps)), r.metric, r.seeds, r.iqm, r.iqm_ci_low, r.iqm_ci_high,
                     r.mean))
     table = pd.DataFrame(out, columns=list(BUDGET_COLUMNS))
@@ -96,8 +102,7 @@ def budget_aggregates(df: pd.DataFrame, trainings: Sequence[Mapping], n_boot: in
     """
     trained = _trained(trainings)
     names = df["policy"].map(split_snapshot)
-    label = {key: budget_label(key[2] if key[2] is not None else max(steps))
-             for key, steps in trained.items()}
+    label = {key: _budget(key[2], steps) for key, steps in trained.items()}
     budget = [label.get((env_id, policy, at)) for env_id, (policy, at) in zip(df["env_id"], names,
                                                                             strict=True)]
     records = df.assign(policy=[policy for policy, _ in names], budget=budget).dropna(
