@@ -316,8 +316,9 @@ class OctobenchTorchRLEnv(EnvBase):
         overrides (ValueError otherwise, the env unchanged)."""
         batch, next_seeds, ended = pickle.loads(blob)
         if (batch.config, batch.num_envs) != (self.batch.config, self.batch.num_envs):
-            raise ValueError(f"the saved episodes are of {batch.num_envs} rows of another config; "
-                             f"this env has {self.num_envs} rows of {self.env_id}")
+            other = "" if batch.config == self.batch.config else " of another config"
+            raise ValueError(f"the saved episodes ({batch.num_envs} rows{other}) do not fit this "
+                             f"env ({self.num_envs} rows of {self.env_id})")
         self.batch, self._next_seeds, self._ended = batch, next_seeds, ended
 
     def __repr__(self) -> str:

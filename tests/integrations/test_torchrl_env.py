@@ -296,6 +296,7 @@ def test_saved_episodes_continue_on_another_env_of_the_same_id_and_rows():
         td = a[1]
     other = otr.make_torchrl("octobench/forage-2arm-v1", num_envs=2, seed=5, max_cycles=20)
     before = other.save_episodes()
-    with pytest.raises(ValueError, match="2 rows of octobench/forage-2arm-v1"):
+    with pytest.raises(ValueError, match=r"saved episodes \(3 rows\) do not fit this env \(2 "
+                                         r"rows of octobench/forage-2arm-v1\)"):
         other.load_episodes(envs[0].save_episodes())
     assert other.save_episodes() == before
